@@ -1,0 +1,80 @@
+"""``StationConfig``: which station, and the parameters of its simulated physics and sensors."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal, Optional
+
+from ..brush import BrushConfig
+from ..config import ConfigError, load_dataclass
+from ..kinematics import Geometry
+from ..plant import ContactConfig
+from ..sensors import IrConfig, LoadCellConfig
+
+
+@dataclasses.dataclass
+class LinearPlantConfig:
+    """The identified plant per side, Pn of Eq. (4.23), optionally moved inside its band.
+
+    ``b1_scale`` and ``a0_scale`` multiply the nominal b1 = 28 N s/mm and a0 = 450 s^-2 per
+    side; the thesis's band is b1 +-100 % and a0 +-2 %. ``kinematics``: ``linearised`` maps
+    nut commands to pad distances with the Jacobian at the initial pose (all C++, fast);
+    ``exact`` uses the full forward kinematics (a Python system, slower).
+    """
+
+    b1_scale: tuple[float, float] = (1.0, 1.0)
+    a0_scale: tuple[float, float] = (1.0, 1.0)
+    kinematics: Literal["linearised", "exact"] = "linearised"
+    allow_outside_band: bool = False
+
+    def __post_init__(self):
+        from .. import thesis
+        if self.allow_outside_band:
+            return
+        for side in range(2):
+            if abs(self.b1_scale[side] - 1) > thesis.PN_BAND["b1"] + 1e-12:
+                raise ConfigError(f"linear.b1_scale[{side}]={self.b1_scale[side]} is outside the thesis's "
+                                  f"band 1 +- {thesis.PN_BAND['b1']} (set allow_outside_band: true to force)")
+            if abs(self.a0_scale[side] - 1) > thesis.PN_BAND["a0"] + 1e-12:
+                raise ConfigError(f"linear.a0_scale[{side}]={self.a0_scale[side]} is outside the thesis's "
+                                  f"band 1 +- {thesis.PN_BAND['a0']} (set allow_outside_band: true to force)")
+
+
+@dataclasses.dataclass
+class StationConfig:
+    """Configuration of a station; ``make_station(config)`` builds it.
+
+    kind: ``multibody`` (Drake MultibodyPlant of the unit and the wall), ``linear`` (the
+    identified plant per side, fast) or ``hardware`` (EPOS2 drives and sensors on CAN,
+    configured by ``bench``).
+    """
+
+    kind: Literal["multibody", "linear", "hardware"] = "multibody"
+    time_step: float = 1e-3          # s, plant step (multibody) / discretisation (linear)
+    control_period: float = 1e-3     # s, sampling of the drives' encoders and the load cells
+    monitor_period: float = 0.01     # s, station.status update
+    geometry: Optional[str] = None   # YAML file; default models/geometry.yaml
+    contact: ContactConfig = dataclasses.field(default_factory=ContactConfig)
+    initial_pose: tuple[float, float] = (0.275, 0.0)   # (x1 m, x2 rad) at t = 0
+    initial_force: float = 30.0      # N per pad at t = 0 (places the wall)
+    servo_pose: Optional[tuple[float, float]] = None   # where drive gains are designed; default initial_pose
+    load_cell: LoadCellConfig = dataclasses.field(default_factory=LoadCellConfig)
+    ir: IrConfig = dataclasses.field(default_factory=IrConfig)
+    brush: BrushConfig = dataclasses.field(default_factory=BrushConfig)
+    linear: LinearPlantConfig = dataclasses.field(default_factory=LinearPlantConfig)
+    wall_bandwidth_hz: float = 50.0  # multibody: bandwidth of the wall segments' position servo
+    bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml)
+
+    def __post_init__(self):
+        if not (0 < self.time_step <= 0.01 and 0 < self.control_period <= 0.1 and self.monitor_period > 0):
+            raise ConfigError(f"station: time_step must be in (0, 0.01] s and periods positive: "
+                              f"time_step={self.time_step}, control_period={self.control_period}")
+        if self.initial_force < 0:
+            raise ConfigError(f"station.initial_force must be >= 0, got {self.initial_force}")
+
+    @staticmethod
+    def from_yaml(path_or_text) -> "StationConfig":
+        return load_dataclass(StationConfig, path_or_text, "station")
+
+    def load_geometry(self) -> Geometry:
+        return Geometry.from_yaml(self.geometry) if self.geometry else Geometry.default()

@@ -1,0 +1,147 @@
+"""The linear station: the identified plant Pn per side (Eq. 4.23) behind the port contract.
+
+Per side i, with the pad distance commanded by the nuts (h_cmd), the wall displacement toward
+the unit w and the brush's contact displacement added to w:
+
+    h_i = a0_i / (s^2 + a1 s + a0_i) h_cmd,i                      (servo factor of Pn)
+    F_i = F0 + ke_i (h_i - h0_i + w_i) + be_i (hdot_i + wdot_i)   (contact factor)
+
+with ke_i = b0 / a0_i and be_i = b1_i / a0_i, so that F_i / h_cmd,i = Pn_i exactly (in N/m:
+the thesis's N/mm x 1000). The servo is discretised exactly (zero-order hold) at ``time_step``
+and, with the kinematics map, the contact and the wall rate, forms one C++ ``AffineSystem``
+(Drake's simulator pays per subsystem and step, so fewer is faster); nut commands map to pad distances through the Jacobian at the
+initial pose (``linear.kinematics: linearised``) or the exact forward kinematics (``exact``).
+The contact is bilateral here: the force may go below zero, which the multibody station's
+unilateral contact does not allow.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, MatrixGain, Multiplexer
+
+from .. import kinematics, thesis
+from ..plant import PAD_RADIUS
+from .common import add_brush, export_sensor_ports, wall_map
+
+
+def side_plants(config):
+    """[(a1, a0, ke, be)] per side in SI from the thesis's Pn and the configured scales."""
+    out = []
+    for side in range(2):
+        a0 = thesis.PN_A0 * config.linear.a0_scale[side]
+        b1 = thesis.PN_B1 * config.linear.b1_scale[side] * 1000.0
+        b0 = thesis.PN_B0 * 1000.0
+        out.append((thesis.PN_A1, a0, b0 / a0, b1 / a0))
+    return out
+
+
+def _plant_system(config, geom, exact: bool):
+    """One discrete AffineSystem holding the whole linear station.
+
+    Input u = [c (2), wall_offset (2), brush (2)], where c is the nut command q_cmd
+    (linearised kinematics: dh_cmd = Jh (q_cmd - q0)) or the pad-distance command dh_cmd
+    relative to h0 (exact kinematics, computed upstream). State x = [dh1, hdot1, dh2, hdot2,
+    w1_prev, w2_prev]: the servo of each side, discretised exactly (ZOH), and the previous wall
+    displacement for its backward-difference rate. Output y = [q (2), qdot (2), F (2),
+    x1, x2, wall_face_1, wall_face_2].
+    """
+    T = config.time_step
+    x1, x2 = config.initial_pose
+    q0 = np.array(kinematics.inverse(geom, x1, x2))
+    h0 = np.array(kinematics.ends_from_pose(geom, x1, x2))
+    Jh = kinematics.ends_jacobian_q(geom, *q0, pose=(x1, x2))
+    Jinv = np.linalg.inv(Jh)
+    sides = side_plants(config)
+    ke = np.array([p[2] for p in sides])
+    be = np.array([p[3] for p in sides])
+    W = wall_map(geom)
+
+    # Continuous servo per side, input dh_cmd.
+    Ac = np.zeros((4, 4)); Bc = np.zeros((4, 2))
+    for i, (a1, a0, _, _) in enumerate(sides):
+        Ac[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0.0, 1.0], [-a0, -a1]]
+        Bc[2 * i + 1, i] = a0
+    Ad, Bd, *_ = scipy.signal.cont2discrete((Ac, Bc, np.eye(4), np.zeros((4, 2))), T, "zoh")
+    cmd_map, cmd_offset = (np.eye(2), np.zeros(2)) if exact else (Jh, -Jh @ q0)
+    # u -> w (per-side wall displacement toward the unit)
+    Uw = np.hstack([np.zeros((2, 2)), W, np.eye(2)])
+
+    A = np.zeros((6, 6)); B = np.zeros((6, 6)); f0 = np.zeros(6)
+    A[:4, :4] = Ad
+    B[:4, :2] = Bd @ cmd_map
+    f0[:4] = Bd @ cmd_offset
+    B[4:, :] = Uw
+
+    dh = np.zeros((2, 6)); dh[0, 0] = dh[1, 2] = 1.0
+    hdot = np.zeros((2, 6)); hdot[0, 1] = hdot[1, 3] = 1.0
+    w_prev = np.zeros((2, 6)); w_prev[:, 4:] = np.eye(2)
+    C = np.vstack([Jinv @ dh, Jinv @ hdot,
+                   np.diag(ke) @ dh + np.diag(be) @ hdot - np.diag(be / T) @ w_prev,
+                   np.array([[0.5, 0.5], [0.5, -0.5]]) / np.array([[1.0], [geom.d * np.cos(x2)]]) @ dh,
+                   np.zeros((2, 6))])
+    D = np.zeros((10, 6))
+    D[4:6, :] = np.diag(ke + be / T) @ Uw
+    D[8:10, :] = -Uw
+    face0 = h0 + PAD_RADIUS - config.initial_force / ke
+    y0 = np.r_[q0, 0.0, 0.0, config.initial_force, config.initial_force, x1, x2, face0]
+    return AffineSystem(A, B, f0, C, D, y0, T)
+
+
+class ExactEnds(LeafSystem):
+    """Pad distances relative to h0 from nut positions, by the exact forward kinematics."""
+
+    def __init__(self, geom, h0):
+        super().__init__()
+        self._geom, self._h0 = geom, np.asarray(h0)
+        self.DeclareVectorInputPort("q", 2)
+        self.DeclareVectorOutputPort("dh", 2, self.CalcOutput)
+
+    def CalcOutput(self, context, output: BasicVector):
+        q = self.get_input_port(0).Eval(context)
+        try:
+            h = np.array(kinematics.ends_from_nuts(self._geom, *q))
+        except ValueError:
+            h = np.full(2, np.nan)
+        output.SetFromVector(h - self._h0)
+
+
+OUTPUT_ROWS = {"nut_position": slice(0, 2), "nut_velocity": slice(2, 4), "true_force": slice(4, 6),
+               "pose_and_wall": slice(6, 10)}
+
+
+def build_linear_station(config):
+    """The linear station Diagram (see module docstring)."""
+    geom = config.load_geometry()
+    exact = config.linear.kinematics == "exact"
+    builder = DiagramBuilder()
+    plant = builder.AddNamedSystem("plant", _plant_system(config, geom, exact))
+    mux = builder.AddNamedSystem("plant_input", Multiplexer([2, 2, 2]))
+    builder.Connect(mux.get_output_port(), plant.get_input_port())
+    if exact:
+        x1, x2 = config.initial_pose
+        ends = builder.AddNamedSystem("kinematics", ExactEnds(geom, kinematics.ends_from_pose(geom, x1, x2)))
+        builder.Connect(ends.get_output_port(0), mux.get_input_port(0))
+        builder.ExportInput(ends.get_input_port(0), "ball_screw.position_command")
+    else:
+        builder.ExportInput(mux.get_input_port(0), "ball_screw.position_command")
+    builder.ExportInput(mux.get_input_port(1), "sim.wall_offset")
+    brush_port = add_brush(builder, config, config.control_period)
+    if brush_port is None:
+        brush_port = builder.AddNamedSystem("no_brush", ConstantVectorSource(np.zeros(2))).get_output_port()
+    builder.Connect(brush_port, mux.get_input_port(2))
+
+    ports = {}
+    for name, rows in OUTPUT_ROWS.items():
+        select = np.zeros((rows.stop - rows.start, 10))
+        select[:, rows] = np.eye(rows.stop - rows.start)
+        gain = builder.AddNamedSystem(name, MatrixGain(select))
+        builder.Connect(plant.get_output_port(), gain.get_input_port())
+        ports[name] = gain.get_output_port()
+    export_sensor_ports(builder, config, geom, position=ports["nut_position"], velocity=ports["nut_velocity"],
+                        true_force=ports["true_force"], ir_input=ports["pose_and_wall"])
+    diagram = builder.Build()
+    diagram.set_name("linear_station")
+    return diagram
