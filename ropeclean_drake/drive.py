@@ -36,6 +36,32 @@ class DriveGains:
     kd: np.ndarray
 
 
+def pid_for_loaded_servo(m, k, c, a1: float = thesis.PN_A1, a0: float = thesis.PN_A0):
+    """(kp, ki, kd) making a mass m loaded by stiffness k and damping c follow a0/(s^2 + a1 s + a0).
+
+    Works elementwise on arrays (one drive per entry). Raises if the damping would go negative.
+    """
+    m, k, c = (np.asarray(v, float) for v in (m, k, c))
+    kd = a1 * m + k / a1 - c
+    if np.any(kd <= 0):
+        raise ValueError(f"servo design needs negative damping ({kd}): the contact damping exceeds "
+                         "what the servo target allows")
+    return a0 * m, a0 * k / a1, kd
+
+
+def disturbance_to_force(m, ke, be, a1: float = thesis.PN_A1, a0: float = thesis.PN_A0):
+    """Transfer from a wall displacement toward the pad (m) to the contact force (N), one side.
+
+    The servo (``pid_for_loaded_servo``) yields to the push: F/w = (ke + be s) N(s) / D(s) with
+    N = m s^3 + kd s^2 + kp s + ki (the unloaded servo) and D = (m s + ke/a1)(s^2 + a1 s + a0).
+    Returned as (num, den) polynomial coefficients, highest power first.
+    """
+    kp, ki, kd = pid_for_loaded_servo(m, ke, be, a1, a0)
+    num = np.polymul([be, ke], [m, kd, kp, ki])
+    den = np.polymul([m, ke / a1], [1.0, a1, a0])
+    return num, den
+
+
 def reflected_mass(handles, x1: float, x2: float) -> np.ndarray:
     """Unit mass matrix seen at the nuts, Gᵀ M G with G = d(joint positions)/d(q1, q2) (2x2, kg).
 
@@ -77,12 +103,8 @@ def design_drive_gains(handles, pose=(0.275, 0.0), a1: float = thesis.PN_A1,
     m = np.diag(reflected_mass(handles, *pose))
     K, B = reflected_contact(handles.geometry, *pose, handles.contact.stiffness,
                              handles.contact.damping)
-    k, c = np.diag(K), np.diag(B)
-    kd = a1 * m + k / a1 - c
-    if np.any(kd <= 0):
-        raise ValueError(f"servo design at pose {pose} needs negative damping ({kd}); "
-                         "the contact damping exceeds what the servo target allows")
-    return DriveGains(kp=a0 * m, ki=a0 * k / a1, kd=kd)
+    kp, ki, kd = pid_for_loaded_servo(m, np.diag(K), np.diag(B), a1, a0)
+    return DriveGains(kp=kp, ki=ki, kd=kd)
 
 
 def drive_servo_system(handles, gains: DriveGains, period: float, holding_force=(0.0, 0.0)) -> AffineSystem:

@@ -25,10 +25,13 @@ class LinearPlantConfig:
     b1_scale: tuple[float, float] = (1.0, 1.0)
     a0_scale: tuple[float, float] = (1.0, 1.0)
     kinematics: Literal["linearised", "exact"] = "linearised"
+    servo_mass: float = 5.2   # kg, reflected mass per pad (multibody unit at mid-stroke)
     allow_outside_band: bool = False
 
     def __post_init__(self):
         from .. import thesis
+        if not self.servo_mass > 0:
+            raise ConfigError(f"linear.servo_mass must be positive, got {self.servo_mass}")
         if self.allow_outside_band:
             return
         for side in range(2):

@@ -1,13 +1,13 @@
 """The linear station: the identified plant Pn per side (Eq. 4.23) behind the port contract.
 
-Per side i, with the pad distance commanded by the nuts (h_cmd), the wall displacement toward
-the unit w and the brush's contact displacement added to w:
-
-    h_i = a0_i / (s^2 + a1 s + a0_i) h_cmd,i                      (servo factor of Pn)
-    F_i = F0 + ke_i (h_i - h0_i + w_i) + be_i (hdot_i + wdot_i)   (contact factor)
-
-with ke_i = b0 / a0_i and be_i = b1_i / a0_i, so that F_i / h_cmd,i = Pn_i exactly (in N/m:
-the thesis's N/mm x 1000). The servo is discretised exactly (zero-order hold) at ``time_step``
+Per side i, the pad is a reflected mass m on its drive's PID servo, pushed by the contact
+F_i = F0 + ke_i (h_i - h0_i + w_i) + be_i (hdot_i + wdot_i), with w the wall (and brush)
+displacement toward the unit. The PID is the drive's (``drive.pid_for_loaded_servo``): loaded by
+the contact it follows a0_i / (s^2 + a1 s + a0_i), so that with ke_i = b0 / a0_i and
+be_i = b1_i / a0_i the command-to-force transfer is Pn_i of Eq. (4.23) exactly (in N/m: the
+thesis's N/mm x 1000); a wall push deflects the servo as it does on the multibody station
+(``drive.disturbance_to_force``). ``linear.servo_mass`` is m (default: the multibody unit's
+reflected mass per pad at mid-stroke). The servo is discretised exactly (zero-order hold) at ``time_step``
 and, with the kinematics map, the contact and the wall rate, forms one C++ ``AffineSystem``
 (Drake's simulator pays per subsystem and step, so fewer is faster); nut commands map to pad distances through the Jacobian at the
 initial pose (``linear.kinematics: linearised``) or the exact forward kinematics (``exact``).
@@ -23,6 +23,7 @@ from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, MatrixGain, Multiplexer
 
 from .. import kinematics, thesis
+from ..drive import pid_for_loaded_servo
 from ..plant import PAD_RADIUS
 from .common import add_brush, export_sensor_ports, wall_map
 
@@ -59,29 +60,38 @@ def _plant_system(config, geom, exact: bool):
     be = np.array([p[3] for p in sides])
     W = wall_map(geom)
 
-    # Continuous servo per side, input dh_cmd.
-    Ac = np.zeros((4, 4)); Bc = np.zeros((4, 2))
-    for i, (a1, a0, _, _) in enumerate(sides):
-        Ac[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0.0, 1.0], [-a0, -a1]]
-        Bc[2 * i + 1, i] = a0
-    Ad, Bd, *_ = scipy.signal.cont2discrete((Ac, Bc, np.eye(4), np.zeros((4, 2))), T, "zoh")
+    # Continuous model per side: state [dh, hdot, z] (z: the PID's integral, relative to the
+    # holding value), inputs [dh_cmd, w, wdot]; the rows of F - F0 give the pad's load.
+    m = config.linear.servo_mass
+    Ac = np.zeros((6, 6)); Bc = np.zeros((6, 6))
+    for i, (a1, a0, k_i, b_i) in enumerate(sides):
+        kp, ki, kd = pid_for_loaded_servo(m, k_i, b_i, a1, a0)
+        r = 3 * i
+        Ac[r, r + 1] = 1.0
+        Ac[r + 1, r:r + 3] = [-(kp + k_i) / m, -(kd + b_i) / m, ki / m]
+        Ac[r + 2, r] = -1.0
+        Bc[r + 1, [i, 2 + i, 4 + i]] = [kp / m, -k_i / m, -b_i / m]
+        Bc[r + 2, i] = 1.0
+    Ad, Bd, *_ = scipy.signal.cont2discrete((Ac, Bc, np.eye(6), np.zeros((6, 6))), T, "zoh")
     cmd_map, cmd_offset = (np.eye(2), np.zeros(2)) if exact else (Jh, -Jh @ q0)
-    # u -> w (per-side wall displacement toward the unit)
+    # u = [c, wall_offset, brush] -> [dh_cmd, w, wdot]: wdot by backward difference on w_prev.
     Uw = np.hstack([np.zeros((2, 2)), W, np.eye(2)])
+    n = 8   # state: 6 servo states, then w_prev (2)
+    A = np.zeros((n, n)); B = np.zeros((n, 6)); f0 = np.zeros(n)
+    A[:6, :6] = Ad
+    B[:6, :2] = Bd[:, :2] @ cmd_map
+    f0[:6] = Bd[:, :2] @ cmd_offset
+    B[:6, :] += (Bd[:, 2:4] + Bd[:, 4:6] / T) @ Uw
+    A[:6, 6:] = -Bd[:, 4:6] / T
+    B[6:, :] = Uw
 
-    A = np.zeros((6, 6)); B = np.zeros((6, 6)); f0 = np.zeros(6)
-    A[:4, :4] = Ad
-    B[:4, :2] = Bd @ cmd_map
-    f0[:4] = Bd @ cmd_offset
-    B[4:, :] = Uw
-
-    dh = np.zeros((2, 6)); dh[0, 0] = dh[1, 2] = 1.0
-    hdot = np.zeros((2, 6)); hdot[0, 1] = hdot[1, 3] = 1.0
-    w_prev = np.zeros((2, 6)); w_prev[:, 4:] = np.eye(2)
+    dh = np.zeros((2, n)); dh[0, 0] = dh[1, 3] = 1.0
+    hdot = np.zeros((2, n)); hdot[0, 1] = hdot[1, 4] = 1.0
+    w_prev = np.zeros((2, n)); w_prev[:, 6:] = np.eye(2)
     C = np.vstack([Jinv @ dh, Jinv @ hdot,
                    np.diag(ke) @ dh + np.diag(be) @ hdot - np.diag(be / T) @ w_prev,
                    np.array([[0.5, 0.5], [0.5, -0.5]]) / np.array([[1.0], [geom.d * np.cos(x2)]]) @ dh,
-                   np.zeros((2, 6))])
+                   np.zeros((2, n))])
     D = np.zeros((10, 6))
     D[4:6, :] = np.diag(ke + be / T) @ Uw
     D[8:10, :] = -Uw
