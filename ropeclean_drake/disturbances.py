@@ -29,7 +29,8 @@ CHANNELS = {"offset": 0, "angle": 1}
 class DisturbanceComponent:
     """One term of the wall disturbance.
 
-    kind: ``step`` (amplitude from ``start``), ``ramp`` (``rate`` per s from ``start`` to
+    kind: ``step`` (amplitude from ``start``, rising linearly over ``rise_time``: an ideal step
+    has an infinite rate, and the contact damping be * wdot would make its force infinite), ``ramp`` (``rate`` per s from ``start`` to
     ``stop``), ``sine`` (amplitude sin(2 pi f (t - start) + phase) from ``start``, until
     ``stop``), ``log`` (``file``: CSV with a time column and a value column, replayed from
     ``start``, times scaled by ``time_scale`` and values by ``scale``).
@@ -49,12 +50,15 @@ class DisturbanceComponent:
     scale: float = 1.0
     time_scale: float = 1.0
     subtract_first: bool = True
+    rise_time: float = 0.02
 
     def __post_init__(self):
         if self.kind == "sine" and not self.frequency > 0:
             raise ConfigError(f"sine disturbance needs a positive frequency, got {self.frequency}")
         if self.kind == "log" and not self.file:
             raise ConfigError("log disturbance needs 'file'")
+        if self.rise_time < 0:
+            raise ConfigError(f"step rise_time must be >= 0, got {self.rise_time}")
         if self.stop is not None and self.stop < self.start:
             raise ConfigError(f"disturbance stop={self.stop} is before start={self.start}")
         self._log = None
@@ -75,7 +79,9 @@ class DisturbanceComponent:
             active &= t <= self.stop
         tau = t - self.start
         if self.kind == "step":
-            return np.where(t >= self.start, self.amplitude, 0.0)
+            if self.rise_time <= 0:
+                return np.where(t >= self.start, self.amplitude, 0.0)
+            return self.amplitude * np.clip(tau / self.rise_time, 0.0, 1.0)
         if self.kind == "ramp":
             end = (self.stop if self.stop is not None else np.inf) - self.start
             return self.rate * np.clip(tau, 0.0, end)
@@ -142,7 +148,7 @@ class Disturbance:
 
     def breaks(self) -> list[float]:
         """Times of steps, where the sampled trajectory must jump exactly."""
-        return sorted({c.start for c in self.components if c.kind == "step"})
+        return sorted({c.start for c in self.components if c.kind == "step" and c.rise_time <= 0})
 
     def trajectory(self, duration: float, dt: float = 1e-3) -> PiecewisePolynomial:
         """Linear interpolation of the disturbance on [0, duration] (steps kept sharp)."""

@@ -32,7 +32,7 @@ class ContactConfig:
     stiffness: float = 2290.0     # N/m, ke = 2.29 N/mm
     damping: float = 62.0         # N s/m, be = 0.062 N s/mm, at the operating force below
     operating_force: float = 30.0  # N, F0 where Hunt-Crossley's d F0 equals be
-    friction: float = 0.3         # Coulomb coefficient brush/wall
+    friction: float = 0.0         # lateral Coulomb coefficient: ~0 for a spinning brush (README)
 
     def __post_init__(self):
         if not (self.stiffness > 0 and self.damping >= 0 and self.operating_force > 0

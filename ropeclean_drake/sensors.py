@@ -66,20 +66,25 @@ class Quantizer(LeafSystem):
         output.SetFromVector(self._res * np.round(u / self._res))
 
 
-def load_cell_system(config: LoadCellConfig, period: float) -> AffineSystem:
+def load_cell_system(config: LoadCellConfig, period: float, initial_force=(0.0, 0.0)) -> AffineSystem:
     """Sampled load cells as one discrete C++ system: y_k = F(t_k) + offset + noise_std * n_k.
 
     Input [F_true (2), n (2)] with n standard normal; the state holds the last sample (a
-    zero-order hold, like the drive's analog input sampled each control period).
+    zero-order hold, like the drive's analog input sampled each control period). Before the
+    first sample it reads ``initial_force`` + offset: the force the station starts with.
     """
     B = np.hstack([np.eye(2), config.noise_std * np.eye(2)])
-    return AffineSystem(A=np.zeros((2, 2)), B=B, f0=np.asarray(config.offset, float), C=np.eye(2),
-                        D=np.zeros((2, 4)), y0=np.zeros(2), time_period=period)
+    offset = np.asarray(config.offset, float)
+    system = AffineSystem(A=np.zeros((2, 2)), B=B, f0=offset, C=np.eye(2),
+                          D=np.zeros((2, 4)), y0=np.zeros(2), time_period=period)
+    system.configure_default_state(np.asarray(initial_force, float) + offset)
+    return system
 
 
-def add_load_cells(builder, true_force_port, config: LoadCellConfig, period: float, name="load_cell"):
+def add_load_cells(builder, true_force_port, config: LoadCellConfig, period: float, name="load_cell",
+                   initial_force=(0.0, 0.0)):
     """Measured forces from the true contact force (see ``load_cell_system``). Returns the port."""
-    cells = builder.AddNamedSystem(name, load_cell_system(config, period))
+    cells = builder.AddNamedSystem(name, load_cell_system(config, period, initial_force))
     mux = builder.AddNamedSystem(f"{name}_input", Multiplexer([2, 2]))
     builder.Connect(true_force_port, mux.get_input_port(0))
     if config.noise_std > 0:

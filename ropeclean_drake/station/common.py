@@ -27,7 +27,8 @@ def export_sensor_ports(builder, config, geom, *, position, velocity, true_force
     ``position``/``velocity``: nut position and velocity ports; ``true_force``: noiseless contact
     force; ``ir_input``: port with [x1, x2, wall_face_1, wall_face_2].
     """
-    measured = add_load_cells(builder, true_force, config.load_cell, config.control_period)
+    measured = add_load_cells(builder, true_force, config.load_cell, config.control_period,
+                              initial_force=np.full(2, config.initial_force))
     ir = builder.AddNamedSystem("ir_sensors", IrSensors(config.ir))
     builder.Connect(ir_input, ir.get_input_port(0))
     monitor = builder.AddNamedSystem("monitor", StationMonitor(

@@ -1,0 +1,169 @@
+"""``make_controller``: the force controller sub-diagram for both sides (Fig. 4.9, 4.20, 4.24).
+
+Inputs ``force_reference`` (2, N), ``load_cell.force_measured`` (2, N),
+``ball_screw.position_measured`` (2, m); output ``ball_screw.position_command`` (2, m), so that
+``builder.Connect`` by name wires it to any station. Also exported for logging:
+``controller.status``, ``impedance.force_error``, ``impedance.x_dc``, ``impedance.stiffness``
+(K(t) of Eq. 4.4), and ``dob.estimate`` / ``smc.sliding`` in the modes that have them.
+
+Signal flow (positions toward the wall, relative to the pose where the controller started):
+ForceInput -> E -> FTIC -> u [+ SMC] -> u_t = u - d_hat -> PositionOutput (limits, IK) -> q_cmd,
+with d_hat = sat(Q Pn^-1 f - Q u_t) in the DOB modes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal, Optional
+
+import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, Gain, MatrixGain, Multiplexer, Saturation
+
+from ..analysis.loops import check_gains
+from ..config import ConfigError, load_dataclass
+from ..kinematics import Geometry
+from .dob import DobConfig, dob_filters
+from .gains import PRESETS, ImpedanceGains
+from .impedance import AdaptiveStiffness, ftic_system
+from .signals import ForceInput, PositionOutput
+from .smc import SlidingMode, SmcConfig
+
+MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
+
+
+@dataclasses.dataclass
+class ControllerConfig:
+    """What ``make_controller`` builds.
+
+    gains: a preset name (``thesis-sim`` = Ch. 5.2, ``thesis-tuned`` = Sec. 4.1.3,
+    ``thesis-initial``), a YAML file of SI gains, or a mapping of them.
+    check_stiffness: the contact stiffness (N/m) at which the impedance loop must pass the exact
+    Hurwitz test of Lambda(s), Eq. (4.14); ``allow_unstable_gains`` overrides the refusal.
+    """
+
+    mode: Literal["ftic", "ftic+dob", "ftic+dob+smc"] = "ftic+dob+smc"
+    gains: object = "thesis-sim"
+    control_period: float = 1e-3
+    force_ramp_rate: float = 20.0      # N/s, how fast the reference moves to a new value
+    max_nut_speed: float = 0.2         # m/s
+    dob: DobConfig = dataclasses.field(default_factory=DobConfig)
+    smc: SmcConfig = dataclasses.field(default_factory=SmcConfig)
+    geometry: Optional[str] = None
+    check_stiffness: float = 2290.0
+    allow_unstable_gains: bool = False
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ConfigError(f"controller mode must be one of {list(MODES)}, got {self.mode!r}")
+        if isinstance(self.gains, dict):
+            self.gains = load_dataclass(ImpedanceGains, self.gains, "controller.gains")
+        elif isinstance(self.gains, str) and self.gains not in PRESETS and not self.gains.endswith((".yaml", ".yml")):
+            raise ConfigError(f"unknown gain preset {self.gains!r}; presets are {sorted(PRESETS)}")
+        if not (0 < self.control_period <= 0.1 and self.force_ramp_rate > 0 and self.max_nut_speed > 0):
+            raise ConfigError(f"controller: control_period in (0, 0.1], force_ramp_rate > 0, max_nut_speed > 0: {self}")
+
+    @staticmethod
+    def from_yaml(path_or_text) -> "ControllerConfig":
+        return load_dataclass(ControllerConfig, path_or_text, "controller")
+
+    def impedance_gains(self) -> ImpedanceGains:
+        return ImpedanceGains.load(self.gains)
+
+
+def _select(rows, total):
+    m = np.zeros((len(rows), total))
+    for r, i in enumerate(rows):
+        m[r, i] = 1.0
+    return MatrixGain(m)
+
+
+def make_controller(config: ControllerConfig | None = None):
+    """Build the controller Diagram for ``config`` (refuses gains that fail the Hurwitz test)."""
+    config = config or ControllerConfig()
+    if not isinstance(config, ControllerConfig):
+        config = ControllerConfig.from_yaml(config)
+    gains = config.impedance_gains()
+    verdict = check_gains(gains, config.check_stiffness)
+    if not verdict["stable"] and not config.allow_unstable_gains:
+        raise ValueError(
+            f"impedance gains {gains.in_thesis_units()} make Lambda(s) of Eq. (4.14) unstable at "
+            f"ke = {config.check_stiffness} N/m (roots {np.round(verdict['roots'], 3)}); "
+            "set allow_unstable_gains: true to run them anyway")
+    geom = Geometry.from_yaml(config.geometry) if config.geometry else Geometry.default()
+    T = config.control_period
+    builder = DiagramBuilder()
+
+    force_in = builder.AddNamedSystem("force_input", ForceInput(T, config.force_ramp_rate))
+    builder.ExportInput(force_in.get_input_port(0), "force_reference")
+    builder.ExportInput(force_in.get_input_port(1), "load_cell.force_measured")
+    error = builder.AddNamedSystem("force_error", _select([0, 1], 6))
+    builder.Connect(force_in.get_output_port(0), error.get_input_port())
+
+    ftic = builder.AddNamedSystem("ftic", ftic_system(gains, T))
+    builder.Connect(error.get_output_port(), ftic.get_input_port())
+    ftic_dh = builder.AddNamedSystem("ftic_position", _select([0, 1], 6))
+    builder.Connect(ftic.get_output_port(), ftic_dh.get_input_port())
+    u = ftic_dh.get_output_port()
+
+    if config.mode == "ftic+dob+smc":
+        smc = builder.AddNamedSystem("smc", SlidingMode(config.smc, gains, T))
+        builder.Connect(error.get_output_port(), smc.get_input_port(0))
+        total = builder.AddNamedSystem("ftic_plus_smc", Adder(2, 2))
+        builder.Connect(u, total.get_input_port(0))
+        builder.Connect(smc.GetOutputPort("position"), total.get_input_port(1))
+        u = total.get_output_port()
+        builder.ExportOutput(smc.GetOutputPort("sliding"), "smc.sliding")
+        builder.ExportOutput(smc.GetOutputPort("reaching_stats"), "smc.reaching_stats")
+
+    if config.mode in ("ftic+dob", "ftic+dob+smc"):
+        Q, Q_pn_inv = dob_filters(config.dob, T)
+        Q = builder.AddNamedSystem("dob_Q", Q)
+        Q_pn_inv = builder.AddNamedSystem("dob_Q_Pn_inv", Q_pn_inv)
+        f = builder.AddNamedSystem("force_change", _select([4, 5], 6))
+        builder.Connect(force_in.get_output_port(0), f.get_input_port())
+        builder.Connect(f.get_output_port(), Q_pn_inv.get_input_port())
+        diff = builder.AddNamedSystem("dob_difference", Adder(2, 2))
+        neg_q = builder.AddNamedSystem("dob_minus_Q", Gain(-1.0, 2))
+        builder.Connect(Q_pn_inv.get_output_port(), diff.get_input_port(0))
+        builder.Connect(Q.get_output_port(), neg_q.get_input_port())
+        builder.Connect(neg_q.get_output_port(), diff.get_input_port(1))
+        bound = config.dob.max_estimate
+        d_hat = builder.AddNamedSystem("dob_estimate", Saturation(np.full(2, -bound), np.full(2, bound)))
+        builder.Connect(diff.get_output_port(), d_hat.get_input_port())
+        minus = builder.AddNamedSystem("dob_minus_estimate", Gain(-1.0, 2))
+        builder.Connect(d_hat.get_output_port(), minus.get_input_port())
+        u_t = builder.AddNamedSystem("dob_compensated", Adder(2, 2))
+        builder.Connect(u, u_t.get_input_port(0))
+        builder.Connect(minus.get_output_port(), u_t.get_input_port(1))
+        u = u_t.get_output_port()
+        builder.ExportOutput(d_hat.get_output_port(), "dob.estimate")
+
+    output = builder.AddNamedSystem("position_output", PositionOutput(geom, T, config.max_nut_speed))
+    builder.Connect(u, output.get_input_port(0))
+    if config.mode != "ftic":   # the DOB's Q sees the plant input actually applied (anti-windup)
+        builder.Connect(output.GetOutputPort("applied_correction"), Q.get_input_port())
+    builder.Connect(force_in.get_output_port(1), output.get_input_port(2))
+    builder.ExportInput(output.get_input_port(1), "ball_screw.position_measured")
+    builder.ExportOutput(output.get_output_port(0), "ball_screw.position_command")
+    builder.ExportOutput(output.get_output_port(1), "controller.status")
+
+    # Logs: E_f, x_dc and K(t).
+    builder.ExportOutput(error.get_output_port(), "impedance.force_error")
+    x_dc = builder.AddNamedSystem("x_dc", _select([2, 3], 6))
+    builder.Connect(ftic.get_output_port(), x_dc.get_input_port())
+    builder.ExportOutput(x_dc.get_output_port(), "impedance.x_dc")
+    rate = builder.AddNamedSystem("force_error_rate", _select([2, 3], 6))
+    builder.Connect(force_in.get_output_port(0), rate.get_input_port())
+    integral = builder.AddNamedSystem("int_error", _select([4, 5], 6))
+    builder.Connect(ftic.get_output_port(), integral.get_input_port())
+    mux = builder.AddNamedSystem("stiffness_input", Multiplexer([2, 2, 2, 2]))
+    for i, port in enumerate((error.get_output_port(), rate.get_output_port(), integral.get_output_port(),
+                              x_dc.get_output_port())):
+        builder.Connect(port, mux.get_input_port(i))
+    stiffness = builder.AddNamedSystem("adaptive_stiffness", AdaptiveStiffness(gains))
+    builder.Connect(mux.get_output_port(), stiffness.get_input_port(0))
+    builder.ExportOutput(stiffness.get_output_port(0), "impedance.stiffness")
+    diagram = builder.Build()
+    diagram.set_name(f"controller_{config.mode}")
+    return diagram

@@ -1,0 +1,63 @@
+"""Impedance-controller gain sets (thesis Sec. 4.1, 5.2), converted once from N/mm to SI.
+
+With x in metres, the target mass M, damping B and stiffness k0 of Eq. (4.3)-(4.5) scale by 1000
+(M = 1 N s^2/mm = 1000 kg); kp, kd, ki and eta relate force to force and are unchanged.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ..config import ConfigError, load_dataclass
+
+MM_PER_M = 1000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class ImpedanceGains:
+    """Target impedance and adaptation gains of Eq. (4.4)-(4.5), SI (kg, N s/m, N/m, -, s, 1/s, -)."""
+
+    M: float = 1000.0
+    B: float = 5.0e4
+    k0: float = 1.0e5
+    kp: float = 20.0
+    kd: float = 0.01
+    ki: float = 10.0
+    eta: float = 10.0
+
+    def __post_init__(self):
+        for name in ("M", "B", "k0", "kp", "kd", "ki", "eta"):
+            value = getattr(self, name)
+            if not (value == value) or value < 0 or (name == "M" and value == 0):
+                raise ConfigError(f"gains.{name} must be {'positive' if name == 'M' else 'non-negative'}, got {value}")
+
+    @staticmethod
+    def from_thesis_units(M, B, K, kp, kd, ki, eta) -> "ImpedanceGains":
+        """From the thesis's N/mm units (M in N s^2/mm, B in N s/mm, K in N/mm)."""
+        return ImpedanceGains(M * MM_PER_M, B * MM_PER_M, K * MM_PER_M, kp, kd, ki, eta)
+
+    def in_thesis_units(self) -> dict:
+        return {"M": self.M / MM_PER_M, "B": self.B / MM_PER_M, "K": self.k0 / MM_PER_M,
+                "kp": self.kp, "kd": self.kd, "ki": self.ki, "eta": self.eta}
+
+    @staticmethod
+    def load(preset_or_file) -> "ImpedanceGains":
+        """A preset name, a YAML file of SI gains, or an ImpedanceGains."""
+        if isinstance(preset_or_file, ImpedanceGains):
+            return preset_or_file
+        if preset_or_file in PRESETS:
+            return PRESETS[preset_or_file]
+        if isinstance(preset_or_file, str) and not preset_or_file.endswith((".yaml", ".yml")):
+            raise ConfigError(f"unknown gain preset {preset_or_file!r}; presets are {sorted(PRESETS)} "
+                              "or give a YAML file")
+        return load_dataclass(ImpedanceGains, preset_or_file, "gains")
+
+
+PRESETS = {
+    # Ch. 5.2: M = 1, B = 50, K = 100, kp = 20, kd = 0.01, ki = 10, eta = 10
+    "thesis-sim": ImpedanceGains.from_thesis_units(1, 50, 100, 20, 0.01, 10, 10),
+    # Sec. 4.1.3, after root-locus tuning: kp = 6, kd = 0.06, ki = 20, eta = 6 (M, B, K as Ch. 5.2)
+    "thesis-tuned": ImpedanceGains.from_thesis_units(1, 50, 100, 6, 0.06, 20, 6),
+    # Sec. 4.1.3, the starting point of the tuning: ki = 5, kd = 0.01, kp = 5, eta = 5
+    "thesis-initial": ImpedanceGains.from_thesis_units(1, 50, 100, 5, 0.01, 5, 5),
+}

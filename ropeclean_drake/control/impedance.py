@@ -1,0 +1,81 @@
+"""Position-based force-tracking impedance control with adaptive stiffness (FTIC), Sec. 4.1.
+
+The adaptation law (4.4), K(t) = (kp E + kd Edot + ki int E) / x_dc + k0 with x_d = x_d0 +
+eta x_dc, turns the target impedance (4.3) into the well-posed linear form (4.5):
+
+    M xddot_dc + B xdot_dc + k0 x_dc = -(kp + 1) E - kd Edot - ki int E,      x_t = (eta + 1) x_dc
+
+(4.36)-(4.39), i.e. x_t = C(s) E with C(s) = -(eta+1)(kd s^2 + (kp+1) s + ki)/(M s^3 + B s^2 + k0 s).
+Here x_t is in the thesis's convention (away from the wall); the unit's pad distance moves by
+dh = -x_t. Implemented for both sides as one discrete C++ LinearSystem: the realisation with
+states [int E, x_dc, w = xdot_dc + kd E / M] discretised by Tustin's rule at the control period
+(frequency error (w T)^2 / 12: 0.03 % at 10 Hz for T = 1 ms; the thesis's backward differences,
+Eq. 4.58, would be ~3 % off there). K(t) itself is only a log: ``adaptive_stiffness``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.primitives import LinearSystem
+
+from .gains import ImpedanceGains
+
+# Output rows of the FTIC system, per side (2 each).
+FTIC_OUTPUTS = ("position", "x_dc", "int_error")
+
+
+def impedance_state_space(gains: ImpedanceGains):
+    """Continuous (A, B, C, D) of one side: input E (N); outputs [dh (m), x_dc (m), int E (N s)]."""
+    g = gains
+    A = np.array([[0.0, 0.0, 0.0],
+                  [0.0, 0.0, 1.0],
+                  [-g.ki / g.M, -g.k0 / g.M, -g.B / g.M]])
+    B = np.array([[1.0], [-g.kd / g.M], [(g.B * g.kd / g.M - (g.kp + 1)) / g.M]])
+    C = np.array([[0.0, -(g.eta + 1), 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+    D = np.zeros((3, 1))
+    return A, B, C, D
+
+
+def ftic_system(gains: ImpedanceGains, period: float) -> LinearSystem:
+    """Both sides' FTIC, discretised (Tustin) at ``period``.
+
+    Input E_f (2, N). Output [dh (2, m, toward the wall), x_dc (2, m), int E (2, N s)].
+    """
+    A, B, C, D = impedance_state_space(gains)
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, D), period, method="bilinear")
+    n, m = Ad.shape[0], 1
+    A2 = np.kron(np.eye(2), Ad)
+    B2 = np.kron(np.eye(2), Bd)
+    # Reorder outputs so that each quantity is a 2-vector [side 1, side 2].
+    rows = [(q, side) for q in range(3) for side in range(2)]
+    C2 = np.zeros((6, 2 * n)); D2 = np.zeros((6, 2 * m))
+    for r, (q, side) in enumerate(rows):
+        C2[r, side * n:(side + 1) * n] = Cd[q]
+        D2[r, side * m:(side + 1) * m] = Dd[q]
+    return LinearSystem(A2, B2, C2, D2, period)
+
+
+def adaptive_stiffness(gains: ImpedanceGains, error, error_rate, int_error, x_dc):
+    """K(t) of Eq. (4.4); NaN where |x_dc| is too small for the ratio to mean anything."""
+    g = gains
+    x_dc = np.asarray(x_dc, float)
+    num = g.kp * np.asarray(error) + g.kd * np.asarray(error_rate) + g.ki * np.asarray(int_error)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = num / x_dc + g.k0
+    return np.where(np.abs(x_dc) > 1e-9, k, np.nan)
+
+
+class AdaptiveStiffness(LeafSystem):
+    """K(t) (2, N/m) for logging, computed on demand from [E, Edot, int E, x_dc] (8)."""
+
+    def __init__(self, gains: ImpedanceGains):
+        super().__init__()
+        self._gains = gains
+        self.DeclareVectorInputPort("error_rate_int_xdc", 8)
+        self.DeclareVectorOutputPort("stiffness", 2, self.CalcStiffness)
+
+    def CalcStiffness(self, context, output: BasicVector):
+        v = self.get_input_port(0).Eval(context)
+        output.SetFromVector(adaptive_stiffness(self._gains, v[0:2], v[2:4], v[4:6], v[6:8]))

@@ -1,0 +1,104 @@
+"""Tables and figures for ``ropeclean compare`` / ``simulate`` (computation lives elsewhere)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
+
+
+def comparison_rows(results, scenarios):
+    """One row per (scenario, mode): ours and the thesis's max-min and STD."""
+    rows = []
+    for (name, mode), r in sorted(results.items(), key=lambda kv: (kv[0][0], MODES.index(kv[0][1]))):
+        thesis = scenarios[name].thesis.get(mode, {})
+        rows.append({"scenario": name, "source": scenarios[name].source, "mode": mode, "plant": r.plant,
+                     "max_min": r.metrics["max_min"], "std": r.metrics["std"],
+                     "thesis_max_min": thesis.get("max_min", float("nan")),
+                     "thesis_std": thesis.get("std", float("nan")),
+                     "settling_time": r.metrics["settling_time"],
+                     "steady_state_error": r.metrics["steady_state_error"],
+                     "smc_reaching_held": r.metrics.get("smc_reaching_held", float("nan")),
+                     "wall_time": r.wall_time})
+    return rows
+
+
+def reduction(base, value):
+    return 100.0 * (1.0 - value / base) if base and np.isfinite(base) and np.isfinite(value) else float("nan")
+
+
+def format_table(rows) -> str:
+    lines = [f"{'scenario':28s} {'mode':13s} {'max-min ours':>12s} {'thesis':>8s} {'STD ours':>9s} {'thesis':>8s}"
+             f" {'STD cut ours':>12s} {'thesis':>7s}"]
+    base = {}
+    for row in rows:
+        if row["mode"] == "ftic":
+            base[row["scenario"]] = row
+        b = base.get(row["scenario"])
+        ours_cut = reduction(b["std"], row["std"]) if b and row["mode"] != "ftic" else float("nan")
+        thesis_cut = reduction(b["thesis_std"], row["thesis_std"]) if b and row["mode"] != "ftic" else float("nan")
+        cut = "" if row["mode"] == "ftic" else f"{ours_cut:11.0f}% {thesis_cut:6.0f}%"
+        lines.append(f"{row['scenario']:28s} {row['mode']:13s} {row['max_min']:12.2f} {row['thesis_max_min']:8.2f} "
+                     f"{row['std']:9.2f} {row['thesis_std']:8.2f} {cut}")
+    return "\n".join(lines).replace("nan", "  -")
+
+
+def write_csv(rows, path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def plot_scenario(results_by_mode: dict, scenario, path: Path):
+    """Force vs time of each mode, both sides (like Figs. 5.7-5.12)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    for mode, r in results_by_mode.items():
+        for side, ax in enumerate(axes):
+            ax.plot(r.t, r.force[:, side], lw=0.9, label=f"{mode} (STD {r.metrics['std_' + ('left' if side == 0 else 'right')]:.2f} N)")
+    for side, ax in enumerate(axes):
+        ax.axhline(scenario.force_reference, color="k", lw=0.6, ls="--")
+        ax.set_ylabel(f"force {'left' if side == 0 else 'right'} (N)")
+        ax.legend(fontsize=7, loc="upper right")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle(f"{scenario.title}  [{scenario.source}]  ({next(iter(results_by_mode.values())).plant})", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_comparison(rows, path: Path):
+    """STD per scenario and mode, ours beside the thesis's (like Fig. 5.20)."""
+    plt = _pyplot()
+    names = sorted({r["scenario"] for r in rows})
+    fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(names)), 4.5))
+    width = 0.13
+    x = np.arange(len(names))
+    colors = {"ftic": "tab:red", "ftic+dob": "tab:blue", "ftic+dob+smc": "tab:green"}
+    for k, mode in enumerate(MODES):
+        ours = [next((r["std"] for r in rows if r["scenario"] == n and r["mode"] == mode), np.nan) for n in names]
+        theirs = [next((r["thesis_std"] for r in rows if r["scenario"] == n and r["mode"] == mode), np.nan) for n in names]
+        ax.bar(x + (2 * k - 2.5) * width, ours, width, color=colors[mode], label=f"{mode} ours")
+        ax.bar(x + (2 * k - 1.5) * width, theirs, width, color=colors[mode], alpha=0.35, hatch="//", label=f"{mode} thesis")
+    ax.set_xticks(x)
+    ax.set_xticklabels(names, rotation=35, ha="right", fontsize=7)
+    ax.set_ylabel("force STD (N)")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(alpha=0.3, axis="y")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,75 @@
+"""The thesis's scenarios (Ch. 5) as packaged YAML, and ``run_scenario``.
+
+``list_scenarios()`` names them, ``load_scenario(name_or_path)`` reads one, ``run_scenario``
+closes the loop (station + controller + disturbance) and returns a ``Result`` with the time
+series and the metrics of ``analysis.metrics`` over the window from the disturbance's start to
+the end of the run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Literal, Optional
+
+from ..config import ConfigError, load_dataclass
+from ..disturbances import Disturbance, DisturbanceComponent
+from .run import Result, run_scenario
+
+SCENARIO_DIR = Path(__file__).resolve().parent
+
+
+@dataclasses.dataclass
+class Scenario:
+    name: str = ""
+    title: str = ""
+    source: str = ""
+    kind: Literal["simulation", "experiment"] = "simulation"
+    duration: float = 11.0
+    window: Optional[tuple[float, float]] = None
+    force_reference: float = 30.0
+    gains: str = "thesis-sim"
+    brush: str = "none"
+    brush_rpm: float = 0.0
+    wall: list[DisturbanceComponent] = dataclasses.field(default_factory=list)
+    thesis: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.duration > 0:
+            raise ConfigError(f"scenario {self.name}: duration must be positive")
+        if self.window is not None and not (0 <= self.window[0] < self.window[1] <= self.duration):
+            raise ConfigError(f"scenario {self.name}: window {self.window} must lie inside [0, {self.duration}]")
+
+    @property
+    def disturbance(self) -> Disturbance:
+        return Disturbance(components=list(self.wall), base_dir=str(SCENARIO_DIR))
+
+    @property
+    def metrics_window(self) -> tuple[float, float]:
+        if self.window is not None:
+            return tuple(self.window)
+        starts = [c.start for c in self.wall] or [0.0]
+        return (min(starts), self.duration)
+
+
+def list_scenarios() -> list[str]:
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+
+
+def load_scenario(name_or_path) -> Scenario:
+    if isinstance(name_or_path, Scenario):
+        return name_or_path
+    if str(name_or_path) in list_scenarios():
+        path = SCENARIO_DIR / f"{name_or_path}.yaml"
+    else:
+        path = Path(name_or_path)
+        if path.suffix not in (".yaml", ".yml") or not path.is_file():
+            raise ConfigError(f"unknown scenario {str(name_or_path)!r} (not a packaged name nor a YAML file); "
+                              f"known: {', '.join(list_scenarios())}")
+    scenario = load_dataclass(Scenario, path, f"scenario {path.stem}")
+    if not scenario.name:
+        scenario.name = path.stem
+    return scenario
+
+
+__all__ = ["Scenario", "Result", "list_scenarios", "load_scenario", "run_scenario"]

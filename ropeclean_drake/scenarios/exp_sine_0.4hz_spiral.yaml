@@ -1,0 +1,13 @@
+title: "bench: 0.4 Hz, 30 mm sine, spiral brush"
+source: "Fig. 5.17(b), Table 5.10"
+kind: experiment
+duration: 11.0
+gains: thesis-tuned
+brush: spiral
+brush_rpm: 100.0
+wall:
+  - {kind: sine, amplitude: 0.030, frequency: 0.4, start: 1.0}
+thesis:
+  ftic: {max_min: 17.8, std: 4.34}
+  ftic+dob: {max_min: 9.8, std: 2.01}
+  ftic+dob+smc: {max_min: 7.8, std: 1.77}

@@ -1,0 +1,106 @@
+"""Closing the loop on a scenario: station + controller + disturbance, logged at the control rate."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+
+@dataclasses.dataclass
+class Result:
+    scenario: str
+    mode: str
+    plant: str
+    t: np.ndarray
+    force: np.ndarray            # (N, 2) true contact force, N
+    force_measured: np.ndarray   # (N, 2) load cells
+    command: np.ndarray          # (N, 2) nut commands, m
+    status: np.ndarray           # (N,) controller status | station status
+    metrics: dict
+    extras: dict = dataclasses.field(default_factory=dict)
+    wall_time: float = 0.0
+
+
+def closed_loop(builder, station, controller, scenario, station_config):
+    """Wire station, controller and the scenario's sources into ``builder``."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from ..brush import rpm_to_rad_s
+    from ..disturbances import add_disturbance_source
+
+    for name in ("load_cell.force_measured", "ball_screw.position_measured"):
+        builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
+    builder.Connect(controller.GetOutputPort("ball_screw.position_command"),
+                    station.GetInputPort("ball_screw.position_command"))
+    ref = builder.AddNamedSystem("force_reference", ConstantVectorSource(np.full(2, scenario.force_reference)))
+    builder.Connect(ref.get_output_port(), controller.GetInputPort("force_reference"))
+    wall = add_disturbance_source(builder, scenario.disturbance, scenario.duration, station_config.control_period)
+    builder.Connect(wall, station.GetInputPort("sim.wall_offset"))
+    brush = builder.AddNamedSystem("brush_speed", ConstantVectorSource([rpm_to_rad_s(scenario.brush_rpm)]))
+    builder.Connect(brush.get_output_port(), station.GetInputPort("brush.speed_command"))
+
+
+def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
+                 controller_overrides: dict | None = None, station_overrides: dict | None = None,
+                 meshcat=None) -> "Result":
+    """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import LogVectorOutput
+
+    from ..analysis.metrics import force_metrics
+    from ..brush import BrushConfig
+    from ..config import load_dataclass
+    from ..control import ControllerConfig, make_controller
+    from ..station import StationConfig, make_station
+    from . import load_scenario
+
+    scenario = load_scenario(scenario)
+    station_config = load_dataclass(StationConfig, {"kind": plant, **(station_overrides or {})}, "station")
+    station_config.brush = BrushConfig(preset=scenario.brush)
+    station_config.initial_force = scenario.force_reference
+    controller_config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
+                                                           **(controller_overrides or {})}, "controller")
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem("station", make_station(station_config))
+    controller = builder.AddNamedSystem("controller", make_controller(controller_config))
+    closed_loop(builder, station, controller, scenario, station_config)
+    dt = station_config.control_period
+    logs = {
+        "force": LogVectorOutput(station.GetOutputPort("sim.true_contact_force"), builder, dt),
+        "force_measured": LogVectorOutput(station.GetOutputPort("load_cell.force_measured"), builder, dt),
+        "command": LogVectorOutput(controller.GetOutputPort("ball_screw.position_command"), builder, dt),
+        "controller_status": LogVectorOutput(controller.GetOutputPort("controller.status"), builder, dt),
+        "station_status": LogVectorOutput(station.GetOutputPort("station.status"), builder, dt),
+        "x_dc": LogVectorOutput(controller.GetOutputPort("impedance.x_dc"), builder, 0.01),
+        "stiffness": LogVectorOutput(controller.GetOutputPort("impedance.stiffness"), builder, 0.01),
+    }
+    if "dob" in mode:
+        logs["dob_estimate"] = LogVectorOutput(controller.GetOutputPort("dob.estimate"), builder, 0.01)
+    if "smc" in mode:
+        logs["smc_reaching"] = LogVectorOutput(controller.GetOutputPort("smc.reaching_stats"), builder, 0.1)
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+        AddDefaultVisualization(builder, meshcat)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    if meshcat is not None:
+        simulator.set_target_realtime_rate(1.0)
+    start = time.perf_counter()
+    simulator.AdvanceTo(scenario.duration)
+    wall_time = time.perf_counter() - start
+    ctx = simulator.get_context()
+    data = {name: log.FindLog(ctx) for name, log in logs.items()}
+    t = data["force"].sample_times()
+    force = data["force"].data().T
+    metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
+    extras = {name: (d.sample_times(), d.data().T) for name, d in data.items()
+              if name in ("x_dc", "stiffness", "dob_estimate", "smc_reaching")}
+    if "smc_reaching" in extras:
+        outside, failed = extras["smc_reaching"][1][-1]
+        metrics["smc_reaching_held"] = float(1.0 - failed / outside) if outside else 1.0
+    status = data["controller_status"].data()[0].astype(int) | data["station_status"].data()[0].astype(int)
+    return Result(scenario.name, mode, plant, t, force, data["force_measured"].data().T,
+                  data["command"].data().T, status, metrics, extras, wall_time)
