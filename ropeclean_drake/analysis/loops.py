@@ -5,13 +5,17 @@ All in SI (N, m, s) unless a name says otherwise; python-control objects.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import math
 
 import control
 import numpy as np
 
 from .. import thesis
-from ..control.gains import ImpedanceGains
+
+if TYPE_CHECKING:   # gains are duck-typed: anything with M, B, k0, kp, kd, ki, eta
+    from ..control.gains import ImpedanceGains
 
 Q_COEFFICIENTS = {
     # 1 + a1 x + a2 x^2 + a3 x^3 + a4 x^4 with x = tau s (Eq. 4.25)
@@ -62,13 +66,7 @@ def characteristic_polynomial(gains: ImpedanceGains, ke: float) -> np.ndarray:
                      ke * (1 + g.eta) * g.ki])
 
 
-def routh_array(poly) -> np.ndarray:
-    """The Routh array of a real polynomial (highest power first).
-
-    Special cases: a zero first-column entry in an otherwise non-zero row is replaced by a small
-    epsilon (the limit argument); a row of zeros is replaced by the derivative of the auxiliary
-    polynomial formed from the row above.
-    """
+def _routh(poly):
     p = np.trim_zeros(np.asarray(poly, dtype=float), "f")
     if p.size == 0:
         raise ValueError("empty polynomial")
@@ -78,37 +76,46 @@ def routh_array(poly) -> np.ndarray:
     cols = (n + 2) // 2
     table = np.zeros((n + 1, cols))
     table[0, :len(p[0::2])] = p[0::2]
-    table[1, :len(p[1::2])] = p[1::2]
+    if n >= 1:
+        table[1, :len(p[1::2])] = p[1::2]
     eps = 1e-9 * max(np.abs(p).max(), 1.0)
+    special = []
     for i in range(2, n + 1):
-        if np.allclose(table[i - 1], 0.0):
+        if np.all(table[i - 1] == 0.0):
             order = n - (i - 2)
             powers = order - 2 * np.arange(cols)
             table[i - 1] = np.where(powers > 0, table[i - 2] * powers, 0.0)
+            special.append(f"zero row s^{n - i + 1}: auxiliary polynomial of row s^{n - i + 2}")
         if table[i - 1, 0] == 0.0:
             table[i - 1, 0] = eps
+            special.append(f"zero pivot in row s^{n - i + 1}: replaced by epsilon")
         for j in range(cols - 1):
             table[i, j] = (table[i - 1, 0] * table[i - 2, j + 1] - table[i - 2, 0] * table[i - 1, j + 1]) / table[i - 1, 0]
-    if n >= 1 and np.allclose(table[n], 0.0):
-        table[n, 0] = eps
-    return table
+    return p, table, special
+
+
+def routh_array(poly) -> np.ndarray:
+    """The Routh array of a real polynomial (highest power first).
+
+    Special cases: a zero first-column entry in an otherwise non-zero row is replaced by a small
+    epsilon (the limit argument); a row of zeros is replaced by the derivative of the auxiliary
+    polynomial formed from the row above.
+    """
+    return _routh(poly)[1]
 
 
 def routh_hurwitz(poly) -> dict:
-    """Routh-Hurwitz verdict: {'stable', 'sign_changes', 'array', 'marginal'}.
+    """Routh-Hurwitz verdict: {'stable', 'sign_changes', 'array', 'marginal', 'special'}.
 
-    ``stable`` is True when every first-column entry has the sign of the leading coefficient;
-    ``sign_changes`` counts right-half-plane roots; ``marginal`` flags a zero row or zero pivot
-    (roots on or symmetric about the imaginary axis)."""
-    p = np.trim_zeros(np.asarray(poly, dtype=float), "f")
-    table = routh_array(p)
-    first = table[:, 0]
-    signs = np.sign(first)
+    ``sign_changes`` in the first column counts right-half-plane roots; ``marginal`` is set when a
+    zero row (roots symmetric about the origin, e.g. on the imaginary axis) or a zero pivot
+    occurred, or the constant term is zero (a root at 0); ``stable`` needs neither."""
+    p, table, special = _routh(poly)
+    signs = np.sign(table[:, 0])
     changes = int(np.sum(signs[1:] != signs[:-1]))
-    tiny = 1e-6 * max(np.abs(p).max(), 1.0)
-    marginal = bool(np.any(np.abs(first) < tiny)) or p[-1] == 0
+    marginal = bool(special) or p[-1] == 0
     return {"stable": changes == 0 and not marginal, "sign_changes": changes, "array": table,
-            "marginal": marginal}
+            "marginal": marginal, "special": special}
 
 
 def thesis_sufficient_condition(gains: ImpedanceGains, ke: float) -> bool:
