@@ -102,3 +102,74 @@ def plot_comparison(rows, path: Path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_root_loci(gains, ke: float, path: Path, loop: str = "plant"):
+    """Root locus of the FTIC loop over ki, kd, kp and eta (like Fig. 4.4)."""
+    from .analysis import rootlocus
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(9, 7))
+    for ax, name in zip(axes.ravel(), rootlocus.GAIN_NAMES):
+        base = getattr(gains, name)
+        values = np.logspace(np.log10(max(base, 1e-3)) - 2, np.log10(max(base, 1e-3)) + 2.5, 150)
+        poles = rootlocus.locus(gains, name, values, ke, loop)
+        for k in range(poles.shape[1]):
+            sc = ax.scatter(poles[:, k].real, poles[:, k].imag, c=np.log10(values), s=4, cmap="viridis")
+        now = rootlocus.poles(gains, ke, loop)
+        ax.plot(now.real, now.imag, "rx", ms=8, label=f"{name} = {base:g}")
+        thr = rootlocus.stability_threshold(gains, name, ke, loop)
+        ax.axvline(0, color="k", lw=0.6)
+        ax.set_title(f"{name} (unstable above {thr:.4g})" if np.isfinite(thr) else f"{name} (stable for all)", fontsize=9)
+        ax.set_xlim(-60, 10)
+        ax.set_ylim(-40, 40)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        fig.colorbar(sc, ax=ax, label=f"log10 {name}")
+    fig.suptitle(f"FTIC root loci, loop with {'Pn' if loop == 'plant' else 'ideal position control'}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_bode(gains, cutoffs, path: Path):
+    """Bode of L = Pn C' and of the closed loops F/F_ref with and without the DOB."""
+    from .analysis import loops
+    plt = _pyplot()
+    w = np.logspace(-2, 3, 600)
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    curves = [("L = Pn C'", loops.open_loop(gains)), ("F/F_ref, FTIC", loops.closed_loop_from_reference(gains))]
+    curves += [(f"F/F_ref, DOB {fc:g} Hz", loops.closed_loop_from_reference(gains, fc)) for fc in cutoffs[:2]]
+    for label, tf in curves:
+        h = tf(1j * w)
+        am.semilogx(w, 20 * np.log10(np.abs(h)), label=label)
+        ap.semilogx(w, np.degrees(np.unwrap(np.angle(h))))
+    am.set_ylabel("magnitude (dB)")
+    ap.set_ylabel("phase (deg)")
+    ap.set_xlabel("frequency (rad/s)")
+    am.legend(fontsize=7)
+    for ax in (am, ap):
+        ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_robust(gains, cutoffs, path: Path, kind: str = "butterworth"):
+    """|W2 Q| and |W2 T'| against frequency per cut-off, with the small-gain bound 1 (Fig. 4.18, 4.21)."""
+    from .analysis import loops
+    plt = _pyplot()
+    w = np.logspace(-4, 3, 800)
+    W2 = loops.uncertainty_weight()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for fc in cutoffs:
+        axes[0].loglog(w, np.abs((W2 * loops.q_filter(fc, kind))(1j * w)), label=f"fc = {fc:g} Hz")
+        axes[1].loglog(w, np.abs((W2 * loops.complementary_with_dob(gains, fc, kind))(1j * w)), label=f"fc = {fc:g} Hz")
+    for ax, title in zip(axes, ("|W2 Q| (Eq. 4.35)", "|W2 T'| (Eq. 4.46)")):
+        ax.axhline(1.0, color="k", lw=0.8, ls="--")
+        ax.set_title(f"{title}, {kind}", fontsize=9)
+        ax.set_xlabel("frequency (rad/s)")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -24,6 +24,28 @@ Q_COEFFICIENTS = {
 }
 
 
+def validate_transfer_function(tf, name: str = "transfer function", strictly_proper: bool = False):
+    """Raise ``ValueError`` for an empty, non-SISO, non-finite or non-proper transfer function."""
+    if not isinstance(tf, control.TransferFunction):
+        try:
+            tf = control.tf(tf)
+        except Exception as err:  # noqa: BLE001 - python-control raises several types
+            raise ValueError(f"{name}: not a transfer function ({err})") from err
+    if tf.ninputs != 1 or tf.noutputs != 1:
+        raise ValueError(f"{name}: expected a SISO transfer function, got {tf.noutputs}x{tf.ninputs}")
+    num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], float)), "f")
+    if den.size == 0 or not np.any(den):
+        raise ValueError(f"{name}: empty or zero denominator")
+    if not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+        raise ValueError(f"{name}: non-finite coefficients")
+    if num.size > den.size or (strictly_proper and num.size == den.size and np.any(num)):
+        raise ValueError(f"{name}: not {'strictly ' if strictly_proper else ''}proper "
+                         f"(numerator degree {num.size - 1} > denominator degree {den.size - 1})"
+                         if num.size > den.size else f"{name}: not strictly proper")
+    return tf
+
+
 def nominal_plant() -> control.TransferFunction:
     """Pn(s) of Eq. (4.23), command position (m) -> force (N)."""
     return control.tf([thesis.PN_B1 * 1000, thesis.PN_B0 * 1000], [1.0, thesis.PN_A1, thesis.PN_A0])
@@ -133,3 +155,138 @@ def check_gains(gains: ImpedanceGains, ke: float) -> dict:
     verdict = routh_hurwitz(poly)
     return {"stable": verdict["stable"], "polynomial": poly, "roots": np.roots(poly),
             "routh": verdict, "thesis_condition": thesis_sufficient_condition(gains, ke)}
+
+
+# --- Loops with the identified plant (Sec. 4.2.1.4-4.2.1.5) -------------------------------------
+#
+# Sign convention: C(s) of Eq. (4.39) gives x_t in the thesis's coordinate (away from the wall);
+# the plant Pn takes a position toward the wall. The physically consistent loop therefore uses
+# C'(s) = -C(s) (position correction toward the wall per N of force error), L = Pn C'. The
+# thesis's (4.43)-(4.46) write Pn C with C of its own sign; with the printed negative C that
+# would be positive feedback, so every formula below uses C'.
+
+
+def open_loop(gains: "ImpedanceGains", plant=None) -> control.TransferFunction:
+    """L(s) = Pn(s) C'(s): force error -> force, through FTIC and the plant."""
+    plant = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
+    return plant * (-impedance_controller(gains))
+
+
+def error_from_wall(gains: "ImpedanceGains", ke: float) -> control.TransferFunction:
+    """E_f / X_e of Eq. (4.14) under ideal position control: -ke s (M s^2 + B s + k0) / Lambda(s)."""
+    g = gains
+    return control.tf(-ke * np.array([g.M, g.B, g.k0, 0.0]), characteristic_polynomial(gains, ke))
+
+
+def error_from_reference(gains: "ImpedanceGains", ke: float) -> control.TransferFunction:
+    """E_f / F_ref of Eq. (4.14): s (M s^2 + B s + k0) / Lambda(s)."""
+    g = gains
+    return control.tf([g.M, g.B, g.k0, 0.0], characteristic_polynomial(gains, ke))
+
+
+def final_values(gains: "ImpedanceGains", ke: float) -> dict:
+    """Final-value theorem of Eq. (4.16): lim_{t->inf} E_f for unit steps of wall and reference.
+
+    For a unit step input 1/s, lim s E(s) = G(0); both are 0 because the numerators carry s."""
+    return {"wall_step": float(np.real(control.dcgain(error_from_wall(gains, ke)))),
+            "reference_step": float(np.real(control.dcgain(error_from_reference(gains, ke))))}
+
+
+def dob_estimation_error(fc: float, kind: str = "butterworth") -> control.TransferFunction:
+    """E_d / D_l = Q - 1, Eq. (4.51)."""
+    return q_filter(fc, kind) - 1
+
+
+def complementary_with_dob(gains: "ImpedanceGains", fc: float, kind: str = "butterworth") -> control.TransferFunction:
+    """T'(s) = -(Pn C' + Q)/(Pn C' + 1), Eq. (4.45): what the uncertainty sees around the whole loop."""
+    L = open_loop(gains)
+    Q = q_filter(fc, kind)
+    return control.minreal(-(L + Q) / (L + 1), verbose=False)
+
+
+def closed_loop_from_reference(gains: "ImpedanceGains", fc: float | None = None, kind: str = "butterworth",
+                               plant=None) -> control.TransferFunction:
+    """F / F_ref with FTIC (and a DOB of cut-off ``fc`` when given), P = Pn unless ``plant``.
+
+    With the DOB, u_t = u - Q (P_n^-1 F - u_t) and F = P u_t: the loop from u to F is
+    P / (1 - Q + Q P Pn^-1), which is P when P = Pn."""
+    P = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
+    Cp = -impedance_controller(gains)
+    if fc is not None:
+        Q = q_filter(fc, kind)
+        P = control.minreal(P / (1 - Q + Q * P / nominal_plant()), verbose=False)
+    L = P * Cp
+    return control.minreal(L / (1 + L), verbose=False)
+
+
+def hinf_norm(tf: control.TransferFunction, w_min: float = 0.0, w_max: float = 1e4, n: int = 4000):
+    """(peak |G(jw)|, w at the peak) over [w_min, w_max] rad/s: a log grid refined by a bounded
+    scalar search; w_min = 0 takes in DC itself (the whole axis up to w_max)."""
+    tf = validate_transfer_function(tf)
+    if w_min <= 0:
+        dc = abs(complex(tf(0.0)))
+        peak, w_peak = hinf_norm(tf, 1e-6, w_max, n)
+        return (dc, 0.0) if dc >= peak else (peak, w_peak)
+    w = np.logspace(np.log10(w_min), np.log10(w_max), n)
+    mag = np.abs(tf(1j * w))
+    i = int(np.argmax(mag))
+    lo, hi = w[max(i - 1, 0)], w[min(i + 1, n - 1)]
+    from scipy.optimize import minimize_scalar
+    res = minimize_scalar(lambda x: -abs(tf(1j * x)), bounds=(lo, hi), method="bounded")
+    if -res.fun > mag[i]:
+        return float(-res.fun), float(res.x)
+    return float(mag[i]), float(w[i])
+
+
+def robust_stability(fc_values, gains: "ImpedanceGains" | None = None, kind: str = "butterworth",
+                     away_from_dc: float = 0.1) -> list[dict]:
+    """Small-gain tests of Eq. (4.35) and (4.46) against the Q-filter cut-off.
+
+    For each fc (Hz): ||W2 Q||_inf (DOB alone) and ||W2 T'||_inf (whole loop, needs ``gains``),
+    each over the whole axis and over w >= ``away_from_dc`` rad/s. With the printed W2 and Q,
+    W2(0) Q(0) = 1 exactly, so the whole-axis norm can never be < 1 strictly; the thesis's
+    1-2 Hz vs >= 3 Hz verdict is about the peak away from DC.
+    """
+    W2 = uncertainty_weight()
+    rows = []
+    for fc in fc_values:
+        Q = q_filter(fc, kind)
+        row = {"fc_hz": float(fc), "kind": kind}
+        for label, tf in (("WQ", W2 * Q),) + ((("WT", W2 * complementary_with_dob(gains, fc, kind)),) if gains else ()):
+            whole, w_whole = hinf_norm(tf)
+            away, w_away = hinf_norm(tf, w_min=away_from_dc)
+            row[f"{label}_whole"] = whole
+            row[f"{label}_away"] = away
+            row[f"{label}_peak_rad_s"] = w_away
+            row[f"{label}_stable"] = away < 1.0
+        rows.append(row)
+    return rows
+
+
+def largest_stable_cutoff(gains=None, kind: str = "butterworth", lo: float = 0.05, hi: float = 20.0,
+                          key: str = "WQ", away_from_dc: float = 0.1, tol: float = 1e-3) -> float:
+    """Largest fc (Hz) with the away-from-DC norm of ``key`` ('WQ' or 'WT') below 1, by bisection."""
+    def ok(fc):
+        return robust_stability([fc], gains, kind, away_from_dc)[0][f"{key}_stable"]
+    if not ok(lo):
+        return float("nan")
+    if ok(hi):
+        return float("inf")
+    while hi - lo > tol * lo:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return float(lo)
+
+
+def margins(gains: "ImpedanceGains", plant=None) -> dict:
+    """Gain margin (abs), phase margin (deg) and their crossover frequencies (rad/s) of L = Pn C'."""
+    gm, pm, wcg, wcp = control.margin(open_loop(gains, plant))
+    return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "w_gain_crossover": float(wcg),
+            "w_phase_crossover": float(wcp)}
+
+
+def closed_loop_poles(gains: "ImpedanceGains", plant=None) -> np.ndarray:
+    """Poles of the FTIC loop with the plant: roots of den(C') den(P) + num(C') num(P)."""
+    L = open_loop(gains, plant)
+    num, den = L.num[0][0], L.den[0][0]
+    return np.roots(np.polyadd(den, num))

@@ -58,6 +58,8 @@ class ControllerConfig:
             raise ConfigError(f"controller mode must be one of {list(MODES)}, got {self.mode!r}")
         if isinstance(self.gains, dict):
             self.gains = load_dataclass(ImpedanceGains, self.gains, "controller.gains")
+        elif isinstance(self.gains, str) and self.gains.endswith((".yaml", ".yml")):
+            self.gains = ImpedanceGains.from_file(self.gains)
         elif isinstance(self.gains, str) and self.gains not in PRESETS and not self.gains.endswith((".yaml", ".yml")):
             raise ConfigError(f"unknown gain preset {self.gains!r}; presets are {sorted(PRESETS)}")
         if not (0 < self.control_period <= 0.1 and self.force_ramp_rate > 0 and self.max_nut_speed > 0):

@@ -50,7 +50,39 @@ class ImpedanceGains:
         if isinstance(preset_or_file, str) and not preset_or_file.endswith((".yaml", ".yml")):
             raise ConfigError(f"unknown gain preset {preset_or_file!r}; presets are {sorted(PRESETS)} "
                               "or give a YAML file")
-        return load_dataclass(ImpedanceGains, preset_or_file, "gains")
+        return ImpedanceGains.from_file(preset_or_file)
+
+    @staticmethod
+    def from_file(path) -> "ImpedanceGains":
+        """A gain file must give every gain (SI, or the thesis's units with ``units: thesis``).
+
+        Thesis units use the thesis's names (M, B, K in N s^2/mm, N s/mm, N/mm)."""
+        import yaml
+        from pathlib import Path
+        file = Path(path)
+        if not file.is_file():
+            raise ConfigError(f"gains: no such file {str(file)!r}")
+        try:
+            data = yaml.safe_load(file.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise ConfigError(f"{file.name}: malformed YAML: {err}") from err
+        if not isinstance(data, dict):
+            raise ConfigError(f"{file.name}: expected a mapping of gains")
+        units = data.pop("units", "si")
+        names = ["M", "B", "K" if units == "thesis" else "k0", "kp", "kd", "ki", "eta"]
+        if units not in ("si", "thesis"):
+            raise ConfigError(f"{file.name}: units must be 'si' or 'thesis', got {units!r}")
+        missing = [n for n in names if n not in data]
+        if missing:
+            raise ConfigError(f"{file.name}: missing gain(s) {missing}; a gain file gives all of {names}")
+        if units == "thesis":
+            unknown = [k for k in data if k not in names]
+            if unknown:
+                raise ConfigError(f"{file.name}: unknown key(s) {unknown}; known keys are {names}")
+            values = load_dataclass(ImpedanceGains, {("k0" if k == "K" else k): v for k, v in data.items()}, file.name)
+            return ImpedanceGains.from_thesis_units(values.M, values.B, values.k0, values.kp, values.kd,
+                                                    values.ki, values.eta)
+        return load_dataclass(ImpedanceGains, data, file.name)
 
 
 PRESETS = {

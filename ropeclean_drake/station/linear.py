@@ -39,6 +39,33 @@ def side_plants(config):
     return out
 
 
+def servo_contact_model(config):
+    """Continuous (A, B) of both sides: state [dh, hdot, z] per side (z: the PID's integral,
+    relative to the holding value), inputs [dh_cmd (2), w (2), wdot (2)].
+
+    m hddot = kp (dh_cmd - dh) + ki z - kd hdot - ke (dh + w) - be (hdot + wdot),  zdot = dh_cmd - dh.
+    Force above F0: ke dh + be hdot + ke w + be wdot (rows of ``force_rows``)."""
+    m = config.linear.servo_mass
+    Ac = np.zeros((6, 6)); Bc = np.zeros((6, 6))
+    for i, (a1, a0, k_i, b_i) in enumerate(side_plants(config)):
+        kp, ki, kd = pid_for_loaded_servo(m, k_i, b_i, a1, a0)
+        r = 3 * i
+        Ac[r, r + 1] = 1.0
+        Ac[r + 1, r:r + 3] = [-(kp + k_i) / m, -(kd + b_i) / m, ki / m]
+        Ac[r + 2, r] = -1.0
+        Bc[r + 1, [i, 2 + i, 4 + i]] = [kp / m, -k_i / m, -b_i / m]
+        Bc[r + 2, i] = 1.0
+    return Ac, Bc
+
+
+def force_rows(config) -> np.ndarray:
+    """(2, 6) map from the servo states [dh, hdot, z] x 2 to the force above F0 (wall at rest)."""
+    C = np.zeros((2, 6))
+    for i, (_, _, k_i, b_i) in enumerate(side_plants(config)):
+        C[i, 3 * i:3 * i + 2] = [k_i, b_i]
+    return C
+
+
 def _plant_system(config, geom, exact: bool):
     """One discrete AffineSystem holding the whole linear station.
 
@@ -60,18 +87,7 @@ def _plant_system(config, geom, exact: bool):
     be = np.array([p[3] for p in sides])
     W = wall_map(geom)
 
-    # Continuous model per side: state [dh, hdot, z] (z: the PID's integral, relative to the
-    # holding value), inputs [dh_cmd, w, wdot]; the rows of F - F0 give the pad's load.
-    m = config.linear.servo_mass
-    Ac = np.zeros((6, 6)); Bc = np.zeros((6, 6))
-    for i, (a1, a0, k_i, b_i) in enumerate(sides):
-        kp, ki, kd = pid_for_loaded_servo(m, k_i, b_i, a1, a0)
-        r = 3 * i
-        Ac[r, r + 1] = 1.0
-        Ac[r + 1, r:r + 3] = [-(kp + k_i) / m, -(kd + b_i) / m, ki / m]
-        Ac[r + 2, r] = -1.0
-        Bc[r + 1, [i, 2 + i, 4 + i]] = [kp / m, -k_i / m, -b_i / m]
-        Bc[r + 2, i] = 1.0
+    Ac, Bc = servo_contact_model(config)
     Ad, Bd, *_ = scipy.signal.cont2discrete((Ac, Bc, np.eye(6), np.zeros((6, 6))), T, "zoh")
     cmd_map, cmd_offset = (np.eye(2), np.zeros(2)) if exact else (Jh, -Jh @ q0)
     # u = [c, wall_offset, brush] -> [dh_cmd, w, wdot]: wdot by backward difference on w_prev.
