@@ -26,8 +26,8 @@ from ..kinematics import Geometry
 from .dob import DobConfig, dob_filters
 from .gains import PRESETS, ImpedanceGains
 from .impedance import AdaptiveStiffness, ftic_system
-from .signals import ForceInput, PositionOutput
-from .smc import SlidingMode, SmcConfig
+from .signals import FORCE_STATE, POSITION_STATE, ForceInput, PositionOutput
+from .smc import SMC_STATE, SlidingMode, SmcConfig
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
 
@@ -74,6 +74,8 @@ class ControllerConfig:
 
 
 def _select(rows, total):
+    if isinstance(rows, slice):
+        rows = list(range(total))[rows]
     m = np.zeros((len(rows), total))
     for r, i in enumerate(rows):
         m[r, i] = 1.0
@@ -99,8 +101,11 @@ def make_controller(config: ControllerConfig | None = None):
     force_in = builder.AddNamedSystem("force_input", ForceInput(T, config.force_ramp_rate))
     builder.ExportInput(force_in.get_input_port(0), "force_reference")
     builder.ExportInput(force_in.get_input_port(1), "load_cell.force_measured")
-    error = builder.AddNamedSystem("force_error", _select([0, 1], 6))
+    n_force = FORCE_STATE["fault"].stop
+    error = builder.AddNamedSystem("force_error", _select(FORCE_STATE["error"], n_force))
     builder.Connect(force_in.get_output_port(0), error.get_input_port())
+    fault = builder.AddNamedSystem("force_fault", _select(FORCE_STATE["fault"], n_force))
+    builder.Connect(force_in.get_output_port(0), fault.get_input_port())
 
     ftic = builder.AddNamedSystem("ftic", ftic_system(gains, T))
     builder.Connect(error.get_output_port(), ftic.get_input_port())
@@ -111,18 +116,22 @@ def make_controller(config: ControllerConfig | None = None):
     if config.mode == "ftic+dob+smc":
         smc = builder.AddNamedSystem("smc", SlidingMode(config.smc, gains, T))
         builder.Connect(error.get_output_port(), smc.get_input_port(0))
+        smc_out = {}
+        for name in ("position", "sliding", "reaching_stats"):
+            smc_out[name] = builder.AddNamedSystem(f"smc_{name}", _select(SMC_STATE[name], 8))
+            builder.Connect(smc.get_output_port(0), smc_out[name].get_input_port())
         total = builder.AddNamedSystem("ftic_plus_smc", Adder(2, 2))
         builder.Connect(u, total.get_input_port(0))
-        builder.Connect(smc.GetOutputPort("position"), total.get_input_port(1))
+        builder.Connect(smc_out["position"].get_output_port(), total.get_input_port(1))
         u = total.get_output_port()
-        builder.ExportOutput(smc.GetOutputPort("sliding"), "smc.sliding")
-        builder.ExportOutput(smc.GetOutputPort("reaching_stats"), "smc.reaching_stats")
+        builder.ExportOutput(smc_out["sliding"].get_output_port(), "smc.sliding")
+        builder.ExportOutput(smc_out["reaching_stats"].get_output_port(), "smc.reaching_stats")
 
     if config.mode in ("ftic+dob", "ftic+dob+smc"):
         Q, Q_pn_inv = dob_filters(config.dob, T)
         Q = builder.AddNamedSystem("dob_Q", Q)
         Q_pn_inv = builder.AddNamedSystem("dob_Q_Pn_inv", Q_pn_inv)
-        f = builder.AddNamedSystem("force_change", _select([4, 5], 6))
+        f = builder.AddNamedSystem("force_change", _select(FORCE_STATE["force_change"], n_force))
         builder.Connect(force_in.get_output_port(0), f.get_input_port())
         builder.Connect(f.get_output_port(), Q_pn_inv.get_input_port())
         diff = builder.AddNamedSystem("dob_difference", Adder(2, 2))
@@ -143,19 +152,24 @@ def make_controller(config: ControllerConfig | None = None):
 
     output = builder.AddNamedSystem("position_output", PositionOutput(geom, T, config.max_nut_speed))
     builder.Connect(u, output.get_input_port(0))
-    if config.mode != "ftic":   # the DOB's Q sees the plant input actually applied (anti-windup)
-        builder.Connect(output.GetOutputPort("applied_correction"), Q.get_input_port())
-    builder.Connect(force_in.get_output_port(1), output.get_input_port(2))
+    builder.Connect(fault.get_output_port(), output.get_input_port(2))
     builder.ExportInput(output.get_input_port(1), "ball_screw.position_measured")
-    builder.ExportOutput(output.get_output_port(0), "ball_screw.position_command")
-    builder.ExportOutput(output.get_output_port(1), "controller.status")
+    n_pos = POSITION_STATE["status"].stop
+    picks = {}
+    for name in ("position_command", "status", "applied_correction"):
+        picks[name] = builder.AddNamedSystem(f"output_{name}", _select(POSITION_STATE[name], n_pos))
+        builder.Connect(output.get_output_port(0), picks[name].get_input_port())
+    if config.mode != "ftic":   # the DOB's Q sees the plant input actually applied (anti-windup)
+        builder.Connect(picks["applied_correction"].get_output_port(), Q.get_input_port())
+    builder.ExportOutput(picks["position_command"].get_output_port(), "ball_screw.position_command")
+    builder.ExportOutput(picks["status"].get_output_port(), "controller.status")
 
     # Logs: E_f, x_dc and K(t).
     builder.ExportOutput(error.get_output_port(), "impedance.force_error")
     x_dc = builder.AddNamedSystem("x_dc", _select([2, 3], 6))
     builder.Connect(ftic.get_output_port(), x_dc.get_input_port())
     builder.ExportOutput(x_dc.get_output_port(), "impedance.x_dc")
-    rate = builder.AddNamedSystem("force_error_rate", _select([2, 3], 6))
+    rate = builder.AddNamedSystem("force_error_rate", _select(FORCE_STATE["error_rate"], n_force))
     builder.Connect(force_in.get_output_port(0), rate.get_input_port())
     integral = builder.AddNamedSystem("int_error", _select([4, 5], 6))
     builder.Connect(ftic.get_output_port(), integral.get_input_port())

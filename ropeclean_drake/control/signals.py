@@ -24,38 +24,35 @@ from .. import kinematics
 from ..station.status import Status
 
 
+FORCE_STATE = {"reference": slice(0, 2), "force": slice(2, 4), "start": slice(4, 6), "error": slice(6, 8),
+               "error_rate": slice(8, 10), "force_change": slice(10, 12), "fault": slice(12, 13)}
+
+
 class ForceInput(LeafSystem):
+    """State (one vector, exported whole as ``state``; see FORCE_STATE for its rows)."""
+
     def __init__(self, period: float, ramp_rate: float):
         super().__init__()
         self._T = period
         self._rate = ramp_rate
-        self.DeclareVectorInputPort("force_reference", 2)
-        self.DeclareVectorInputPort("force_measured", 2)
-        self._ref = self.DeclareDiscreteState(2)
-        self._force = self.DeclareDiscreteState(2)
-        self._start = self.DeclareDiscreteState(2)
-        self._error = self.DeclareDiscreteState(6)     # [E (2), Edot (2), f (2)]
-        self._fault = self.DeclareDiscreteState(1)
+        self._reference = self.DeclareVectorInputPort("force_reference", 2)
+        self._measured = self.DeclareVectorInputPort("force_measured", 2)
+        self._state = self.DeclareDiscreteState(13)
         self.DeclareInitializationDiscreteUpdateEvent(self.Latch)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
-        self.DeclareStateOutputPort("errors", self._error)
-        self.DeclareStateOutputPort("fault", self._fault)
+        self.DeclareStateOutputPort("state", self._state)
 
     def Latch(self, context, state):
-        f = self.get_input_port(1).Eval(context).tolist()
-        f = [v if math.isfinite(v) else 0.0 for v in f]
-        for index, value in ((self._ref, f), (self._force, f), (self._start, f)):
-            state.get_mutable_vector(index).SetFromVector(value)
-        ref = self.get_input_port(0).Eval(context).tolist()
-        state.get_mutable_vector(self._error).SetFromVector([ref[0] - f[0], ref[1] - f[1], 0, 0, 0, 0])
+        f = [v if math.isfinite(v) else 0.0 for v in self._measured.Eval(context).tolist()]
+        ref = self._reference.Eval(context).tolist()
+        state.get_mutable_vector(self._state).SetFromVector(
+            f + f + f + [ref[0] - f[0], ref[1] - f[1]] + [0.0] * 4 + [0.0])
 
     def Update(self, context, state):
-        target = self.get_input_port(0).Eval(context).tolist()
-        raw = self.get_input_port(1).Eval(context).tolist()
-        last = context.get_discrete_state(self._force).get_value().tolist()
-        ref = context.get_discrete_state(self._ref).get_value().tolist()
-        start = context.get_discrete_state(self._start).get_value().tolist()
-        old = context.get_discrete_state(self._error).get_value().tolist()
+        target = self._reference.Eval(context).tolist()
+        raw = self._measured.Eval(context).tolist()
+        x = context.get_discrete_state(self._state).get_value().tolist()
+        ref, last, start, old = x[0:2], x[2:4], x[4:6], x[6:8]
         fault = 0.0
         force = []
         for v, prev in zip(raw, last):
@@ -66,60 +63,64 @@ class ForceInput(LeafSystem):
                 fault = float(Status.NONFINITE)
         step = self._rate * self._T
         ref = [r + max(-step, min(step, t - r)) if math.isfinite(t) else r for r, t in zip(ref, target)]
-        error = [r - f for r, f in zip(ref, force)]
-        rate = [(e - eo) / self._T for e, eo in zip(error, old[:2])]
-        state.get_mutable_vector(self._ref).SetFromVector(ref)
-        state.get_mutable_vector(self._force).SetFromVector(force)
-        state.get_mutable_vector(self._error).SetFromVector(error + rate + [f - s for f, s in zip(force, start)])
-        state.get_mutable_vector(self._fault).SetFromVector([fault])
+        error = [ref[0] - force[0], ref[1] - force[1]]
+        rate = [(error[0] - old[0]) / self._T, (error[1] - old[1]) / self._T]
+        change = [force[0] - start[0], force[1] - start[1]]
+        state.get_mutable_vector(self._state).SetFromVector(ref + force + start + error + rate + change + [fault])
+
+
+POSITION_STATE = {"h0": slice(0, 2), "position_command": slice(2, 4), "applied_correction": slice(4, 6),
+                  "status": slice(6, 7)}
 
 
 class PositionOutput(LeafSystem):
+    """State (one vector, exported whole as ``state``; see POSITION_STATE for its rows)."""
+
     def __init__(self, geom, period: float, max_nut_speed: float):
         super().__init__()
         self._geom = geom
         self._step = max_nut_speed * period
-        self.DeclareVectorInputPort("correction", 2)
-        self.DeclareVectorInputPort("position_measured", 2)
-        self.DeclareVectorInputPort("fault", 1)
-        self._h0 = self.DeclareDiscreteState(2)
-        self._cmd = self.DeclareDiscreteState(2)
-        self._applied = self.DeclareDiscreteState(2)
-        self._status = self.DeclareDiscreteState(1)
+        self._correction = self.DeclareVectorInputPort("correction", 2)
+        self._measured = self.DeclareVectorInputPort("position_measured", 2)
+        self._fault = self.DeclareVectorInputPort("fault", 1)
+        self._state = self.DeclareDiscreteState(7)
         self.DeclareInitializationDiscreteUpdateEvent(self.Latch)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
-        self.DeclareStateOutputPort("position_command", self._cmd)
-        self.DeclareStateOutputPort("status", self._status)
-        self.DeclareStateOutputPort("applied_correction", self._applied)
+        self.DeclareStateOutputPort("state", self._state)
 
     def Latch(self, context, state):
-        q = self.get_input_port(1).Eval(context)
+        q = self._measured.Eval(context)
         if not np.all(np.isfinite(q)):
             raise RuntimeError(f"controller started with non-finite nut positions {q}")
-        state.get_mutable_vector(self._h0).SetFromVector(kinematics.ends_from_nuts(self._geom, *q))
-        state.get_mutable_vector(self._cmd).SetFromVector(q)
+        h0 = list(kinematics.ends_from_nuts(self._geom, *q))
+        state.get_mutable_vector(self._state).SetFromVector(h0 + q.tolist() + [0.0, 0.0, 0.0])
 
     def Update(self, context, state):
         g = self._geom
-        last = context.get_discrete_state(self._cmd).get_value().tolist()
-        status = int(self.get_input_port(2).Eval(context)[0])
-        dh = self.get_input_port(0).Eval(context).tolist()
-        if status or not all(math.isfinite(v) for v in dh):
-            status |= Status.NONFINITE if not all(math.isfinite(v) for v in dh) else 0
-            state.get_mutable_vector(self._status).SetFromVector([float(status)])
+        x = context.get_discrete_state(self._state).get_value().tolist()
+        h0, last, applied = x[0:2], x[2:4], x[4:6]
+        status = int(self._fault.Eval(context)[0])
+        dh = self._correction.Eval(context).tolist()
+        finite = all(math.isfinite(v) for v in dh)
+        if status or not finite:
+            status |= 0 if finite else Status.NONFINITE
+            state.get_mutable_vector(self._state).SetFromVector(h0 + last + applied + [float(status)])
             return  # hold the last safe command
-        h0 = context.get_discrete_state(self._h0).get_value()
-        x1, x2 = kinematics.pose_from_ends(g, h0[0] + dh[0], h0[1] + dh[1]) \
-            if abs(h0[0] + dh[0] - h0[1] - dh[1]) < 2 * g.d else (0.5 * (h0[0] + h0[1]), 0.0)
+        h1, h2 = h0[0] + dh[0], h0[1] + dh[1]
+        x1, x2 = kinematics.pose_from_ends(g, h1, h2) if abs(h1 - h2) < 2 * g.d else (0.5 * (h1 + h2), 0.0)
         x1c = min(max(x1, g.x1_min), g.x1_max)
         x2c = min(max(x2, -g.x2_max), g.x2_max)
-        if (x1c, x2c) != (x1, x2):
+        limited = (x1c, x2c) != (x1, x2)
+        if limited:
             status |= Status.LIMIT
-        q = kinematics.inverse(g, x1c, x2c, check=False)
-        q = [p + max(-self._step, min(self._step, v - p)) for v, p in zip(q, last)]
-        state.get_mutable_vector(self._cmd).SetFromVector(q)
-        if q != [float(v) for v in kinematics.inverse(g, x1c, x2c, check=False)] or status & Status.LIMIT:
-            h = kinematics.ends_from_nuts(g, *q)
-            dh = [h[0] - h0[0], h[1] - h0[1]]
-        state.get_mutable_vector(self._applied).SetFromVector(dh)
-        state.get_mutable_vector(self._status).SetFromVector([float(status)])
+        q_target = kinematics.inverse(g, x1c, x2c, check=False)
+        q = []
+        for v, p in zip(q_target, last):
+            if abs(v - p) > self._step:
+                v = p + math.copysign(self._step, v - p)
+                limited = True
+            q.append(v)
+        if limited:   # the DOB sees what was applied, not what was asked (anti-windup)
+            hq = kinematics.ends_from_nuts(g, *q)
+            dh = [hq[0] - h0[0], hq[1] - h0[1]]
+        state.get_mutable_vector(self._state).SetFromVector(h0 + q + dh + [float(status)])

@@ -40,6 +40,9 @@ class SmcConfig:
             raise ConfigError(f"smc: need c > 0, lam >= 0, switching_gain >= 0, boundary_layer >= 0: {self}")
 
 
+SMC_STATE = {"sum": slice(0, 2), "sliding": slice(2, 4), "position": slice(4, 6), "reaching_stats": slice(6, 8)}
+
+
 class SlidingMode(LeafSystem):
     """Both sides' SMC correction dh_smc (2, m) from the force error E (2, N).
 
@@ -55,15 +58,11 @@ class SlidingMode(LeafSystem):
         self._phi = config.boundary_layer
         kbar = gains.M / period ** 2 + gains.B / period + gains.k0
         self._g = (gains.eta + 1) * (1 - self._K2) / (config.c * kbar)
-        self.DeclareVectorInputPort("force_error", 2)
-        self._sum = self.DeclareDiscreteState(2)
-        self._s = self.DeclareDiscreteState(2)
-        self._u = self.DeclareDiscreteState(2)
-        self._stats = self.DeclareDiscreteState(2)   # [steps outside the layer, failures of 4.64]
+        self._error = self.DeclareVectorInputPort("force_error", 2)
+        # One state vector: [S (2), s (2), dh (2), steps outside the layer, failures of (4.64)]
+        self._state = self.DeclareDiscreteState(8)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
-        self.DeclareStateOutputPort("position", self._u)
-        self.DeclareStateOutputPort("sliding", self._s)
-        self.DeclareStateOutputPort("reaching_stats", self._stats)
+        self.DeclareStateOutputPort("state", self._state)
 
     def _switch(self, s: float) -> float:
         if self._phi > 0:
@@ -71,10 +70,9 @@ class SlidingMode(LeafSystem):
         return math.copysign(1.0, s) if s != 0 else 0.0
 
     def Update(self, context, discrete_state):
-        e = self.get_input_port(0).Eval(context).tolist()
-        S = context.get_discrete_state(self._sum).get_value().tolist()
-        s_prev = context.get_discrete_state(self._s).get_value().tolist()
-        outside, failed = context.get_discrete_state(self._stats).get_value().tolist()
+        e = self._error.Eval(context).tolist()
+        x = context.get_discrete_state(self._state).get_value().tolist()
+        S, s_prev, (outside, failed) = x[0:2], x[2:4], x[6:8]
         s_new, u = [0.0, 0.0], [0.0, 0.0]
         for i in range(2):
             if not math.isfinite(e[i]):
@@ -84,7 +82,5 @@ class SlidingMode(LeafSystem):
             if abs(s_prev[i]) > self._phi:
                 outside += 1
                 failed += abs(s_new[i]) > abs(s_prev[i])
-        discrete_state.get_mutable_vector(self._sum).SetFromVector([S[0] + e[0], S[1] + e[1]])
-        discrete_state.get_mutable_vector(self._s).SetFromVector(s_new)
-        discrete_state.get_mutable_vector(self._u).SetFromVector(u)
-        discrete_state.get_mutable_vector(self._stats).SetFromVector([outside, failed])
+        discrete_state.get_mutable_vector(self._state).SetFromVector(
+            [S[0] + e[0], S[1] + e[1]] + s_new + u + [outside, failed])

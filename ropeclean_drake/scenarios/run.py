@@ -93,8 +93,10 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     wall_time = time.perf_counter() - start
     ctx = simulator.get_context()
     data = {name: log.FindLog(ctx) for name, log in logs.items()}
-    t = data["force"].sample_times()
-    force = data["force"].data().T
+    # The plant's sampled contact-force output has no value before its first step: drop t = 0.
+    first = 1 if plant == "multibody" else 0
+    t = data["force"].sample_times()[first:]
+    force = data["force"].data().T[first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
     extras = {name: (d.sample_times(), d.data().T) for name, d in data.items()
               if name in ("x_dc", "stiffness", "dob_estimate", "smc_reaching")}
@@ -102,5 +104,5 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
         outside, failed = extras["smc_reaching"][1][-1]
         metrics["smc_reaching_held"] = float(1.0 - failed / outside) if outside else 1.0
     status = data["controller_status"].data()[0].astype(int) | data["station_status"].data()[0].astype(int)
-    return Result(scenario.name, mode, plant, t, force, data["force_measured"].data().T,
-                  data["command"].data().T, status, metrics, extras, wall_time)
+    return Result(scenario.name, mode, plant, t, force, data["force_measured"].data().T[first:],
+                  data["command"].data().T[first:], status[first:], metrics, extras, wall_time)
