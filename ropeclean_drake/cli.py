@@ -26,7 +26,7 @@ def cmd_compare(args) -> int:
     from . import report
     from .scenarios import list_scenarios, load_scenario
 
-    names = args.scenarios or list_scenarios()
+    names = args.scenarios or [n for n in list_scenarios() if load_scenario(n).thesis]
     scenarios = {n: load_scenario(n) for n in names}
     jobs = [(n, m, args.plant) for n in names for m in args.modes
             if m in scenarios[n].thesis or not args.thesis_modes_only]
@@ -92,17 +92,107 @@ def cmd_scenarios(args) -> int:
 def cmd_sysid(args) -> int:
     import numpy as np
 
+    from . import report
     from .analysis import sysid
     from .station import StationConfig
-    config = StationConfig(kind=args.station)
-    fr = sysid.frequency_response_experiment(config, args.freqs, amplitude=args.amplitude)
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fixed = sysid.THESIS_FAMILY if args.thesis_family else None
+    if args.station in ("multibody", "linear"):
+        config = StationConfig(kind=args.station)
+        fr = sysid.frequency_response_experiment(config, args.freqs, amplitude=args.amplitude)
+        delay = 2.5 * config.control_period if args.delay is None else args.delay
+        source = f"{args.station} station, {args.amplitude * 1000:g} mm"
+    else:
+        t, cmd, force = sysid.load_bench_log(args.station)
+        fr = sysid.response_from_log(t, cmd, force, args.freqs if args.freqs_given else None)
+        delay = args.delay or 0.0
+        source = f"log {args.station}"
     pn = sysid.thesis_nominal_plant()
-    print(f"{'f (Hz)':>8s} {'|P| (N/mm)':>11s} {'phase':>8s} {'|P/Pn|':>8s}")
+    print(f"frequency response of {source} (pipeline delay taken out in the fit: {delay * 1000:g} ms)")
+    print(f"{'f (Hz)':>8s} {'|P| (N/mm)':>11s} {'phase':>8s} {'|P/Pn|':>8s} {'dphase':>7s}")
     for f, h in zip(fr.freqs_hz, fr.response):
         r = h / pn.frequency_response(f)
-        print(f"{f:8.2f} {abs(h) / 1000:11.3f} {np.degrees(np.angle(h)):8.1f} {abs(r):8.3f}")
-    fit = sysid.fit_two_pole_one_zero(fr.freqs_hz, fr.response).in_thesis_units()
-    print("fit (N, mm): " + ", ".join(f"{k} = {v:.2f}" for k, v in fit.items()))
+        print(f"{f:8.2f} {abs(h) / 1000:11.3f} {np.degrees(np.angle(h)):8.1f} {abs(r):8.3f} {np.degrees(np.angle(r)):7.1f}")
+    fit = sysid.fit_two_pole_one_zero(fr.freqs_hz, fr.response, delay=delay, fixed=fixed)
+    print("fit (N, mm)" + (" in the thesis's family (a1, b0 fixed)" if fixed else "") + ": "
+          + ", ".join(f"{k} = {v:.2f}" for k, v in fit.in_thesis_units().items()))
+    for name, b in sysid.inside_thesis_band(fit).items():
+        print(f"  {name}: {100 * b['deviation']:+.1f} % from Pn, band +-{100 * b['half_width']:g} %: "
+              f"{'inside' if b['inside'] else 'OUTSIDE'}")
+    if args.spread and args.station in ("multibody", "linear"):
+        models = []
+        for x1 in (0.21, 0.275, 0.34):
+            cfg = StationConfig(kind=args.station, initial_pose=(x1, 0.0), servo_pose=(0.275, 0.0))
+            r = sysid.frequency_response_experiment(cfg, args.freqs, amplitude=args.amplitude)
+            models.append(sysid.fit_two_pole_one_zero(r.freqs_hz, r.response, delay=delay, fixed=fixed))
+        bands = sysid.coefficient_bands(models)
+        print("bands over the stroke (x1 = 0.21, 0.275, 0.34 m; drive gains of 0.275 m):")
+        for name, b in bands.items():
+            unit = 1000 if name in ("b1", "b0") else 1
+            print(f"  {name} = {b['nominal'] / unit:.2f} +- {100 * b['half_width']:.0f} %")
+        W2 = sysid.fit_uncertainty_weight(models, pn)
+        print(f"fitted uncertainty weight (4.26): W2(s) = {W2}".replace("\n", " "))
+    figure = out / "sysid.png"
+    report.plot_sysid(fr, fit, figure, source)
+    print(f"figure: {figure}")
+    return 0
+
+
+def cmd_spectrum(args) -> int:
+    import csv
+
+    from . import report
+    from .analysis import spectrum
+    from .disturbances import load_distance_log
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.generate:
+        t, x = spectrum.climbing_log(duration=args.duration)
+        with open(args.log, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(["time", "distance"])
+            writer.writerows(zip(t.round(4), x.round(6)))
+        print(f"wrote a synthetic climbing log (9 m/min, obstacles 15/30/40/110 mm) to {args.log}")
+    t, x = load_distance_log(Path(args.log), args.time_column, args.value_column)
+    spec = spectrum.amplitude_spectrum(t, x, window=args.window, detrend=args.detrend)
+    print(f"{args.log}: {len(t)} samples over {t[-1] - t[0]:.1f} s")
+    print(f"energy below 0.4 Hz: {100 * spec.energy_share_below(0.4):.1f} %  (thesis: more than 90 %)")
+    for share in (0.5, 0.9, 0.99):
+        print(f"{100 * share:.0f} % of the energy lies below {spec.frequency_for_share(share):.3f} Hz")
+    print("largest peaks: " + ", ".join(f"{f:.3f} Hz ({a * 1000:.2f} mm)" for f, a in spec.peaks(args.peaks)))
+    figure = out / "spectrum.png"
+    report.plot_spectrum(spec, figure, str(args.log))
+    print(f"figure: {figure}")
+    return 0
+
+
+def cmd_taguchi(args) -> int:
+    from . import report
+    from .analysis import taguchi
+
+    result = taguchi.analyse(taguchi.load_runs(args.data))
+    print(f"{'run':>3s} {'A':>2s} {'B':>2s} {'C':>2s} {'n':>3s} {'S/N':>7s} {'printed':>8s} {'Eq.2.1 as printed':>18s}")
+    for r in result["runs"]:
+        note = "" if r["complete"] else "  (incomplete row)"
+        print(f"{r['run']:3d} {r['A']:2d} {r['B']:2d} {r['C']:2d} {r['n']:3d} {r['sn']:7.2f} {r['sn_printed']:8.2f} "
+              f"{r['sn_eq_2_1_as_printed']:18.2f}{note}")
+    print("\nmean S/N per level (from the data; from the printed S/N)")
+    for f, (name, unit, values) in taguchi.FACTORS.items():
+        cells = "  ".join(f"{values[k - 1]:g} {unit}: {result['level_means'][f][k]:.3f}"
+                          + (f" ({result['level_means_printed'][f][k]:.3f})" if result['level_means_printed'] else "")
+                          for k in (1, 2, 3))
+        print(f"  {f} {name:14s} {cells}   share {result['shares_percent'][f]:.1f} %")
+    print(f"  error (column D) share {result['shares_percent']['error']:.1f} %")
+    fmt = lambda o: ", ".join(f"{f}{o[f]}" for f in "ABC")
+    print(f"optimum from the data: {fmt(result['optimum'])}; from the printed S/N: "
+          f"{fmt(result['optimum_printed']) if result['optimum_printed'] else '-'}; thesis: {fmt(result['thesis_optimum'])}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    report.plot_taguchi(result, out / "taguchi.png")
+    print(f"figure: {out / 'taguchi.png'}")
     return 0
 
 
@@ -181,7 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plant", choices=("multibody", "linear"), default="multibody",
                    help="station to run on (default multibody; linear is the fast identified plant)")
     p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
-    p.add_argument("--scenarios", nargs="+", help="scenario names (default: all; see `ropeclean scenarios`)")
+    p.add_argument("--scenarios", nargs="+", help="scenario names (default: all with thesis numbers; "
+                   "see `ropeclean scenarios`)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: cores)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument("--thesis-modes-only", action="store_true",
@@ -215,19 +306,52 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=cmd_scenarios)
 
-    p = sub.add_parser("sysid", help="frequency-response experiment of Sec. 4.2.1.1 on a station, and the fit")
-    p.add_argument("--station", choices=("multibody", "linear"), default="multibody")
-    p.add_argument("--freqs", nargs="+", type=float, default=[0.1, 0.2, 0.4, 0.7, 1.0, 1.5], help="Hz")
+    p = sub.add_parser("sysid", help="frequency-response identification (Sec. 4.2.1.1) on a station or a bench log",
+                       description="Runs the 8 mm sine experiment on a simulated station (or reads a bench log "
+                                   "CSV with time, command_1, force_1[, command_2, force_2]), prints gain and "
+                                   "phase against Pn, fits a two-pole-one-zero model and places it in the band "
+                                   "of Eq. (4.23); writes sysid.png.")
+    p.add_argument("--station", default="multibody", help="multibody, linear, or a bench log CSV")
+    p.add_argument("--freqs", nargs="+", type=float, default=None, help="Hz (default 0.1 0.2 0.4 0.7 1.0 1.5)")
     p.add_argument("--amplitude", type=float, default=0.008, help="m (default 8 mm)")
+    p.add_argument("--delay", type=float, default=None, help="known pipeline delay to take out, s "
+                   "(default 2.5 control steps for a station, 0 for a log)")
+    p.add_argument("--thesis-family", action="store_true", help="fit with a1 and b0 fixed at the thesis's values")
+    p.add_argument("--spread", action="store_true", help="also identify at both stroke ends: bands and W2 (4.26)")
+    p.add_argument("--out", default="results/sysid")
     p.set_defaults(func=cmd_sysid)
+
+    p = sub.add_parser("spectrum", help="spectrum of a platform-wall distance log (Sec. 5.1.1)")
+    p.add_argument("log", help="CSV with a time and a distance column")
+    p.add_argument("--generate", action="store_true", help="first write a synthetic climbing log to LOG")
+    p.add_argument("--duration", type=float, default=120.0, help="s, with --generate")
+    p.add_argument("--time-column", default="time")
+    p.add_argument("--value-column", default="distance")
+    p.add_argument("--window", default="hann", help="hann (default), hamming, blackman, none")
+    p.add_argument("--detrend", default="linear", choices=("linear", "constant", "none"))
+    p.add_argument("--peaks", type=int, default=3)
+    p.add_argument("--out", default="results/spectrum")
+    p.set_defaults(func=cmd_spectrum)
+
+    p = sub.add_parser("taguchi", help="Taguchi analysis of Table 2.2 (or your data)")
+    p.add_argument("data", nargs="?", default=None, help="CSV with run, A, B, C, after_1, after_2 (default: Table 2.2)")
+    p.add_argument("--out", default="results/taguchi")
+    p.set_defaults(func=cmd_taguchi)
     return parser
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if getattr(args, "command", None) == "sysid":
+        args.freqs_given = args.freqs is not None
+        if args.freqs is None:
+            args.freqs = [0.1, 0.2, 0.4, 0.7, 1.0, 1.5]
+    if getattr(args, "command", None) == "taguchi" and args.data is None:
+        from .analysis.taguchi import TABLE_2_2
+        args.data = TABLE_2_2
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError) as err:
+    except (ValueError, FileNotFoundError, OSError) as err:
         print(f"ropeclean: error: {err}", file=sys.stderr)
         return 2
 

@@ -173,3 +173,71 @@ def plot_robust(gains, cutoffs, path: Path, kind: str = "butterworth"):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_sysid(fr, fit, path: Path, title: str = ""):
+    """Bode of measured points, the fitted model and the thesis's Pn (like Fig. 4.14), N/mm."""
+    from .analysis import sysid
+    plt = _pyplot()
+    f = np.logspace(np.log10(min(fr.freqs_hz) / 2), np.log10(max(fr.freqs_hz) * 2), 300)
+    pn = sysid.thesis_nominal_plant()
+    fig, (am, ap) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    am.semilogx(fr.freqs_hz, np.abs(fr.response) / 1000, "ko", label="measured")
+    ap.semilogx(fr.freqs_hz, np.degrees(np.angle(fr.response)), "ko")
+    for label, model, style in (("fit", fit, "-"), ("thesis Pn (4.23)", pn, "--")):
+        h = model.frequency_response(f)
+        am.semilogx(f, np.abs(h) / 1000, style, label=label)
+        ap.semilogx(f, np.degrees(np.angle(h)), style)
+    am.set_ylabel("|F / h_cmd| (N/mm)")
+    ap.set_ylabel("phase (deg)")
+    ap.set_xlabel("frequency (Hz)")
+    am.legend(fontsize=8)
+    am.set_title(title, fontsize=9)
+    for ax in (am, ap):
+        ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_spectrum(spec, path: Path, title: str = "", f_max: float = 2.0):
+    """Amplitude spectrum with the cumulative energy share (like Figs. 5.3-5.4)."""
+    plt = _pyplot()
+    keep = (spec.freqs_hz > 0) & (spec.freqs_hz <= f_max)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    ax.plot(spec.freqs_hz[keep], spec.amplitude[keep] * 1000, lw=0.9)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("amplitude (mm)")
+    ax.grid(alpha=0.3)
+    cum = np.cumsum(spec.power[1:]) / spec.power[1:].sum()
+    ax2 = ax.twinx()
+    ax2.plot(spec.freqs_hz[1:][keep[1:]], 100 * cum[keep[1:]], "r-", lw=0.9)
+    ax2.set_ylabel("energy below f (%)", color="r")
+    ax2.axhline(90, color="r", ls=":", lw=0.7)
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_taguchi(result, path: Path):
+    """Mean S/N per level of each factor (like Fig. 2.10)."""
+    from .analysis.taguchi import FACTORS
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(10, 3.5), sharey=True)
+    for ax, f in zip(axes, "ABC"):
+        name, unit, values = FACTORS[f]
+        means = result["level_means"][f]
+        ax.plot([1, 2, 3], [means[k] for k in (1, 2, 3)], "o-", label="from the data")
+        if result.get("level_means_printed"):
+            printed = result["level_means_printed"][f]
+            ax.plot([1, 2, 3], [printed[k] for k in (1, 2, 3)], "s--", alpha=0.7, label="from printed S/N")
+        ax.set_xticks([1, 2, 3])
+        ax.set_xticklabels([f"{v:g}" for v in values])
+        ax.set_xlabel(f"{f}: {name} ({unit})")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean S/N (dB)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
