@@ -17,11 +17,15 @@ def noisy(model, f, level, seed):
 
 
 def test_fitter_recovers_a_known_plant_from_noisy_data():
+    """1 % noise, 120 points over 0.05-20 Hz (spanning the poles): every coefficient within 2 %
+    for every one of 20 noise draws (the thesis's own 6 points below the poles cannot do this:
+    benchmarks/sysid_fit.py)."""
     truth = sysid.TwoPoleOneZero(b1=40e3, b0=9e5, a1=28.0, a0=500.0)
-    f = np.logspace(np.log10(0.05), np.log10(20), 60)
-    fit = sysid.fit_two_pole_one_zero(f, noisy(truth, f, 0.01, seed=4))
-    for name in sysid.COEFFICIENTS:
-        assert getattr(fit, name) == pytest.approx(getattr(truth, name), rel=0.02), name
+    f = np.logspace(np.log10(0.05), np.log10(20), 120)
+    for seed in range(20):
+        fit = sysid.fit_two_pole_one_zero(f, noisy(truth, f, 0.01, seed=seed))
+        for name in sysid.COEFFICIENTS:
+            assert getattr(fit, name) == pytest.approx(getattr(truth, name), rel=0.02), (seed, name)
     exact = sysid.fit_two_pole_one_zero(f[:8], truth.frequency_response(f[:8]))
     assert exact.a0 == pytest.approx(truth.a0, rel=1e-9)
 
