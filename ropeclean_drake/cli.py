@@ -257,6 +257,25 @@ def cmd_analyse(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    import numpy as np
+
+    from .hardware.runner import run_bench
+    result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
+                       duration=args.duration, log_path=args.log, control_rate=args.rate)
+    keep = result.t >= 1.0
+    f = result.force[keep] if keep.any() else result.force
+    print(f"{result.rows} samples over {result.duration:g} s of bench time in {result.wall_time:.1f} s; "
+          f"stopped by: {result.stopped_by}")
+    if len(f):
+        print(f"force STD {np.nanstd(f):.3f} N, max-min {np.nanmax(f) - np.nanmin(f):.3f} N (from t = 1 s)")
+    if result.lateness.size:
+        print(f"deadline misses {result.misses} ({100 * result.misses / result.lateness.size:.2f} %), "
+              f"lateness p99 {1000 * np.percentile(result.lateness, 99):.2f} ms")
+    print(f"log: {result.log}")
+    return 0 if result.stopped_by in ("end", "interrupt") else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ropeclean", description=(
         "Force-tracking impedance control with a disturbance observer for a facade-cleaning robot "
@@ -302,6 +321,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cutoff", type=float, nargs="+", default=[0.5, 1.0, 2.0, 3.0, 5.0], help="Q-filter cut-offs, Hz")
     p.add_argument("--out", default="results/analysis")
     p.set_defaults(func=cmd_analyse)
+
+    p = sub.add_parser("bench", help="run the controller on the hardware station (real or --emulate) in real time",
+                       description="Runs a scenario's force reference and brush speed through the controller "
+                                   "and the hardware station: EPOS2 drives, load cells and IR sensors on CAN as "
+                                   "configured in the bench YAML, or an emulated bench on a virtual bus "
+                                   "(--emulate). Logs every sample to CSV, counts deadline misses, and on the end, "
+                                   "Ctrl-C, an error or a fault retracts the unit and disables the drives.")
+    p.add_argument("--config", default="hardware/bench.yaml")
+    p.add_argument("--emulate", action="store_true", help="emulated bench (no hardware needed)")
+    p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "
+                   "emulated bench; on a real bench only its force reference and brush speed are used)")
+    p.add_argument("--mode", choices=MODES, default="ftic+dob")
+    p.add_argument("--duration", type=float, default=None, help="s (default: the scenario's)")
+    p.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
+    p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")
+    p.add_argument("--log", default="results/bench_log.csv")
+    p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=cmd_scenarios)

@@ -67,6 +67,8 @@ class StationConfig:
     linear: LinearPlantConfig = dataclasses.field(default_factory=LinearPlantConfig)
     wall_bandwidth_hz: float = 50.0  # multibody: bandwidth of the wall segments' position servo
     bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml)
+    emulate: bool = False            # hardware: run against an emulated bench on a virtual bus
+    emulated_wall: Optional[list] = None   # hardware + emulate: the emulated wall's disturbance
 
     def __post_init__(self):
         if not (0 < self.time_step <= 0.01 and 0 < self.control_period <= 0.1 and self.monitor_period > 0):
