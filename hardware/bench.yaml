@@ -30,6 +30,6 @@ ir:
   valid_range: [0.10, 0.80]
 limits:
   force_factor: 2.0         # force limit = force_factor x F_ref, never above the load cell's capacity
-  ir_obstacle: 0.09         # m: an IR reading below this means an obstacle / near collision
+  ir_obstacle: 0.11         # m: an IR reading below this means an obstacle (inside the valid range)
   stale_timeout: 0.02       # s without a fresh sample -> safe state
   max_nut_speed: 0.1        # m/s

@@ -131,3 +131,11 @@ def test_tare_zeroes_the_bias_when_the_unit_starts_off_the_wall(tmp_path):
     io = station.GetSubsystemByName("can_io")
     io.emulator.close()
     io.network.disconnect()
+
+
+@pytest.mark.parametrize("kind", __import__("ropeclean_drake.hardware.faults", fromlist=["KINDS"]).KINDS)
+def test_fault_episode(kind, tmp_path):
+    """One randomised episode of each kind (benchmarks/fault_injection.py runs 204)."""
+    from ropeclean_drake.hardware.faults import run_episode
+    episode = run_episode(kind, seed=3, workdir=tmp_path)
+    assert episode.passed, episode

@@ -18,7 +18,8 @@ from typing import Literal, Optional
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import Adder, Gain, MatrixGain, Multiplexer, Saturation
+from pydrake.systems.primitives import (Adder, ConstantVectorSource, Gain, MatrixGain, Multiplexer, PassThrough,
+                                        Saturation)
 
 from ..analysis.loops import check_gains
 from ..config import ConfigError, load_dataclass
@@ -50,6 +51,7 @@ class ControllerConfig:
     dob: DobConfig = dataclasses.field(default_factory=DobConfig)
     smc: SmcConfig = dataclasses.field(default_factory=SmcConfig)
     geometry: Optional[str] = None
+    hold_input: bool = False           # export ``controller.hold`` (for the safety supervisor)
     check_stiffness: float = 2290.0
     allow_unstable_gains: bool = False
 
@@ -154,6 +156,14 @@ def make_controller(config: ControllerConfig | None = None):
     builder.Connect(u, output.get_input_port(0))
     builder.Connect(fault.get_output_port(), output.get_input_port(2))
     builder.ExportInput(output.get_input_port(1), "ball_screw.position_measured")
+    if config.hold_input:
+        hold = builder.AddNamedSystem("hold", PassThrough(1))
+        builder.ExportInput(hold.get_input_port(), "controller.hold")
+        hold = hold.get_output_port()
+    else:
+        hold = builder.AddNamedSystem("never_held", ConstantVectorSource([0.0])).get_output_port()
+    builder.Connect(hold, force_in.GetInputPort("hold"))
+    builder.Connect(hold, output.GetInputPort("hold"))
     n_pos = POSITION_STATE["status"].stop
     picks = {}
     for name in ("position_command", "status", "applied_correction"):

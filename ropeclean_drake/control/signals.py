@@ -37,6 +37,7 @@ class ForceInput(LeafSystem):
         self._rate = ramp_rate
         self._reference = self.DeclareVectorInputPort("force_reference", 2)
         self._measured = self.DeclareVectorInputPort("force_measured", 2)
+        self._hold = self.DeclareVectorInputPort("hold", 1)
         self._state = self.DeclareDiscreteState(13)
         self.DeclareInitializationDiscreteUpdateEvent(self.Latch)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
@@ -61,6 +62,14 @@ class ForceInput(LeafSystem):
             else:
                 force.append(prev)
                 fault = float(Status.NONFINITE)
+        if self._hold.Eval(context)[0] > 0.5:
+            # Held by the safety supervisor: no force error reaches FTIC or SMC; the DOB keeps
+            # seeing the force change (with the applied motion, so its estimate stays true), and
+            # the reference restarts from the force measured when released (then ramps).
+            change = [force[0] - start[0], force[1] - start[1]]
+            state.get_mutable_vector(self._state).SetFromVector(
+                force + force + start + [0.0, 0.0, 0.0, 0.0] + change + [fault])
+            return
         step = self._rate * self._T
         ref = [r + max(-step, min(step, t - r)) if math.isfinite(t) else r for r, t in zip(ref, target)]
         error = [ref[0] - force[0], ref[1] - force[1]]
@@ -83,6 +92,7 @@ class PositionOutput(LeafSystem):
         self._correction = self.DeclareVectorInputPort("correction", 2)
         self._measured = self.DeclareVectorInputPort("position_measured", 2)
         self._fault = self.DeclareVectorInputPort("fault", 1)
+        self._hold = self.DeclareVectorInputPort("hold", 1)
         self._state = self.DeclareDiscreteState(7)
         self.DeclareInitializationDiscreteUpdateEvent(self.Latch)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
@@ -99,6 +109,18 @@ class PositionOutput(LeafSystem):
         g = self._geom
         x = context.get_discrete_state(self._state).get_value().tolist()
         h0, last, applied = x[0:2], x[2:4], x[4:6]
+        if self._hold.Eval(context)[0] > 0.5:
+            # Held by the safety supervisor, which moves the unit: follow the measured nuts, so
+            # the release is bumpless and the DOB sees the motion actually applied.
+            h0 = context.get_discrete_state(self._state).get_value()[0:2].tolist()
+            q = self._measured.Eval(context).tolist()
+            try:
+                h = kinematics.ends_from_nuts(self._geom, *q)
+            except ValueError:
+                return
+            state.get_mutable_vector(self._state).SetFromVector(
+                h0 + q + [h[0] - h0[0], h[1] - h0[1]] + [context.get_discrete_state(self._state).GetAtIndex(6)])
+            return
         status = int(self._fault.Eval(context)[0])
         dh = self._correction.Eval(context).tolist()
         finite = all(math.isfinite(v) for v in dh)

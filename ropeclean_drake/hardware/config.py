@@ -56,7 +56,7 @@ class IrBenchConfig:
 @dataclasses.dataclass
 class LimitsConfig:
     force_factor: float = 2.0
-    ir_obstacle: float = 0.09
+    ir_obstacle: float = 0.11
     stale_timeout: float = 0.02
     max_nut_speed: float = 0.1
 
@@ -74,6 +74,9 @@ class BenchConfig:
     limits: LimitsConfig = dataclasses.field(default_factory=LimitsConfig)
 
     def __post_init__(self):
+        if self.limits.ir_obstacle < self.ir.valid_range[0]:
+            raise ConfigError(f"bench.limits.ir_obstacle = {self.limits.ir_obstacle} m lies below the IR sensors' "
+                              f"valid range {list(self.ir.valid_range)}: an obstacle there reads as no reading")
         if not 10.0 <= self.control_rate <= 2000.0:
             raise ConfigError(f"bench.control_rate must be in [10, 2000] Hz, got {self.control_rate}")
 

@@ -45,6 +45,7 @@ class Faults:
     stuck_force: bool = False           # load-cell readings freeze
     force_out_of_range: bool = False    # analog input at its rail
     ir_obstacle: float | None = None    # m: an obstacle this close in front of IR sensor 1
+    force_bias_mv: float = 0.0          # added to both load-cell readings (a spike beyond capacity)
     bus_error: bool = False             # error frames on the bus
 
 
@@ -241,7 +242,8 @@ class EmulatedBench:
         lc = self.bench.load_cells
         if not self.faults.stuck_force:
             self._analog = np.round(self.force / np.asarray(lc.gain) + self.bias + self.rng.normal(0, 0.6, 2))
-        analog = np.full(2, 5000.0) if self.faults.force_out_of_range else np.clip(self._analog, -10000, 10000)
+        analog = np.full(2, 5000.0) if self.faults.force_out_of_range else \
+            np.clip(self._analog + self.faults.force_bias_mv, -10000, 4999)
         for i, n in enumerate(d.screw_nodes):
             drive = self.drives[n]
             if not drive.operational:

@@ -20,7 +20,9 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 LOG_COLUMNS = ["time", "wall_time", "lateness", "q_cmd_1", "q_cmd_2", "q_1", "q_2", "force_1", "force_2",
-               "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status"]
+               "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status", "safety_mode", "safety_reason"]
+INPUTS = (("q_cmd", 2), ("q", 2), ("force", 2), ("ir", 4), ("station_status", 1), ("controller_status", 1),
+          ("safety_mode", 1), ("safety_reason", 1))
 
 
 class SampleLog(LeafSystem):
@@ -37,8 +39,7 @@ class SampleLog(LeafSystem):
         self.misses = 0
         self.lateness = []
         self.start = None
-        self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in
-                        (("q_cmd", 2), ("q", 2), ("force", 2), ("ir", 4), ("station_status", 1), ("controller_status", 1))}
+        self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in INPUTS}
         self.DeclarePeriodicPublishEvent(period, 0.0, self.Write)
 
     def Write(self, context):
@@ -50,7 +51,7 @@ class SampleLog(LeafSystem):
             self.lateness.append(late)
             if late > self.period:
                 self.misses += 1
-        values = [self._inputs[n].Eval(context) for n in ("q_cmd", "q", "force", "ir", "station_status", "controller_status")]
+        values = [self._inputs[n].Eval(context) for n, _ in INPUTS]
         self.writer.writerow([f"{context.get_time():.6f}", f"{now - self.start:.6f}", f"{late:.6f}",
                               *(f"{v:.7g}" for arr in values for v in arr)])
         self.rows += 1
@@ -109,11 +110,18 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     station = builder.AddNamedSystem("station", make_station(station_config))
     io = station.GetSubsystemByName("can_io")
     controller = builder.AddNamedSystem("controller", make_controller(
-        ControllerConfig(mode=mode, gains=scen.gains, control_period=period)))
+        ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
+                         max_nut_speed=bench.limits.max_nut_speed)))
     for name in ("load_cell.force_measured", "ball_screw.position_measured"):
         builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(controller.GetOutputPort("ball_screw.position_command"),
-                    station.GetInputPort("ball_screw.position_command"))
+    from .. import kinematics
+    from ..safety import SafetyConfig, add_supervisor
+    geom = station_config.load_geometry()
+    safety = SafetyConfig(force_reference=scen.force_reference, force_factor=bench.limits.force_factor,
+                          load_cell_capacity=bench.load_cells.capacity, ir_obstacle=bench.limits.ir_obstacle,
+                          max_nut_speed=bench.limits.max_nut_speed)
+    supervisor = add_supervisor(builder, station, controller, geom, safety, period,
+                                kinematics.inverse(geom, *station_config.initial_pose))
     ref = builder.AddNamedSystem("force_reference", ConstantVectorSource(np.full(2, scen.force_reference)))
     builder.Connect(ref.get_output_port(), controller.GetInputPort("force_reference"))
     brush = builder.AddNamedSystem("brush_speed", ConstantVectorSource([rpm_to_rad_s(scen.brush_rpm)]))
@@ -121,8 +129,10 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     log_path = Path(log_path)
     log_path.parent.mkdir(parents=True, exist_ok=True)
     log = builder.AddNamedSystem("log", SampleLog(log_path, period, realtime))
-    for port, name in (("ball_screw.position_command", "q_cmd"),):
-        builder.Connect(controller.GetOutputPort(port), log.GetInputPort(name))
+    # the command the drives get: the supervisor's output
+    builder.Connect(builder.GetSubsystemByName("safety_outputs").get_output_port(4), log.GetInputPort("q_cmd"))
+    builder.Connect(supervisor.mode_port, log.GetInputPort("safety_mode"))
+    builder.Connect(supervisor.reason_port, log.GetInputPort("safety_reason"))
     for port, name in (("ball_screw.position_measured", "q"), ("load_cell.force_measured", "force"),
                        ("ir.distance_measured", "ir"), ("station.status", "station_status")):
         builder.Connect(station.GetOutputPort(port), log.GetInputPort(name))
@@ -151,8 +161,6 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     finally:
         wall = time.perf_counter() - start
         log.close()
-        from .. import kinematics
-        geom = station_config.load_geometry()
         try:
             io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
         finally:

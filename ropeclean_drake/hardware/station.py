@@ -72,6 +72,8 @@ class CanIo(LeafSystem):
         self.offset_mv = np.zeros(2)
         self.sync = 0
         self.stale_cycles = 0
+        self.same_cycles = 0
+        self.last_analog = None
         self.emcy_seen = 0
         self.last_setpoint = list(initial_position)
         self._command = self.DeclareVectorInputPort("ball_screw.position_command", 2)
@@ -135,6 +137,13 @@ class CanIo(LeafSystem):
             force = self.sensor_force.copy()
         if np.any(np.abs(force) > b.load_cells.capacity):
             status |= Status.OVERLOAD
+        # A live load cell always flickers by a count or two: an identical reading for the stale
+        # time means the signal is stuck.
+        key = tuple(analog.tolist())
+        self.same_cycles = self.same_cycles + 1 if key == self.last_analog else 0
+        self.last_analog = key
+        if b.load_cells.source == "analog" and self.same_cycles * b.period > max(b.limits.stale_timeout, 0.05):
+            status |= Status.STALE_SENSOR
         ir = ir_distance(self.ir_volts, b.ir.k, b.ir.v0, b.ir.valid_range)
         self.stale_cycles = 0 if fresh else self.stale_cycles + 1
         if self.stale_cycles * b.period > b.limits.stale_timeout:

@@ -23,29 +23,43 @@ class Result:
     wall_time: float = 0.0
 
 
-def closed_loop(builder, station, controller, scenario, station_config):
-    """Wire station, controller and the scenario's sources into ``builder``."""
+def closed_loop(builder, station, controller, scenario, station_config, supervised: bool = False):
+    """Wire station, controller (through the safety supervisor if ``supervised``) and the
+    scenario's sources into ``builder``. Returns the supervisor or None."""
     from pydrake.systems.primitives import ConstantVectorSource
 
+    from .. import kinematics
     from ..brush import rpm_to_rad_s
     from ..disturbances import add_disturbance_source
+    from ..safety import SafetyConfig, add_supervisor
 
     for name in ("load_cell.force_measured", "ball_screw.position_measured"):
         builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    builder.Connect(controller.GetOutputPort("ball_screw.position_command"),
-                    station.GetInputPort("ball_screw.position_command"))
+    supervisor = None
+    if supervised:
+        geom = station_config.load_geometry()
+        supervisor = add_supervisor(builder, station, controller, geom,
+                                    SafetyConfig(force_reference=scenario.force_reference),
+                                    station_config.control_period, kinematics.inverse(geom, *station_config.initial_pose))
+    else:
+        builder.Connect(controller.GetOutputPort("ball_screw.position_command"),
+                        station.GetInputPort("ball_screw.position_command"))
     ref = builder.AddNamedSystem("force_reference", ConstantVectorSource(np.full(2, scenario.force_reference)))
     builder.Connect(ref.get_output_port(), controller.GetInputPort("force_reference"))
     wall = add_disturbance_source(builder, scenario.disturbance, scenario.duration, station_config.control_period)
     builder.Connect(wall, station.GetInputPort("sim.wall_offset"))
     brush = builder.AddNamedSystem("brush_speed", ConstantVectorSource([rpm_to_rad_s(scenario.brush_rpm)]))
     builder.Connect(brush.get_output_port(), station.GetInputPort("brush.speed_command"))
+    return supervisor
 
 
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
-                 meshcat=None) -> "Result":
-    """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``."""
+                 meshcat=None, supervised: bool = False) -> "Result":
+    """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``.
+
+    ``supervised``: put the safety supervisor (``ropeclean_drake.safety``) between the
+    controller and the station; its mode and reason are logged in ``extras``."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
@@ -62,11 +76,12 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     station_config.brush = BrushConfig(preset=scenario.brush)
     station_config.initial_force = scenario.force_reference
     controller_config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
+                                                           "hold_input": supervised,
                                                            **(controller_overrides or {})}, "controller")
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(station_config))
     controller = builder.AddNamedSystem("controller", make_controller(controller_config))
-    closed_loop(builder, station, controller, scenario, station_config)
+    supervisor = closed_loop(builder, station, controller, scenario, station_config, supervised=supervised)
     dt = station_config.control_period
     logs = {
         "force": LogVectorOutput(station.GetOutputPort("sim.true_contact_force"), builder, dt),
@@ -79,6 +94,9 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     }
     if "dob" in mode:
         logs["dob_estimate"] = LogVectorOutput(controller.GetOutputPort("dob.estimate"), builder, 0.01)
+    if supervisor is not None:
+        logs["safety_mode"] = LogVectorOutput(supervisor.mode_port, builder, dt)
+        logs["safety_reason"] = LogVectorOutput(supervisor.reason_port, builder, dt)
     if "smc" in mode:
         logs["smc_reaching"] = LogVectorOutput(controller.GetOutputPort("smc.reaching_stats"), builder, 0.1)
     if meshcat is not None:
@@ -99,7 +117,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     force = data["force"].data().T[first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
     extras = {name: (d.sample_times(), d.data().T) for name, d in data.items()
-              if name in ("x_dc", "stiffness", "dob_estimate", "smc_reaching")}
+              if name in ("x_dc", "stiffness", "dob_estimate", "smc_reaching", "safety_mode", "safety_reason")}
     if "smc_reaching" in extras:
         outside, failed = extras["smc_reaching"][1][-1]
         metrics["smc_reaching_held"] = float(1.0 - failed / outside) if outside else 1.0

@@ -1,0 +1,165 @@
+"""Safety supervisor between the controller and any station (thesis Sec. 2.2.3-2.4).
+
+It passes the controller's nut command through while all is well, clamped to the nut travel and
+the drives' speed. On a cause for concern it takes over at once: it holds the controller
+(``controller.hold``: the force error seen by FTIC, DOB and SMC is zero, the command frozen) and
+retracts the unit toward x1_min at the allowed speed, then holds there. Causes:
+
+- station.status with DRIVE_FAULT, COMMUNICATION, STALE_SENSOR or NONFINITE (latched until the
+  cause has been clear for ``clear_time``; drive and bus faults need a restart),
+- a non-finite force sample, a force above the limit (``force_factor`` x F_ref, never above the
+  load cell's capacity): OVERLOAD,
+- an IR reading below ``ir_obstacle`` (an obstacle or a near collision; Sec. 2.4 raises the
+  unit at obstacles): OBSTACLE,
+- the operator's cleaning switch off: OPERATOR_OFF.
+
+When the cause has cleared (and the operator's switch is on), it returns to the pose where the
+controller was held over ``return_time`` and releases the controller, which then ramps the force
+back (the controller's reference ramp). The reason is on ``safety.status``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+from . import kinematics
+from .station.monitor import nut_travel
+from .station.status import Status
+
+RUN, RETRACT, RETURN = 0.0, 1.0, 2.0
+LATCHING = Status.DRIVE_FAULT | Status.COMMUNICATION
+STATION_CAUSES = Status.DRIVE_FAULT | Status.COMMUNICATION | Status.STALE_SENSOR | Status.NONFINITE | Status.OVERLOAD
+
+
+@dataclasses.dataclass
+class SafetyConfig:
+    force_reference: float = 30.0
+    force_factor: float = 2.0
+    load_cell_capacity: float = 196.0
+    ir_obstacle: float = 0.11
+    max_nut_speed: float = 0.1
+    clear_time: float = 0.5
+    return_time: float = 1.0
+
+    @property
+    def force_limit(self) -> float:
+        return min(self.force_factor * self.force_reference, self.load_cell_capacity)
+
+
+class SafetySupervisor(LeafSystem):
+    """State [mode, reason, clear_timer, return_progress, q_safe (2), q_hold (2)]."""
+
+    def __init__(self, geom, config: SafetyConfig, period: float, initial_position):
+        super().__init__()
+        self._cfg = config
+        self._T = period
+        self._geom = geom
+        self._lo, self._hi = (list(v) for v in nut_travel(geom, margin=0.0))
+        self._retract = list(kinematics.inverse(geom, geom.x1_min, 0.0))
+        self._step = config.max_nut_speed * period
+        self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
+            ("controller_command", 2), ("position_measured", 2), ("force_measured", 2), ("ir", 4),
+            ("station_status", 1), ("operator_on", 1))}
+        q0 = list(initial_position)
+        self._state = self.DeclareDiscreteState(np.array([RUN, 0.0, 0.0, 0.0] + q0 + q0))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
+        self.DeclareStateOutputPort("state", self._state)
+
+    def causes(self, force, ir, station_status, operator_on) -> int:
+        reason = int(station_status) & int(STATION_CAUSES)
+        if not all(math.isfinite(f) for f in force):
+            reason |= Status.NONFINITE
+        elif any(f > self._cfg.force_limit for f in force):   # compression: a brush cannot pull
+            reason |= Status.OVERLOAD
+        if any(math.isfinite(d) and d < self._cfg.ir_obstacle for d in ir):
+            reason |= Status.OBSTACLE
+        if operator_on < 0.5:
+            reason |= Status.OPERATOR_OFF
+        return reason
+
+    def _obstacle_at_hold(self, ir, q_now, q_hold) -> bool:
+        """Would an IR sensor read below the obstacle distance back at the held pose?
+
+        Sensors 1, 2 look from side 1, sensors 3, 4 from side 2; the pads come back by
+        h(q_hold) - h(q_now)."""
+        try:
+            h_hold = kinematics.ends_from_nuts(self._geom, *q_hold)
+            h_now = kinematics.ends_from_nuts(self._geom, *q_now)
+        except ValueError:
+            return True
+        travel = (h_hold[0] - h_now[0], h_hold[0] - h_now[0], h_hold[1] - h_now[1], h_hold[1] - h_now[1])
+        return any(math.isfinite(d) and d - t < self._cfg.ir_obstacle for d, t in zip(ir, travel))
+
+    def _limit(self, target, last):
+        out = []
+        for v, p, lo, hi in zip(target, last, self._lo, self._hi):
+            v = min(max(v, lo), hi) if math.isfinite(v) else p
+            out.append(p + max(-self._step, min(self._step, v - p)))
+        return out
+
+    def Update(self, context, state):
+        x = context.get_discrete_state(self._state).get_value().tolist()
+        mode, reason, timer, progress = x[0:4]
+        q_safe, q_hold = x[4:6], x[6:8]
+        inp = {k: p.Eval(context).tolist() for k, p in self._inputs.items()}
+        now = self.causes(inp["force_measured"], inp["ir"], inp["station_status"][0], inp["operator_on"][0])
+        latched = int(reason) & int(LATCHING)
+        if mode == RUN:
+            if now:
+                mode, reason, timer = RETRACT, float(now), 0.0
+                q_hold = list(q_safe)
+                target = self._retract
+            else:
+                target = inp["controller_command"]
+        elif mode == RETRACT:
+            reason = float(int(reason) | now)
+            if not now and self._obstacle_at_hold(inp["ir"], inp["position_measured"], q_hold):
+                now = int(Status.OBSTACLE)   # the way back is not clear yet
+            timer = 0.0 if now else timer + self._T
+            target = self._retract
+            if timer >= self._cfg.clear_time and not latched:
+                mode, progress, reason = RETURN, 0.0, 0.0
+        else:   # RETURN: back to where the controller was held, then release it
+            if now:
+                mode, reason, timer = RETRACT, float(now), 0.0
+                target = self._retract
+            else:
+                progress = min(1.0, progress + self._T / self._cfg.return_time)
+                target = q_hold
+                if progress >= 1.0 and max(abs(a - b) for a, b in zip(q_safe, q_hold)) < 1e-6:
+                    mode = RUN
+                    target = inp["controller_command"]
+        q_safe = self._limit(target, q_safe)
+        state.get_mutable_vector(self._state).SetFromVector([mode, reason, timer, progress] + q_safe + q_hold)
+
+
+SUPERVISOR_STATE = {"mode": slice(0, 1), "reason": slice(1, 2), "position_command": slice(4, 6)}
+
+
+def add_supervisor(builder, station, controller, geom, config: SafetyConfig, period: float, initial_position,
+                   operator_port=None):
+    """Wire the supervisor between ``controller`` and ``station``; returns the supervisor.
+
+    The controller must have been built with ``hold_input=True``. ``operator_port``: the cleaning
+    on/off signal (1 = on); constant on when None."""
+    from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
+
+    sup = builder.AddNamedSystem("safety", SafetySupervisor(geom, config, period, initial_position))
+    builder.Connect(controller.GetOutputPort("ball_screw.position_command"), sup.GetInputPort("controller_command"))
+    for port, name in (("ball_screw.position_measured", "position_measured"), ("load_cell.force_measured", "force_measured"),
+                       ("ir.distance_measured", "ir"), ("station.status", "station_status")):
+        builder.Connect(station.GetOutputPort(port), sup.GetInputPort(name))
+    if operator_port is None:
+        operator_port = builder.AddNamedSystem("operator_on", ConstantVectorSource([1.0])).get_output_port()
+    builder.Connect(operator_port, sup.GetInputPort("operator_on"))
+    demux = builder.AddNamedSystem("safety_outputs", Demultiplexer([1, 1, 1, 1, 2, 2]))
+    builder.Connect(sup.get_output_port(0), demux.get_input_port(0))
+    builder.Connect(demux.get_output_port(4), station.GetInputPort("ball_screw.position_command"))
+    builder.Connect(demux.get_output_port(0), controller.GetInputPort("controller.hold"))
+    sup.reason_port = demux.get_output_port(1)
+    sup.mode_port = demux.get_output_port(0)
+    return sup
