@@ -139,3 +139,11 @@ def test_fault_episode(kind, tmp_path):
     from ropeclean_drake.hardware.faults import run_episode
     episode = run_episode(kind, seed=3, workdir=tmp_path)
     assert episode.passed, episode
+
+
+def test_bench_command_runs_emulated(tmp_path, capsys):
+    from ropeclean_drake.cli import main
+    log = tmp_path / "bench.csv"
+    assert main(["bench", "--emulate", "--fast", "--duration", "1.0", "--log", str(log)]) == 0
+    out = capsys.readouterr().out
+    assert "stopped by: end" in out and log.stat().st_size > 10000

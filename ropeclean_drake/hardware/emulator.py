@@ -153,6 +153,9 @@ class EmulatedBench:
         self.history = []
         self._delayed = []
         self._lock = threading.Lock()
+        # Lock-step support: which COB-IDs went out for the last SYNC, and when it was done.
+        self.sent = set()
+        self.cycle_done = threading.Event()
         self.network = canopen.Network()
         self.network.connect(interface="virtual", channel=self.channel, receive_own_messages=False)
         od = bench.resolve(d.object_dictionary)
@@ -194,9 +197,15 @@ class EmulatedBench:
     # --- one bench cycle per SYNC ----------------------------------------------------------------
     def _on_sync(self, can_id, data, timestamp):
         with self._lock:
+            self.sent = set()
             self.sync_count += 1
             self._step_plant()
             self._send_frames()
+        self.cycle_done.set()
+
+    def _send(self, cob, payload):
+        self.sent.add(cob)
+        self.network.send_message(cob, payload)
 
     def _step_plant(self):
         d = self.bench.drives
@@ -232,11 +241,11 @@ class EmulatedBench:
         if delayable and self.faults.delay_cycles:
             self._delayed.append((self.sync_count + self.faults.delay_cycles, cob, payload))
             return
-        self.network.send_message(cob, payload)
+        self._send(cob, payload)
 
     def _send_frames(self):
         for due, cob, payload in [x for x in self._delayed if x[0] <= self.sync_count]:
-            self.network.send_message(cob, payload)
+            self._send(cob, payload)
         self._delayed = [x for x in self._delayed if x[0] > self.sync_count]
         d = self.bench.drives
         lc = self.bench.load_cells

@@ -109,6 +109,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(station_config))
     io = station.GetSubsystemByName("can_io")
+    io.lockstep = emulate and not realtime
     controller = builder.AddNamedSystem("controller", make_controller(
         ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
                          max_nut_speed=bench.limits.max_nut_speed)))

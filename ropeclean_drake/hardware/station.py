@@ -71,6 +71,8 @@ class CanIo(LeafSystem):
         self.sensor_force = np.full(2, np.nan)
         self.offset_mv = np.zeros(2)
         self.sync = 0
+        self.emulator = None
+        self.lockstep = False   # emulated and not paced: wait for what the emulator sent, not the clock
         self.stale_cycles = 0
         self.same_cycles = 0
         self.last_analog = None
@@ -92,29 +94,38 @@ class CanIo(LeafSystem):
         else:
             self.sensor_force = np.array([values["force_1"], values["force_2"]])
 
-    def exchange(self, setpoints, brush_rpm):
-        """One bus cycle: RPDOs, SYNC, wait for the TPDOs. Returns True if all arrived."""
+    def exchange(self, setpoints, brush_rpm, timeout: float | None = None):
+        """One bus cycle: RPDOs, SYNC, wait for the TPDOs (half a period, or ``timeout``).
+        Returns True if all arrived."""
         self.sync += 1
         for drive, sp in zip(self.drives, list(setpoints) + [brush_rpm]):
             drive.setpoint = sp
             drive.arm(self.sync)
             drive.send_rpdo()
+        if self.lockstep and self.emulator is not None:
+            self.emulator.cycle_done.clear()
+            self.network.sync.transmit()
+            self.emulator.cycle_done.wait(2.0)
+            sent = self.emulator.sent
+            return all(drive.wait_fresh(2.0) if {drive.cobs["tpdo1"], drive.cobs["tpdo2"]} <= sent
+                       else drive.wait_fresh(0.0) for drive in self.drives)
         self.network.sync.transmit()
-        return all(drive.wait_fresh(0.5 * self.bench.period) for drive in self.drives)
+        wait = 0.5 * self.bench.period if timeout is None else timeout
+        return all(drive.wait_fresh(wait) for drive in self.drives)
 
     def start(self) -> np.ndarray:
         """Bring the drives to OPERATION ENABLED holding their positions, tare; the first reading."""
         for _ in range(10):
             for drive in self.drives:
                 drive.command_towards_enabled()
-            self.exchange([self.screws[i].sample.position for i in range(2)], 0)
+            self.exchange([self.screws[i].sample.position for i in range(2)], 0, timeout=0.05)
         held = [self.screws[i].sample.position for i in range(2)]
         self.last_setpoint = held
         lc = self.bench.load_cells
         if lc.tare:
             samples = []
             for _ in range(20):
-                self.exchange(held, 0)
+                self.exchange(held, 0, timeout=0.05)
                 samples.append([s.sample.analog[0] for s in self.screws])
             self.offset_mv = np.mean(samples, axis=0)
         else:

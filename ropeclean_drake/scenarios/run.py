@@ -23,7 +23,8 @@ class Result:
     wall_time: float = 0.0
 
 
-def closed_loop(builder, station, controller, scenario, station_config, supervised: bool = False):
+def closed_loop(builder, station, controller, scenario, station_config, supervised: bool = False,
+                operator_schedule=None):
     """Wire station, controller (through the safety supervisor if ``supervised``) and the
     scenario's sources into ``builder``. Returns the supervisor or None."""
     from pydrake.systems.primitives import ConstantVectorSource
@@ -38,9 +39,18 @@ def closed_loop(builder, station, controller, scenario, station_config, supervis
     supervisor = None
     if supervised:
         geom = station_config.load_geometry()
+        operator = None
+        if operator_schedule:
+            from pydrake.systems.primitives import TrajectorySource
+            from pydrake.trajectories import PiecewisePolynomial
+            times = [0.0] + [float(t) for t, _ in operator_schedule] + [scenario.duration + 1.0]
+            values = [1.0] + [float(v) for _, v in operator_schedule] + [float(operator_schedule[-1][1])]
+            source = TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, np.array([values])))
+            operator = builder.AddNamedSystem("operator_switch", source).get_output_port()
         supervisor = add_supervisor(builder, station, controller, geom,
                                     SafetyConfig(force_reference=scenario.force_reference),
-                                    station_config.control_period, kinematics.inverse(geom, *station_config.initial_pose))
+                                    station_config.control_period, kinematics.inverse(geom, *station_config.initial_pose),
+                                    operator_port=operator)
     else:
         builder.Connect(controller.GetOutputPort("ball_screw.position_command"),
                         station.GetInputPort("ball_screw.position_command"))
@@ -55,11 +65,12 @@ def closed_loop(builder, station, controller, scenario, station_config, supervis
 
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
-                 meshcat=None, supervised: bool = False) -> "Result":
+                 meshcat=None, supervised: bool = False, operator_schedule=None) -> "Result":
     """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``.
 
     ``supervised``: put the safety supervisor (``ropeclean_drake.safety``) between the
-    controller and the station; its mode and reason are logged in ``extras``."""
+    controller and the station; its mode and reason are logged in ``extras``.
+    ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs)."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
@@ -81,7 +92,8 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(station_config))
     controller = builder.AddNamedSystem("controller", make_controller(controller_config))
-    supervisor = closed_loop(builder, station, controller, scenario, station_config, supervised=supervised)
+    supervisor = closed_loop(builder, station, controller, scenario, station_config, supervised=supervised,
+                             operator_schedule=operator_schedule)
     dt = station_config.control_period
     logs = {
         "force": LogVectorOutput(station.GetOutputPort("sim.true_contact_force"), builder, dt),
