@@ -64,7 +64,7 @@ def cmd_simulate(args) -> int:
         print(f"Meshcat at {meshcat.web_url()}")
         if args.html:
             meshcat.StartRecording()
-    result = run_scenario(scenario, args.mode, args.plant, meshcat=meshcat)
+    result = run_scenario(scenario, args.mode, args.plant, meshcat=meshcat, supervised=args.supervised)
     if args.html:
         meshcat.StopRecording()
         meshcat.PublishRecording()
@@ -77,6 +77,11 @@ def cmd_simulate(args) -> int:
     for key in ("max_min", "std", "settling_time", "overshoot", "steady_state_error"):
         print(f"{key:20s} both {result.metrics[key]:9.3f}  left {result.metrics[key + '_left']:9.3f}  "
               f"right {result.metrics[key + '_right']:9.3f}")
+    if "safety_mode" in result.extras:
+        t, mode = result.extras["safety_mode"]
+        took_over = t[mode[:, 0] > 0]
+        print("safety supervisor: " + (f"took over from {took_over[0]:.3f} s to {took_over[-1]:.3f} s"
+                                       if took_over.size else "never took over"))
     print(f"figure: {figure}  ({scenario.duration:.0f} s simulated in {result.wall_time:.1f} s)")
     return 0
 
@@ -306,6 +311,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results")
     p.add_argument("--meshcat", action="store_true", help="watch it in Drake's Meshcat (localhost), real time")
     p.add_argument("--html", metavar="FILE", help="record the Meshcat animation into a standalone HTML file")
+    p.add_argument("--supervised", action="store_true", help="with the safety supervisor between controller and station")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("analyse", help="stability, root locus, margins and DOB robust stability of the loops",

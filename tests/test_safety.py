@@ -61,3 +61,13 @@ def test_supervisor_retracts_on_a_nan_sample_and_clamps_commands():
     assert step[0] - q0[0] == pytest.approx(SafetyConfig().max_nut_speed * 1e-3)
     assert step[1] == q0[1]
     assert SafetyConfig(force_reference=150.0).force_limit == 196.0               # never above capacity
+
+
+def test_simulate_records_meshcat_html(tmp_path, capsys):
+    from ropeclean_drake.cli import main
+    html = tmp_path / "run.html"
+    assert main(["simulate", "sim_obstacle_retract", "--mode", "ftic", "--supervised", "--html", str(html),
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "took over from 2.0" in out and "localhost" in out
+    assert html.stat().st_size > 100000 and b"meshcat" in html.read_bytes()[:200000].lower()

@@ -90,7 +90,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                                                            "hold_input": supervised,
                                                            **(controller_overrides or {})}, "controller")
     builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(station_config))
+    station = builder.AddNamedSystem("station", make_station(station_config, meshcat))
     controller = builder.AddNamedSystem("controller", make_controller(controller_config))
     supervisor = closed_loop(builder, station, controller, scenario, station_config, supervised=supervised,
                              operator_schedule=operator_schedule)
@@ -111,9 +111,6 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
         logs["safety_reason"] = LogVectorOutput(supervisor.reason_port, builder, dt)
     if "smc" in mode:
         logs["smc_reaching"] = LogVectorOutput(controller.GetOutputPort("smc.reaching_stats"), builder, 0.1)
-    if meshcat is not None:
-        from pydrake.visualization import AddDefaultVisualization
-        AddDefaultVisualization(builder, meshcat)
     diagram = builder.Build()
     simulator = Simulator(diagram)
     if meshcat is not None:

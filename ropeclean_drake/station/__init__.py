@@ -15,15 +15,19 @@ __all__ = ["StationConfig", "LinearPlantConfig", "make_station", "CONTRACT_PORTS
            "port_signature", "Status"]
 
 
-def make_station(config: StationConfig | None = None):
-    """Build the station Diagram for ``config`` (a StationConfig, a YAML path or text)."""
+def make_station(config: StationConfig | None = None, meshcat=None):
+    """Build the station Diagram for ``config`` (a StationConfig, a YAML path or text).
+
+    ``meshcat``: draw the multibody station's geometry there (Drake's default visualisation)."""
     if config is None:
         config = StationConfig()
     elif not isinstance(config, StationConfig):
         config = StationConfig.from_yaml(config)
+    if meshcat is not None and config.kind != "multibody":
+        raise ValueError(f"Meshcat shows the multibody station's geometry; the {config.kind} station has none")
     if config.kind == "multibody":
         from .multibody import build_multibody_station
-        return build_multibody_station(config)[0]
+        return build_multibody_station(config, meshcat)[0]
     if config.kind == "linear":
         from .linear import build_linear_station
         return build_linear_station(config)

@@ -50,8 +50,8 @@ def _state_selector(plant, rows):
     return MatrixGain(select)
 
 
-def build_multibody_station(config):
-    """(Diagram, UnitPlant handles) of the multibody station."""
+def build_multibody_station(config, meshcat=None):
+    """(Diagram, UnitPlant handles) of the multibody station (drawn in ``meshcat`` if given)."""
     geom = config.load_geometry()
     builder = DiagramBuilder()
     handles = add_unit_and_wall(builder, geom, config.contact, config.time_step,
@@ -97,6 +97,9 @@ def build_multibody_station(config):
     export_sensor_ports(builder, config, geom, position=picks["nut_position"], velocity=picks["nut_velocity"],
                         true_force=plant.get_generalized_contact_forces_output_port(handles.wall),
                         ir_input=picks["pose_and_wall"])
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+        AddDefaultVisualization(builder, meshcat)
     diagram = builder.Build()
     diagram.set_name("multibody_station")
     return diagram, handles
