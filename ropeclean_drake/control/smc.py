@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from ..config import ConfigError

@@ -27,6 +27,7 @@ import numpy as np
 from .. import kinematics
 from ..brush import BrushConfig
 from ..disturbances import Disturbance
+from ..sensors import ir_distances
 from . import ds402
 from .calibration import ScrewEncoder, ir_volts
 from .pdo import RPDO1, TPDO1, TPDO2, VELOCITY_MODE, cob_ids
@@ -148,6 +149,7 @@ class EmulatedBench:
         self.bias = np.asarray(load_cell_bias_mv, float)
         self.rng = np.random.default_rng(seed)
         self.faults = Faults()
+        self.ir_mounts = self.config.ir.mounts
         self.sync_count = 0
         self.force = np.full(2, self.config.initial_force)
         self.history = []
@@ -273,9 +275,8 @@ class EmulatedBench:
                 self.network.send_message(drive.cobs["heartbeat"], bytes([state]))
 
     def _send_sensor_node(self):
-        from ..sensors import IrConfig, ir_distances
         x1, x2, f1, f2 = self.pose_and_wall
-        dist = ir_distances(IrConfig().mounts, x1, x2, (f1, f2))
+        dist = ir_distances(self.ir_mounts, x1, x2, (f1, f2))
         if self.faults.ir_obstacle is not None:
             dist[0] = self.faults.ir_obstacle
         ir = self.bench.ir

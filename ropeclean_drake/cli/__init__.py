@@ -1,0 +1,134 @@
+"""``ropeclean``: command-line entry points (each sub-command has ``--help``).
+
+The commands live by concept: ``simulation`` (compare, simulate, scenarios), ``data`` (sysid,
+spectrum, taguchi), ``analysis`` (analyse), ``bench``; this module holds the parser and ``main``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from .analysis import cmd_analyse
+from .bench import cmd_bench
+from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
+from .simulation import MODES, cmd_compare, cmd_scenarios, cmd_simulate
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ropeclean", description=(
+        "Force-tracking impedance control with a disturbance observer for a facade-cleaning robot "
+        "(Drake). Sub-commands run the thesis's scenarios and experiments."))
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("compare", help="every thesis scenario x controller mode, our numbers beside the thesis's",
+                       description="Runs every scenario of Ch. 5 with FTIC, FTIC+DOB and FTIC+DOB+SMC, prints "
+                                   "the thesis-style table (max-min, STD, STD reduction against FTIC) with the "
+                                   "thesis's numbers beside ours, and writes compare.csv, one force-vs-time figure "
+                                   "per scenario and comparison.png into --out.")
+    p.add_argument("--plant", choices=("multibody", "linear"), default="multibody",
+                   help="station to run on (default multibody; linear is the fast identified plant)")
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    p.add_argument("--scenarios", nargs="+", help="scenario names (default: all with thesis numbers; "
+                   "see `ropeclean scenarios`)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: cores)")
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--thesis-modes-only", action="store_true",
+                   help="skip modes the thesis did not report for a scenario (Tables 5.11-5.12)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("simulate", help="run one scenario with one mode and draw it")
+    p.add_argument("scenario", help="scenario name or YAML file")
+    p.add_argument("--mode", choices=MODES, default="ftic+dob+smc")
+    p.add_argument("--plant", choices=("multibody", "linear"), default="multibody")
+    p.add_argument("--out", default="results")
+    p.add_argument("--meshcat", action="store_true", help="watch it in Drake's Meshcat (localhost), real time")
+    p.add_argument("--html", metavar="FILE", help="record the Meshcat animation into a standalone HTML file")
+    p.add_argument("--supervised", action="store_true", help="with the safety supervisor between controller and station")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("analyse", help="stability, root locus, margins and DOB robust stability of the loops",
+                       description="Linearised-loop analysis of Sec. 4.1.2-4.2.1.5: Routh-Hurwitz of Lambda(s) "
+                                   "against ke with the thesis's sufficient condition, final values, gain "
+                                   "thresholds and dominant damping, margins of Pn C', small-gain robust "
+                                   "stability of the DOB against the Q-filter cut-off, and a Drake "
+                                   "linearisation cross-check; writes root_locus.png, bode.png and "
+                                   "robust_stability.png.")
+    p.add_argument("--gains", default="thesis-sim", help="preset (thesis-sim, thesis-tuned, thesis-initial) or "
+                   "YAML file giving all of M, B, k0, kp, kd, ki, eta (SI) or M, B, K, ... with 'units: thesis'")
+    p.add_argument("--ke", type=float, default=2290.0, help="contact stiffness, N/m (default 2290 = 2.29 N/mm)")
+    p.add_argument("--cutoff", type=float, nargs="+", default=[0.5, 1.0, 2.0, 3.0, 5.0], help="Q-filter cut-offs, Hz")
+    p.add_argument("--out", default="results/analysis")
+    p.set_defaults(func=cmd_analyse)
+
+    p = sub.add_parser("bench", help="run the controller on the hardware station (real or --emulate) in real time",
+                       description="Runs a scenario's force reference and brush speed through the controller "
+                                   "and the hardware station: EPOS2 drives, load cells and IR sensors on CAN as "
+                                   "configured in the bench YAML, or an emulated bench on a virtual bus "
+                                   "(--emulate). Logs every sample to CSV, counts deadline misses, and on the end, "
+                                   "Ctrl-C, an error or a fault retracts the unit and disables the drives.")
+    p.add_argument("--config", default="hardware/bench.yaml")
+    p.add_argument("--emulate", action="store_true", help="emulated bench (no hardware needed)")
+    p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "
+                   "emulated bench; on a real bench only its force reference and brush speed are used)")
+    p.add_argument("--mode", choices=MODES, default="ftic+dob")
+    p.add_argument("--duration", type=float, default=None, help="s (default: the scenario's)")
+    p.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
+    p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")
+    p.add_argument("--log", default="results/bench_log.csv")
+    p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("scenarios", help="list the packaged scenarios")
+    p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser("sysid", help="frequency-response identification (Sec. 4.2.1.1) on a station or a bench log",
+                       description="Runs the 8 mm sine experiment on a simulated station (or reads a bench log "
+                                   "CSV with time, command_1, force_1[, command_2, force_2]), prints gain and "
+                                   "phase against Pn, fits a two-pole-one-zero model and places it in the band "
+                                   "of Eq. (4.23); writes sysid.png.")
+    p.add_argument("--station", default="multibody", help="multibody, linear, or a bench log CSV")
+    p.add_argument("--freqs", nargs="+", type=float, default=None, help="Hz (default 0.1 0.2 0.4 0.7 1.0 1.5)")
+    p.add_argument("--amplitude", type=float, default=0.008, help="m (default 8 mm)")
+    p.add_argument("--delay", type=float, default=None, help="known pipeline delay to take out, s "
+                   "(default 2.5 control steps for a station, 0 for a log)")
+    p.add_argument("--thesis-family", action="store_true", help="fit with a1 and b0 fixed at the thesis's values")
+    p.add_argument("--spread", action="store_true", help="also identify at both stroke ends: bands and W2 (4.26)")
+    p.add_argument("--out", default="results/sysid")
+    p.set_defaults(func=cmd_sysid)
+
+    p = sub.add_parser("spectrum", help="spectrum of a platform-wall distance log (Sec. 5.1.1)")
+    p.add_argument("log", help="CSV with a time and a distance column")
+    p.add_argument("--generate", action="store_true", help="first write a synthetic climbing log to LOG")
+    p.add_argument("--duration", type=float, default=120.0, help="s, with --generate")
+    p.add_argument("--time-column", default="time")
+    p.add_argument("--value-column", default="distance")
+    p.add_argument("--window", default="hann", help="hann (default), hamming, blackman, none")
+    p.add_argument("--detrend", default="linear", choices=("linear", "constant", "none"))
+    p.add_argument("--peaks", type=int, default=3)
+    p.add_argument("--out", default="results/spectrum")
+    p.set_defaults(func=cmd_spectrum)
+
+    p = sub.add_parser("taguchi", help="Taguchi analysis of Table 2.2 (or your data)")
+    p.add_argument("data", nargs="?", default=None, help="CSV with run, A, B, C, after_1, after_2 (default: Table 2.2)")
+    p.add_argument("--out", default="results/taguchi")
+    p.set_defaults(func=cmd_taguchi)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    if getattr(args, "command", None) == "sysid":
+        args.freqs_given = args.freqs is not None
+        if args.freqs is None:
+            args.freqs = [0.1, 0.2, 0.4, 0.7, 1.0, 1.5]
+    if getattr(args, "command", None) == "taguchi" and args.data is None:
+        from ..analysis.taguchi import TABLE_2_2
+        args.data = TABLE_2_2
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError, OSError) as err:
+        print(f"ropeclean: error: {err}", file=sys.stderr)
+        return 2
+

@@ -1,0 +1,66 @@
+"""``ropeclean analyse``: the linearised-loop analysis (Sec. 4.1.2-4.2.1.5)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def cmd_analyse(args) -> int:
+    import numpy as np
+
+    from .. import report
+    from ..analysis import crosscheck, loops, rootlocus
+    from ..control import PRESETS, ImpedanceGains
+
+    gains = ImpedanceGains.load(args.gains)
+    tuned = PRESETS["thesis-tuned"]
+    ke = args.ke
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"gains {args.gains}: thesis units {gains.in_thesis_units()}")
+    print("\nStability of Lambda(s), Eq. (4.14), against the contact stiffness ke")
+    print(f"{'ke (N/m)':>10s} {'Routh':>8s} {'RHP':>4s} {'max Re(root)':>13s} {'(4.15) holds':>13s}")
+    for k in sorted(set([1.0, 10.0, 100.0, 1e3, ke, 1e4, 1e5, 1e6, 1e7])):
+        v = loops.check_gains(gains, k)
+        print(f"{k:10.4g} {'stable' if v['stable'] else 'UNSTABLE':>8s} {v['routh']['sign_changes']:4d} "
+              f"{max(v['roots'].real):13.4g} {str(v['thesis_condition']):>13s}")
+    fv = loops.final_values(gains, ke)
+    print(f"\nFinal value of E_f (Eq. 4.16): wall step {fv['wall_step']:.3g}, reference step {fv['reference_step']:.3g}")
+    print(f"\nGain at which the loop loses stability (others fixed), ke = {ke:g} N/m")
+    print(f"{'gain':>6s} {'now':>8s} {'Lambda (ideal)':>15s} {'with Pn':>10s}")
+    for name in rootlocus.GAIN_NAMES:
+        print(f"{name:>6s} {getattr(gains, name):8.4g} {rootlocus.stability_threshold(gains, name, ke, 'ideal'):15.4g} "
+              f"{rootlocus.stability_threshold(gains, name, ke, 'plant'):10.4g}")
+    start = PRESETS["thesis-initial"]
+    print(f"thesis (Sec. 4.1.3, from ki=5, kd=0.01, kp=5, eta=5): unstable for ki > ~200; ours: ki > "
+          f"{rootlocus.stability_threshold(start, 'ki', ke, 'ideal'):.4g} (Lambda), "
+          f"{rootlocus.stability_threshold(start, 'ki', ke, 'plant'):.4g} (with Pn)")
+    for label, g in (("these gains", gains), ("thesis-tuned", tuned)):
+        for loop in ("ideal", "plant"):
+            d = rootlocus.dominant_damping(g, ke, loop)
+            print(f"dominant poles, {label}, {loop:5s}: zeta = {d['zeta']:.3f}, wn = {d['wn']:.3f} rad/s, "
+                  f"overshoot {d['overshoot_percent']:.1f} %")
+    print("thesis's tuning target: zeta = 0.5, overshoot <= 25 %")
+    m = loops.margins(gains)
+    print(f"\nMargins of L = Pn C': gain margin {m['gain_margin']:.3g} ({20 * np.log10(m['gain_margin']):.1f} dB) at "
+          f"{m['w_phase_crossover']:.3g} rad/s, phase margin {m['phase_margin_deg']:.1f} deg at {m['w_gain_crossover']:.3g} rad/s")
+    print("\nRobust stability (small gain), W2 of Eq. (4.27); 'away' = peak over w >= 0.1 rad/s")
+    print(f"{'kind':>12s} {'fc Hz':>6s} {'|W2Q| all':>10s} {'away':>7s} {'ok':>4s} {'|W2T1| all':>11s} {'away':>7s} {'ok':>4s}")
+    for kind in ("butterworth", "binomial"):
+        for r in loops.robust_stability(args.cutoff, gains, kind):
+            print(f"{kind:>12s} {r['fc_hz']:6.2f} {r['WQ_whole']:10.3f} {r['WQ_away']:7.3f} {'yes' if r['WQ_stable'] else 'no':>4s} "
+                  f"{r['WT_whole']:11.3f} {r['WT_away']:7.3f} {'yes' if r['WT_stable'] else 'no':>4s}")
+        print(f"{kind:>12s} largest stable cut-off: DOB alone {loops.largest_stable_cutoff(None, kind):.3g} Hz, "
+              f"whole loop {loops.largest_stable_cutoff(gains, kind, key='WT'):.3g} Hz")
+    print("note: W2(0) Q(0) = 1 exactly, so the whole-axis norm never falls strictly below 1;"
+          " the thesis's 1-2 Hz vs >= 3 Hz verdict concerns the peak away from DC")
+    f = np.logspace(-2, 1, 31)
+    err = max(np.max(np.abs(np.abs(crosscheck.drake_response(gains, f, fc))
+                              / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
+              for fc in (None, args.cutoff[0]))
+    print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
+    report.plot_root_loci(gains, ke, out / "root_locus.png")
+    report.plot_bode(gains, args.cutoff, out / "bode.png")
+    report.plot_robust(gains, args.cutoff, out / "robust_stability.png")
+    print(f"figures: {out}/root_locus.png, bode.png, robust_stability.png")
+    return 0

@@ -1,0 +1,92 @@
+"""``ropeclean compare | simulate | scenarios``: the thesis's scenarios (Ch. 5)."""
+
+from __future__ import annotations
+
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
+
+
+def _run_one(args):
+    from ..scenarios import run_scenario
+    name, mode, plant = args
+    result = run_scenario(name, mode, plant)
+    result.extras = {}   # keep what crosses the process boundary small
+    return (name, mode), result
+
+
+def cmd_compare(args) -> int:
+    from tqdm import tqdm
+
+    from .. import report
+    from ..scenarios import list_scenarios, load_scenario
+
+    names = args.scenarios or [n for n in list_scenarios() if load_scenario(n).thesis]
+    scenarios = {n: load_scenario(n) for n in names}
+    jobs = [(n, m, args.plant) for n in names for m in args.modes
+            if m in scenarios[n].thesis or not args.thesis_modes_only]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    results = {}
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        futures = [pool.submit(_run_one, job) for job in jobs]
+        for future in tqdm(as_completed(futures), total=len(futures), desc=f"{args.plant} runs",
+                           file=sys.stderr, disable=args.quiet):
+            key, result = future.result()
+            results[key] = result
+    rows = report.comparison_rows(results, scenarios)
+    print(report.format_table(rows))
+    report.write_csv(rows, out / "compare.csv")
+    for name in names:
+        by_mode = {m: results[(name, m)] for m in MODES if (name, m) in results}
+        report.plot_scenario(by_mode, scenarios[name], out / f"{name}.png")
+    report.plot_comparison(rows, out / "comparison.png")
+    print(f"\n{len(jobs)} runs on the {args.plant} station in {time.perf_counter() - start:.0f} s "
+          f"({args.jobs} processes); table, CSV and figures in {out}/")
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from .. import report
+    from ..scenarios import load_scenario, run_scenario
+
+    scenario = load_scenario(args.scenario)
+    meshcat = None
+    if args.meshcat or args.html:
+        from pydrake.geometry import Meshcat, MeshcatParams
+        meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+        print(f"Meshcat at {meshcat.web_url()}")
+        if args.html:
+            meshcat.StartRecording()
+    result = run_scenario(scenario, args.mode, args.plant, meshcat=meshcat, supervised=args.supervised)
+    if args.html:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        Path(args.html).write_text(meshcat.StaticHtml())
+        print(f"recording written to {args.html}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    figure = out / f"{scenario.name}_{args.mode}_{args.plant}.png"
+    report.plot_scenario({args.mode: result}, scenario, figure)
+    for key in ("max_min", "std", "settling_time", "overshoot", "steady_state_error"):
+        print(f"{key:20s} both {result.metrics[key]:9.3f}  left {result.metrics[key + '_left']:9.3f}  "
+              f"right {result.metrics[key + '_right']:9.3f}")
+    if "safety_mode" in result.extras:
+        t, mode = result.extras["safety_mode"]
+        took_over = t[mode[:, 0] > 0]
+        print("safety supervisor: " + (f"took over from {took_over[0]:.3f} s to {took_over[-1]:.3f} s"
+                                       if took_over.size else "never took over"))
+    print(f"figure: {figure}  ({scenario.duration:.0f} s simulated in {result.wall_time:.1f} s)")
+    return 0
+
+
+def cmd_scenarios(args) -> int:
+    from ..scenarios import list_scenarios, load_scenario
+    for name in list_scenarios():
+        s = load_scenario(name)
+        print(f"{name:28s} {s.kind:10s} {s.source:45s} {s.title}")
+    return 0
