@@ -21,7 +21,9 @@ def comparison_rows(results, scenarios):
                      "thesis_std": thesis.get("std", float("nan")),
                      "settling_time": r.metrics["settling_time"],
                      "steady_state_error": r.metrics["steady_state_error"],
-                     "smc_reaching_held": r.metrics.get("smc_reaching_held", float("nan")),
+                     "dob_error_p95_m": r.metrics.get("smc_dob_error_p95", r.metrics.get("dob_error_p95", float("nan"))),
+                     "smc_inside_layer": r.metrics.get("smc_inside_layer", float("nan")),
+                     "smc_premise_held": r.metrics.get("smc_premise_held", float("nan")),
                      "wall_time": r.wall_time})
     return rows
 

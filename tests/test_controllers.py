@@ -43,7 +43,7 @@ def test_ftic_is_the_discretised_impedance_controller(preset):
 def test_dob_estimation_error_follows_q_minus_one():
     """With P = Pn and a sinusoidal input disturbance d, d_hat - d = (Q - 1) d (Eq. 4.51)."""
     T = 1e-3
-    config = DobConfig(cutoff_hz=2.0)
+    config = DobConfig(cutoff_hz=2.0, delay_steps=0)   # this test's plant answers in the same step
     plant = control.c2d(control.ss(loops.nominal_plant()), T, "zoh")
     for f_dist in (0.5, 2.0):
         builder = DiagramBuilder()

@@ -54,7 +54,10 @@ def nominal_plant() -> control.TransferFunction:
 def q_filter(fc: float, kind: str = "butterworth") -> control.TransferFunction:
     """Q(s) = (1 + a1 tau s) / (1 + a1 tau s + a2 (tau s)^2 + a3 (tau s)^3 + a4 (tau s)^4), Eq. (4.25).
 
-    Order 4, relative degree 3; tau = 1 / (2 pi fc)."""
+    Order 4, relative degree 3. The cut-off ``fc`` (Hz) defines the time constant, tau = 1 / (2 pi fc)
+    (the thesis's "cut-off frequency"); it is *not* the -3 dB frequency. The numerator's zero makes
+    |Q| peak above 1: Butterworth coefficients peak at 2.16 at 0.85 fc and fall to -3 dB at 1.55 fc;
+    binomial ones peak at 1.43 at 0.50 fc and fall to -3 dB at 1.33 fc (``q_filter_shape``)."""
     if not (isinstance(fc, (int, float)) and math.isfinite(fc) and fc > 0):
         raise ValueError(f"Q-filter cut-off must be a positive frequency in Hz, got {fc!r}")
     if kind not in Q_COEFFICIENTS:
@@ -62,6 +65,16 @@ def q_filter(fc: float, kind: str = "butterworth") -> control.TransferFunction:
     a1, a2, a3, a4 = Q_COEFFICIENTS[kind]
     tau = 1.0 / (2 * math.pi * fc)
     return control.tf([a1 * tau, 1.0], [a4 * tau ** 4, a3 * tau ** 3, a2 * tau ** 2, a1 * tau, 1.0])
+
+
+def q_filter_shape(fc: float, kind: str = "butterworth") -> dict:
+    """Peak |Q| and where it is, and the -3 dB frequency, in Hz, of ``q_filter(fc, kind)``."""
+    Q = q_filter(fc, kind)
+    f = np.logspace(-3, 2, 20001) * fc
+    mag = np.abs(Q(2j * math.pi * f))
+    i = int(np.argmax(mag))
+    return {"peak": float(mag[i]), "peak_hz": float(f[i]),
+            "minus_3db_hz": float(f[np.nonzero(mag >= 1 / math.sqrt(2))[0][-1]])}
 
 
 def uncertainty_weight() -> control.TransferFunction:
@@ -140,21 +153,51 @@ def routh_hurwitz(poly) -> dict:
             "marginal": marginal, "special": special}
 
 
+def thesis_condition_value(gains: ImpedanceGains, ke: float) -> float:
+    """Left side of Eq. (4.15) with M kept: (kp + 1) kd - M ki / (ke (eta + 1)) (s).
+
+    The Routh row s^1 of Lambda(s) = M s^3 + a0 s^2 + a1 s + a2 is (a0 a1 - M a2) / a0; the thesis
+    sets M = 1 (N s^2/mm) and drops it. Bounding a0 a1 below by its ke^2 term gives
+    a0 a1 - M a2 > ke^2 (eta + 1)^2 [(kp + 1) kd - M ki / (ke (eta + 1))], so a positive value is
+    sufficient (not necessary) for the Routh condition. Units: M / ke in s^2, so SI and the
+    thesis's N/mm give the same number."""
+    return (gains.kp + 1) * gains.kd - gains.M * gains.ki / (ke * (gains.eta + 1))
+
+
 def thesis_sufficient_condition(gains: ImpedanceGains, ke: float) -> bool:
-    """Eq. (4.15): (kp + 1) kd - ki / (ke (eta + 1)) > 0, sufficient for a0 a1 - a2 > 0."""
-    return (gains.kp + 1) * gains.kd - gains.ki / (ke * (gains.eta + 1)) > 0
+    """Eq. (4.15), with M: (kp + 1) kd - M ki / (ke (eta + 1)) > 0, sufficient for a0 a1 > M a2."""
+    return thesis_condition_value(gains, ke) > 0
 
 
 def check_gains(gains: ImpedanceGains, ke: float) -> dict:
     """Exact Hurwitz test of Lambda(s) (Eq. 4.14) at contact stiffness ``ke`` (N/m).
 
-    Returns the verdict with the polynomial, its roots and the thesis's sufficient condition."""
+    Returns the verdict with the polynomial, its roots and the thesis's sufficient condition
+    (4.15) with M (``thesis_condition``: holds or not; ``thesis_condition_value``). Lambda(s)
+    assumes ideal position control: ``check_loop`` closes the loop around the plant Pn too."""
     if not (ke > 0 and math.isfinite(ke)):
         raise ValueError(f"contact stiffness must be positive and finite, got {ke}")
     poly = characteristic_polynomial(gains, ke)
     verdict = routh_hurwitz(poly)
     return {"stable": verdict["stable"], "polynomial": poly, "roots": np.roots(poly),
-            "routh": verdict, "thesis_condition": thesis_sufficient_condition(gains, ke)}
+            "routh": verdict, "thesis_condition": thesis_sufficient_condition(gains, ke),
+            "thesis_condition_value": thesis_condition_value(gains, ke)}
+
+
+def check_loop(gains: ImpedanceGains, plant=None) -> dict:
+    """Routh-Hurwitz test of the FTIC loop closed around the plant (Pn unless given): the roots of
+    1 + Pn C'(s), with the margins of L = Pn C' and the damping of the least-damped pole.
+
+    Keys: ``stable``, ``poles``, ``routh``, ``zeta`` (min over the complex poles; 1 if none),
+    and the ``margins`` dict."""
+    L = open_loop(gains, plant)
+    poly = np.polyadd(L.den[0][0], L.num[0][0])
+    verdict = routh_hurwitz(poly)
+    poles = np.roots(poly)
+    complex_poles = poles[np.abs(poles.imag) > 1e-9]
+    zeta = float(np.min(-complex_poles.real / np.abs(complex_poles))) if complex_poles.size else 1.0
+    return {"stable": verdict["stable"], "poles": poles, "routh": verdict, "zeta": zeta,
+            "margins": margins(gains, plant)}
 
 
 # --- Loops with the identified plant (Sec. 4.2.1.4-4.2.1.5) -------------------------------------
@@ -279,10 +322,14 @@ def largest_stable_cutoff(gains=None, kind: str = "butterworth", lo: float = 0.0
 
 
 def margins(gains: "ImpedanceGains", plant=None) -> dict:
-    """Gain margin (abs), phase margin (deg) and their crossover frequencies (rad/s) of L = Pn C'."""
-    gm, pm, wcg, wcp = control.margin(open_loop(gains, plant))
-    return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "w_gain_crossover": float(wcg),
-            "w_phase_crossover": float(wcp)}
+    """Gain margin (abs) and phase margin (deg) of L = Pn C', each with the frequency where it is read.
+
+    The gain margin is read at the phase crossover (angle L = -180 deg), ``w_phase_crossover``;
+    the phase margin at the gain crossover (|L| = 1), ``w_gain_crossover`` (rad/s). python-control's
+    ``margin`` returns them in the order (gm, pm, w at gm, w at pm)."""
+    gm, pm, w_gm, w_pm = control.margin(open_loop(gains, plant))
+    return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "w_phase_crossover": float(w_gm),
+            "w_gain_crossover": float(w_pm)}
 
 
 def closed_loop_poles(gains: "ImpedanceGains", plant=None) -> np.ndarray:

@@ -5,6 +5,33 @@ from __future__ import annotations
 from pathlib import Path
 
 
+def verdict_lines(gains, ke: float) -> list[str]:
+    """One verdict: Lambda(s), the loop with Pn (margins where they are read), the largest cut-off
+    the whole-loop test certifies per Q kind, and whether the default cut-off passes."""
+    from ..analysis import loops
+    from ..control import DobConfig
+
+    lam = loops.check_gains(gains, ke)
+    loop = loops.check_loop(gains)
+    m = loop["margins"]
+    default = DobConfig()
+    lines = ["", "VERDICT",
+             f"  Lambda(s) (4.14) at ke = {ke:g} N/m: {'stable' if lam['stable'] else 'UNSTABLE'}",
+             f"  loop with Pn (4.23): {'stable' if loop['stable'] else 'UNSTABLE'}, zeta = {loop['zeta']:.2f}, "
+             f"gain margin {m['gain_margin']:.3g} ({20 * __import__('math').log10(max(m['gain_margin'], 1e-12)):.1f} dB) "
+             f"at the phase crossover {m['w_phase_crossover']:.3g} rad/s, phase margin {m['phase_margin_deg']:.1f} deg "
+             f"at the gain crossover {m['w_gain_crossover']:.3g} rad/s"]
+    for kind in ("butterworth", "binomial"):
+        largest = loops.largest_stable_cutoff(gains, kind, key="WT")
+        lines.append(f"  DOB, {kind}: whole loop (4.46) certified up to fc = {largest:.3g} Hz")
+    ok = loops.robust_stability([default.cutoff_hz], gains, default.kind)[0]["WT_stable"]
+    lines.append(f"  default cut-off {default.cutoff_hz} Hz ({default.kind}): {'passes' if ok else 'FAILS'} (4.46)")
+    overall = lam["stable"] and loop["stable"]
+    lines.append(f"  overall: {'usable' if overall else 'REFUSED by make_controller'}"
+                 f"{'' if ok or not overall else ' (DOB modes warn at the default cut-off)'}")
+    return lines
+
+
 def cmd_analyse(args) -> int:
     import numpy as np
 
@@ -59,6 +86,8 @@ def cmd_analyse(args) -> int:
                               / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
               for fc in (None, args.cutoff[0]))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
+    for line in verdict_lines(gains, ke):
+        print(line)
     report.plot_root_loci(gains, ke, out / "root_locus.png")
     report.plot_bode(gains, args.cutoff, out / "bode.png")
     report.plot_robust(gains, args.cutoff, out / "robust_stability.png")

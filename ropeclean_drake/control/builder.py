@@ -8,12 +8,20 @@ Inputs ``force_reference`` (2, N), ``load_cell.force_measured`` (2, N),
 
 Signal flow (positions toward the wall, relative to the pose where the controller started):
 ForceInput -> E -> FTIC -> u [+ SMC] -> u_t = u - d_hat -> PositionOutput (limits, IK) -> q_cmd,
-with d_hat = sat(Q Pn^-1 f - Q u_t) in the DOB modes.
+with d_hat = sat(Q Pn^-1 f - Q z^-n u_t) in the DOB modes. PositionOutput's shortfall (requested
+minus applied) holds FTIC's and the SMC's integrators while a limit holds (anti-windup).
+
+Gains are checked before anything is built: Lambda(s) of (4.14) must be Hurwitz at
+``check_stiffness`` *and* the loop closed around Pn must be stable (``loops.check_loop``);
+either failure is refused unless ``allow_unstable_gains``. In the DOB modes a cut-off that the
+whole-loop small-gain test (4.46) does not certify raises one ``RobustnessWarning`` (the test is
+only sufficient, so this warns and does not refuse).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from typing import Literal, Optional
 
 import numpy as np
@@ -21,16 +29,33 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (Adder, ConstantVectorSource, Gain, MatrixGain, Multiplexer, PassThrough,
                                         Saturation)
 
-from ..analysis.loops import check_gains
+from ..analysis.loops import check_gains, check_loop, robust_stability
 from ..config import ConfigError, load_dataclass
 from ..kinematics import Geometry
 from .dob import DobConfig, dob_filters
 from .gains import PRESETS, ImpedanceGains
-from .impedance import AdaptiveStiffness, ftic_system
+from .impedance import AdaptiveStiffness, ftic_with_anti_windup
 from .signals import FORCE_STATE, POSITION_STATE, ForceInput, PositionOutput
-from .smc import SMC_STATE, SlidingMode, SmcConfig
+from .smc import SMC_OUTPUTS, SmcConfig, sliding_mode_system
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
+
+
+class RobustnessWarning(UserWarning):
+    """The DOB's cut-off is not certified by the whole-loop small-gain test (4.46)."""
+
+
+_WARNED = set()
+
+
+def check_controller(config: "ControllerConfig") -> dict:
+    """The verdicts ``make_controller`` acts on: Lambda(s) (4.14), the loop with Pn, and in the DOB
+    modes ||W2 T'||_inf away from DC at the configured cut-off (Eq. 4.46)."""
+    gains = config.impedance_gains()
+    out = {"lambda": check_gains(gains, config.check_stiffness), "loop": check_loop(gains)}
+    if config.mode != "ftic":
+        out["robust"] = robust_stability([config.dob.cutoff_hz], gains, config.dob.kind)[0]
+    return out
 
 
 @dataclasses.dataclass
@@ -90,12 +115,30 @@ def make_controller(config: ControllerConfig | None = None):
     if not isinstance(config, ControllerConfig):
         config = ControllerConfig.from_yaml(config)
     gains = config.impedance_gains()
-    verdict = check_gains(gains, config.check_stiffness)
-    if not verdict["stable"] and not config.allow_unstable_gains:
-        raise ValueError(
-            f"impedance gains {gains.in_thesis_units()} make Lambda(s) of Eq. (4.14) unstable at "
-            f"ke = {config.check_stiffness} N/m (roots {np.round(verdict['roots'], 3)}); "
-            "set allow_unstable_gains: true to run them anyway")
+    verdict = check_controller(config)
+    if not config.allow_unstable_gains:
+        lam, loop = verdict["lambda"], verdict["loop"]
+        if not lam["stable"]:
+            raise ValueError(
+                f"impedance gains {gains.in_thesis_units()} make Lambda(s) of Eq. (4.14) unstable at "
+                f"ke = {config.check_stiffness} N/m (roots {np.round(lam['roots'], 3)}); "
+                "set allow_unstable_gains: true to run them anyway")
+        if not loop["stable"]:
+            m = loop["margins"]
+            raise ValueError(
+                f"impedance gains {gains.in_thesis_units()} pass Lambda(s) of (4.14) but the loop closed around "
+                f"the plant Pn (4.23) is unstable: poles with Re > 0 {np.round(loop['poles'][loop['poles'].real > 0], 3)}, "
+                f"zeta = {loop['zeta']:.2f}, gain margin {m['gain_margin']:.3g}, phase margin "
+                f"{m['phase_margin_deg']:.1f} deg; set allow_unstable_gains: true to run them anyway")
+    robust = verdict.get("robust")
+    key = (gains, config.dob.cutoff_hz, config.dob.kind)
+    if robust is not None and not robust["WT_stable"] and key not in _WARNED:
+        _WARNED.add(key)
+        warnings.warn(
+            f"DOB cut-off {config.dob.cutoff_hz} Hz ({config.dob.kind}) is not certified by the whole-loop "
+            f"small-gain test (4.46): ||W2 T'||_inf = {robust['WT_away']:.2f} >= 1 with gains "
+            f"{gains.in_thesis_units()}; `ropeclean analyse` gives the largest certified cut-off",
+            RobustnessWarning, stacklevel=2)
     geom = Geometry.from_yaml(config.geometry) if config.geometry else Geometry.default()
     T = config.control_period
     builder = DiagramBuilder()
@@ -109,33 +152,43 @@ def make_controller(config: ControllerConfig | None = None):
     fault = builder.AddNamedSystem("force_fault", _select(FORCE_STATE["fault"], n_force))
     builder.Connect(force_in.get_output_port(0), fault.get_input_port())
 
-    ftic = builder.AddNamedSystem("ftic", ftic_system(gains, T))
-    builder.Connect(error.get_output_port(), ftic.get_input_port())
+    output = builder.AddNamedSystem("position_output", PositionOutput(geom, T, config.max_nut_speed))
+    n_pos = POSITION_STATE["status"].stop
+    shortfall = builder.AddNamedSystem("output_shortfall", _select(POSITION_STATE["shortfall"], n_pos))
+    builder.Connect(output.get_output_port(0), shortfall.get_input_port())
+
+    def error_and_shortfall(name):
+        mux = builder.AddNamedSystem(f"{name}_input", Multiplexer([2, 2]))
+        builder.Connect(error.get_output_port(), mux.get_input_port(0))
+        builder.Connect(shortfall.get_output_port(), mux.get_input_port(1))
+        return mux.get_output_port()
+
+    f_change = builder.AddNamedSystem("force_change", _select(FORCE_STATE["force_change"], n_force))
+    builder.Connect(force_in.get_output_port(0), f_change.get_input_port())
+    ftic = builder.AddNamedSystem("ftic", ftic_with_anti_windup(gains, T))
+    builder.Connect(error_and_shortfall("ftic"), ftic.get_input_port())
     ftic_dh = builder.AddNamedSystem("ftic_position", _select([0, 1], 6))
     builder.Connect(ftic.get_output_port(), ftic_dh.get_input_port())
     u = ftic_dh.get_output_port()
 
     if config.mode == "ftic+dob+smc":
-        smc = builder.AddNamedSystem("smc", SlidingMode(config.smc, gains, T))
-        builder.Connect(error.get_output_port(), smc.get_input_port(0))
+        smc = builder.AddNamedSystem("smc", sliding_mode_system(config.smc, gains, T))
+        builder.Connect(error_and_shortfall("smc"), smc.get_input_port())
         smc_out = {}
-        for name in ("position", "sliding", "reaching_stats"):
-            smc_out[name] = builder.AddNamedSystem(f"smc_{name}", _select(SMC_STATE[name], 8))
-            builder.Connect(smc.get_output_port(0), smc_out[name].get_input_port())
+        for name in ("position", "sliding"):
+            smc_out[name] = builder.AddNamedSystem(f"smc_{name}", _select(SMC_OUTPUTS[name], 4))
+            builder.Connect(smc.get_output_port(), smc_out[name].get_input_port())
         total = builder.AddNamedSystem("ftic_plus_smc", Adder(2, 2))
         builder.Connect(u, total.get_input_port(0))
         builder.Connect(smc_out["position"].get_output_port(), total.get_input_port(1))
         u = total.get_output_port()
         builder.ExportOutput(smc_out["sliding"].get_output_port(), "smc.sliding")
-        builder.ExportOutput(smc_out["reaching_stats"].get_output_port(), "smc.reaching_stats")
 
     if config.mode in ("ftic+dob", "ftic+dob+smc"):
         Q, Q_pn_inv = dob_filters(config.dob, T)
         Q = builder.AddNamedSystem("dob_Q", Q)
         Q_pn_inv = builder.AddNamedSystem("dob_Q_Pn_inv", Q_pn_inv)
-        f = builder.AddNamedSystem("force_change", _select(FORCE_STATE["force_change"], n_force))
-        builder.Connect(force_in.get_output_port(0), f.get_input_port())
-        builder.Connect(f.get_output_port(), Q_pn_inv.get_input_port())
+        builder.Connect(f_change.get_output_port(), Q_pn_inv.get_input_port())
         diff = builder.AddNamedSystem("dob_difference", Adder(2, 2))
         neg_q = builder.AddNamedSystem("dob_minus_Q", Gain(-1.0, 2))
         builder.Connect(Q_pn_inv.get_output_port(), diff.get_input_port(0))
@@ -152,7 +205,6 @@ def make_controller(config: ControllerConfig | None = None):
         u = u_t.get_output_port()
         builder.ExportOutput(d_hat.get_output_port(), "dob.estimate")
 
-    output = builder.AddNamedSystem("position_output", PositionOutput(geom, T, config.max_nut_speed))
     builder.Connect(u, output.get_input_port(0))
     builder.Connect(fault.get_output_port(), output.get_input_port(2))
     builder.ExportInput(output.get_input_port(1), "ball_screw.position_measured")
@@ -164,7 +216,6 @@ def make_controller(config: ControllerConfig | None = None):
         hold = builder.AddNamedSystem("never_held", ConstantVectorSource([0.0])).get_output_port()
     builder.Connect(hold, force_in.GetInputPort("hold"))
     builder.Connect(hold, output.GetInputPort("hold"))
-    n_pos = POSITION_STATE["status"].stop
     picks = {}
     for name in ("position_command", "status", "applied_correction"):
         picks[name] = builder.AddNamedSystem(f"output_{name}", _select(POSITION_STATE[name], n_pos))
@@ -173,6 +224,8 @@ def make_controller(config: ControllerConfig | None = None):
         builder.Connect(picks["applied_correction"].get_output_port(), Q.get_input_port())
     builder.ExportOutput(picks["position_command"].get_output_port(), "ball_screw.position_command")
     builder.ExportOutput(picks["status"].get_output_port(), "controller.status")
+    builder.ExportOutput(picks["applied_correction"].get_output_port(), "controller.applied_correction")
+    builder.ExportOutput(f_change.get_output_port(), "controller.force_change")
 
     # Logs: E_f, x_dc and K(t).
     builder.ExportOutput(error.get_output_port(), "impedance.force_error")

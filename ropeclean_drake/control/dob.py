@@ -5,10 +5,22 @@ With the plant u_t -> f modelled as Pn (Eq. 4.23) and a lumped input disturbance
     d_hat = Q (Pn^-1 f - u_t),     u_t = u - d_hat,
 
 where Q (Eq. 4.25, order 4, relative degree 3, Butterworth or binomial coefficients, cut-off fc)
-makes Q and Q Pn^-1 proper. Both filters are discrete C++ LinearSystems (zero-order-hold
-discretisation keeps them strictly proper, so the loop u_t -> Q -> d_hat has no algebraic loop).
-Positions in the unit's convention (toward the wall), relative to the operating point where the
-controller started; f is the force change from that point.
+makes Q and Q Pn^-1 proper. Sampled, the controller sees f_k = z^-n Pn_d(z) (u_t + d)_k, with
+Pn_d the zero-order-hold equivalent of Pn (the drive holds each command for one period) and n
+whole periods between the controller's applied command and its force sample beyond Pn_d's own
+step (``delay_steps``; n = 2 on the simulated stations: the load-cell sample and the controller's
+force stage). Measured on the linear station (= Pn) with a 2 Hz force reference and no
+disturbance, |d_hat| / |u_t| is 5e-5 with n = 2, against 0.9 % with n = 3 and 1.8 % with no
+alignment (n = 0, a plain c2d of Q Pn^-1). The observer is therefore discretised as
+
+    d_hat = Q_d (Pn_d^-1 f - z^-n u_t)  =  Q_d z^-n d       when the plant is Pn,
+
+with Q_d the ZOH equivalent of Q: both branches see the same delay, so the estimate has no
+residual from misaligned samples.
+Q_d Pn_d^-1 is biproper (its feed-through reads f, a discrete state of the force stage, so no
+algebraic loop); Q_d z^-n is strictly proper. Both are discrete C++ LinearSystems. Positions in
+the unit's convention (toward the wall), relative to the operating point where the controller
+started; f is the force change from that point.
 """
 
 from __future__ import annotations
@@ -26,11 +38,22 @@ from ..config import ConfigError
 
 @dataclasses.dataclass
 class DobConfig:
-    cutoff_hz: float = 2.0
+    """Q-filter cut-off (Hz: tau = 1/(2 pi fc), see ``q_filter``) and kind, the estimate's bound, and
+    the whole sampling periods between the applied command and the force sample.
+
+    The default cut-off, 1.3 Hz, is the largest round value that the whole-loop small-gain test
+    ||W2 T'||_inf < 1 (Eq. 4.46) certifies for every preset with Butterworth coefficients (the
+    limits are 1.35 Hz for thesis-sim, 1.66 Hz for thesis-tuned); the thesis used 1-2 Hz.
+    """
+
+    cutoff_hz: float = 1.3
     kind: Literal["butterworth", "binomial"] = "butterworth"
     max_estimate: float = 0.10   # m: |d_hat| bound, the platform's adjusting range (Sec. 5.1)
+    delay_steps: int = 2
 
     def __post_init__(self):
+        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or not 0 <= self.delay_steps <= 50:
+            raise ConfigError(f"dob.delay_steps must be a whole number of periods in [0, 50], got {self.delay_steps!r}")
         if not self.cutoff_hz > 0:
             raise ConfigError(f"dob.cutoff_hz must be positive, got {self.cutoff_hz}")
         if self.kind not in Q_COEFFICIENTS:
@@ -39,17 +62,43 @@ class DobConfig:
             raise ConfigError(f"dob.max_estimate must be positive, got {self.max_estimate}")
 
 
-def _discrete_two_channel(tf: control.TransferFunction, period: float) -> LinearSystem:
-    ss = control.c2d(control.ss(tf), period, method="zoh")
+def _two_channel(tf_d: control.TransferFunction, period: float) -> LinearSystem:
+    ss = control.ss(tf_d)
     A, B, C, D = (np.asarray(ss.A), np.asarray(ss.B), np.asarray(ss.C), np.asarray(ss.D))
-    if np.any(np.abs(D) > 1e-12):
-        raise ValueError("DOB filter must be strictly proper after discretisation")
     return LinearSystem(np.kron(np.eye(2), A), np.kron(np.eye(2), B), np.kron(np.eye(2), C),
-                        np.zeros((2, 2)), period)
+                        np.kron(np.eye(2), D), period)
+
+
+def discrete_filters(config: DobConfig, period: float):
+    """(Q_d z^-n, Q_d Pn_d^-1) as discrete python-control transfer functions (m -> m, N -> m)."""
+    Q_d = control.c2d(q_filter(config.cutoff_hz, config.kind), period, method="zoh")
+    Pn_d = control.c2d(nominal_plant(), period, method="zoh")
+    delay = control.tf([1.0], [1.0] + [0.0] * config.delay_steps, period)
+    Q_pn_inv = control.minreal(Q_d / Pn_d, verbose=False)
+    return Q_d * delay, Q_pn_inv
 
 
 def dob_filters(config: DobConfig, period: float):
-    """(Q, Q Pn^-1) as two-channel discrete LinearSystems: inputs u_t (m) and f (N), outputs m."""
-    Q = q_filter(config.cutoff_hz, config.kind)
-    Q_pn_inv = control.minreal(Q / nominal_plant(), verbose=False)
-    return _discrete_two_channel(Q, period), _discrete_two_channel(Q_pn_inv, period)
+    """(Q z^-n, Q Pn^-1) as two-channel discrete LinearSystems: inputs u_t (m) and f (N), outputs m."""
+    q_delayed, q_pn_inv = discrete_filters(config, period)
+    return _two_channel(q_delayed, period), _two_channel(q_pn_inv, period)
+
+
+def lumped_disturbance(force_change, applied, period: float, delay_steps: int = 2) -> np.ndarray:
+    """The true lumped input disturbance d of the DOB's model, from a run's logs (offline).
+
+    ``force_change`` (N, 2): noiseless force change from the operating point; ``applied`` (N, 2):
+    the applied correction u_t (m), both sampled at ``period`` as the controller sees them. From
+    f = z^-n Pn_d (u_t + d): d_{k-n} = Pn_d^-1 f_k - u_{k-n}; Pn_d^-1 is improper (one step
+    ahead), which offline is a shift. Returns d aligned with ``applied`` (the last n + 1 samples NaN)."""
+    Pn_d = control.c2d(nominal_plant(), period, method="zoh")
+    num, den = np.ravel(Pn_d.num[0][0]), np.ravel(Pn_d.den[0][0])   # (b1 z + b0) / (z^2 + a1 z + a0)
+    f = np.asarray(force_change, float)
+    u = np.asarray(applied, float)
+    import scipy.signal
+    # Pn_d^-1 = z (1 + a1 z^-1 + a0 z^-2) / (b1 + b0 z^-1): filter, then advance one step.
+    inv = scipy.signal.lfilter(den, num, f, axis=0)
+    d = np.full_like(u, np.nan)
+    shift = delay_steps + 1
+    d[:len(u) - shift] = inv[shift:] - u[:len(u) - shift]
+    return d

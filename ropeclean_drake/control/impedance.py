@@ -10,7 +10,14 @@ Here x_t is in the thesis's convention (away from the wall); the unit's pad dist
 dh = -x_t. Implemented for both sides as one discrete C++ LinearSystem: the realisation with
 states [int E, x_dc, w = xdot_dc + kd E / M] discretised by Tustin's rule at the control period
 (frequency error (w T)^2 / 12: 0.03 % at 10 Hz for T = 1 ms; the thesis's backward differences,
-Eq. 4.58, would be ~3 % off there). K(t) itself is only a log: ``adaptive_stiffness``.
+Eq. 4.58, are 5.2 % off at 10 Hz; measured in ``tests/test_controllers.py``). K(t) itself is only a
+log: ``adaptive_stiffness``.
+
+Anti-windup (``ftic_with_anti_windup``): conditional integration. When the stroke, angle or speed
+limit held the last command short of the requested one (``shortfall`` = requested - applied, per
+side) and the force error pushes further the same way (C' has a positive DC gain, so E > 0 asks
+for more dh), the whole FTIC state (int E, x_dc, w) is held; it integrates again as soon as the
+error turns or the limit releases. The system is a C++ ``SymbolicVectorSystem``.
 """
 
 from __future__ import annotations
@@ -18,13 +25,10 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 from pydrake.systems.framework import BasicVector, LeafSystem
-from pydrake.systems.primitives import LinearSystem
+from pydrake.symbolic import MakeVectorVariable, if_then_else
+from pydrake.systems.primitives import LinearSystem, SymbolicVectorSystem
 
 from .gains import ImpedanceGains
-
-# Output rows of the FTIC system, per side (2 each).
-FTIC_OUTPUTS = ("position", "x_dc", "int_error")
-
 
 def impedance_state_space(gains: ImpedanceGains):
     """Continuous (A, B, C, D) of one side: input E (N); outputs [dh (m), x_dc (m), int E (N s)]."""
@@ -55,6 +59,28 @@ def ftic_system(gains: ImpedanceGains, period: float) -> LinearSystem:
         C2[r, side * n:(side + 1) * n] = Cd[q]
         D2[r, side * m:(side + 1) * m] = Dd[q]
     return LinearSystem(A2, B2, C2, D2, period)
+
+
+def windup_gate(error, shortfall):
+    """1 where the state may integrate, 0 where a limit holds against the error (symbolic)."""
+    return if_then_else(error * shortfall > 0, 0.0, 1.0)
+
+
+def ftic_with_anti_windup(gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
+    """``ftic_system`` with conditional integration: input [E_f (2, N), shortfall (2, m)], the same
+    output rows. Equal to ``ftic_system`` while no limit holds (shortfall 0)."""
+    linear = ftic_system(gains, period)
+    Ad, Bd, Cd, Dd = linear.A(), linear.B(), linear.C(), linear.D()
+    x = MakeVectorVariable(Ad.shape[0], "x")
+    e = MakeVectorVariable(2, "E")
+    short = MakeVectorVariable(2, "shortfall")
+    n = Ad.shape[0] // 2
+    step = Ad.dot(x) + Bd.dot(e) - x
+    gate = [windup_gate(e[side], short[side]) for side in range(2)]
+    dynamics = np.array([x[i] + gate[i // n] * step[i] for i in range(2 * n)])
+    output = Cd.dot(x) + Dd.dot(e)
+    return SymbolicVectorSystem(state=x, input=np.concatenate([e, short]), dynamics=dynamics,
+                                output=output, time_period=period)
 
 
 def adaptive_stiffness(gains: ImpedanceGains, error, error_rate, int_error, x_dc):

@@ -10,7 +10,9 @@ at the first sample) into nut commands: the pose is clamped to the stroke and an
 inverse kinematics (3.3) gives the nuts, their step is limited to the drives' speed, and on a
 fault the last safe command is held. Its status uses the codes of ``station.Status``. It also
 reports the correction actually applied after the limits, which the DOB's Q filter takes as the
-plant input (so the observer does not wind up when a limit is hit).
+plant input (so the observer does not wind up when a limit is hit), and the shortfall (requested
+minus applied correction, 0 while no limit holds), on which FTIC and the SMC hold their
+integrators (conditional integration, ``impedance.windup_gate``).
 """
 
 from __future__ import annotations
@@ -79,7 +81,8 @@ class ForceInput(LeafSystem):
 
 
 POSITION_STATE = {"h0": slice(0, 2), "position_command": slice(2, 4), "applied_correction": slice(4, 6),
-                  "status": slice(6, 7)}
+                  "shortfall": slice(6, 8), "status": slice(8, 9)}
+_STATUS = POSITION_STATE["status"].start
 
 
 class PositionOutput(LeafSystem):
@@ -93,7 +96,7 @@ class PositionOutput(LeafSystem):
         self._measured = self.DeclareVectorInputPort("position_measured", 2)
         self._fault = self.DeclareVectorInputPort("fault", 1)
         self._hold = self.DeclareVectorInputPort("hold", 1)
-        self._state = self.DeclareDiscreteState(7)
+        self._state = self.DeclareDiscreteState(_STATUS + 1)
         self.DeclareInitializationDiscreteUpdateEvent(self.Latch)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
         self.DeclareStateOutputPort("state", self._state)
@@ -103,12 +106,12 @@ class PositionOutput(LeafSystem):
         if not np.all(np.isfinite(q)):
             raise RuntimeError(f"controller started with non-finite nut positions {q}")
         h0 = list(kinematics.ends_from_nuts(self._geom, *q))
-        state.get_mutable_vector(self._state).SetFromVector(h0 + q.tolist() + [0.0, 0.0, 0.0])
+        state.get_mutable_vector(self._state).SetFromVector(h0 + q.tolist() + [0.0] * 4 + [0.0])
 
     def Update(self, context, state):
         g = self._geom
         x = context.get_discrete_state(self._state).get_value().tolist()
-        h0, last, applied = x[0:2], x[2:4], x[4:6]
+        h0, last, applied, short = x[0:2], x[2:4], x[4:6], x[6:8]
         if self._hold.Eval(context)[0] > 0.5:
             # Held by the safety supervisor, which moves the unit: follow the measured nuts, so
             # the release is bumpless and the DOB sees the motion actually applied.
@@ -119,14 +122,14 @@ class PositionOutput(LeafSystem):
             except ValueError:
                 return
             state.get_mutable_vector(self._state).SetFromVector(
-                h0 + q + [h[0] - h0[0], h[1] - h0[1]] + [context.get_discrete_state(self._state).GetAtIndex(6)])
+                h0 + q + [h[0] - h0[0], h[1] - h0[1]] + [0.0, 0.0] + [x[_STATUS]])
             return
         status = int(self._fault.Eval(context)[0])
         dh = self._correction.Eval(context).tolist()
         finite = all(math.isfinite(v) for v in dh)
         if status or not finite:
             status |= 0 if finite else Status.NONFINITE
-            state.get_mutable_vector(self._state).SetFromVector(h0 + last + applied + [float(status)])
+            state.get_mutable_vector(self._state).SetFromVector(h0 + last + applied + short + [float(status)])
             return  # hold the last safe command
         h1, h2 = h0[0] + dh[0], h0[1] + dh[1]
         x1, x2 = kinematics.pose_from_ends(g, h1, h2) if abs(h1 - h2) < 2 * g.d else (0.5 * (h1 + h2), 0.0)
@@ -142,7 +145,9 @@ class PositionOutput(LeafSystem):
                 v = p + math.copysign(self._step, v - p)
                 limited = True
             q.append(v)
+        short = [0.0, 0.0]
         if limited:   # the DOB sees what was applied, not what was asked (anti-windup)
             hq = kinematics.ends_from_nuts(g, *q)
+            short = [dh[0] - (hq[0] - h0[0]), dh[1] - (hq[1] - h0[1])]
             dh = [hq[0] - h0[0], hq[1] - h0[1]]
-        state.get_mutable_vector(self._state).SetFromVector(h0 + q + dh + [float(status)])
+        state.get_mutable_vector(self._state).SetFromVector(h0 + q + dh + short + [float(status)])

@@ -1,85 +1,145 @@
-"""Discrete sliding-mode controller (SMC), Sec. 4.2.2, Eq. (4.57)-(4.64).
+"""Discrete sliding-mode controller (SMC), Sec. 4.2.2, Eq. (4.57)-(4.64), as corrected here.
 
-Sliding function s_k = c E_k + K2 S_{k-1} with S the running sum of force errors (4.59). The
-equivalent control (4.62) is the discretised impedance law solved for x_dc,k plus the term
-(eta + 1)(K2 - 1)/(c Kbar) S_{k-1}; its impedance part is exactly FTIC, so this system adds only
-that term and the switching control u_sw = Ks sign(s_{k-1}) (4.63), with an optional boundary
-layer (sign -> saturation of s / phi) against chattering. The DOB term is added by the builder.
+Derivation. Backward differences (4.58)-(4.59) turn the impedance law (4.57) into (4.60):
+
+    Mbar x_{k-2} + Bbar x_{k-1} + Kbar x_k = -E_k - b1 E_{k-1} - b2 E_k - b3 S_{k-2},
+
+(x = x_dc, S_k = E_k + ... + E_1; Mbar = M/T^2, Bbar = -2M/T^2 - B/T, Kbar = M/T^2 + B/T + k0,
+b1 = -kd/T + ki T, b2 = kp + kd/T + ki T, b3 = ki T). The sliding function is
+s_k = c E_k + K2 S_{k-1}. The equivalent control is the x_k for which Delta s_k = 0, i.e. for which
+the impedance model predicts E_k = (1 - K2/c) E_{k-1}: the lone -E_k of (4.60) is replaced by that
+prediction, which is what (4.61) does when solved consistently:
+
+    Kbar x_k = -Mbar x_{k-2} - Bbar x_{k-1} - b1 E_{k-1} - b2 E_k - b3 S_{k-2} + (K2/c - 1) E_{k-1}.
+
+The printed (4.62) has (K2 - 1)/c S_{k-1} in the last term: S_{k-1} (the sum) where s_{k-1} (the
+sliding value) belongs, since (K2 S_{k-1} - s_{k-1})/c = (K2/c - 1) E_{k-1}. Taken literally (4.62)
+adds integral action of DC gain (eta + 1)/k0 per N s, and the loop with Pn has a gain margin of 0.07.
+
+So the corrected equivalent control is FTIC with its unit term delayed one step and scaled by
+(1 - K2/c). This system adds exactly the difference to FTIC's output, computed in the thesis's own
+discretisation: y with Kbar y_k + Bbar y_{k-1} + Mbar y_{k-2} = E_k + (K2/c - 1) E_{k-1},
+dh_eq = -(eta + 1) y_k. Its size is (eta + 1) lambda T / k0 per N s at DC and ~(eta+1) T/(M w) at
+high frequency: with the thesis's gains, below 1e-3 of FTIC's at every frequency (tested), so the
+equivalent control *is* FTIC. What the SMC adds is the switching term u_sw = Ks sign(s_{k-1})
+(4.63), here with a boundary layer: Ks sat(s_{k-1} / phi).
+
+Inside the layer (|s| <= phi) the switching term is linear: a PI on the force error,
+(Ks c / phi) (E + lambda int E) with K2 = c lambda T. With the defaults the sliding value is inside
+the layer most of the time, so the SMC acts as that PI (what raises the loop's crossover and
+phase margin), and it saturates at Ks where the error is large. The constants follow a rule
+(``SmcConfig``); ``reaching_report`` measures what (4.64) presumes.
 
 Sign: the thesis derives s_k = s_{k-1} - c Kbar (Ks sign(s_{k-1}) + d~) from the impedance
-equation, in its coordinate x (away from the wall), where increasing x *lowers* the force
-error's impedance residual. On the physical plant, F = -ke (x - x_e), moving away from the wall
-*raises* E_f = F_ref - F. The switching must therefore move toward the wall when s > 0; in the
-unit's convention (dh toward the wall) that is dh_sw = +Ks sat(s/phi), which is what this does.
-Kbar = M/T^2 + B/T + k0 (Eq. 4.60). The thesis gives no values for c, K2, Ks: see SmcConfig.
+equation, in its coordinate x (away from the wall). On the plant moving away from the wall
+*raises* E_f, so the switching must move toward the wall when s > 0: dh_sw = +Ks sat(s/phi).
+
+Anti-windup: the sum S and the equivalent-control recursion are held, like FTIC's state, while a
+limit holds against the error (``impedance.windup_gate``). One C++ ``SymbolicVectorSystem``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 
-from pydrake.systems.framework import LeafSystem
+import numpy as np
+from pydrake.symbolic import MakeVectorVariable, if_then_else, max as sym_max, min as sym_min
+from pydrake.systems.primitives import SymbolicVectorSystem
 
 from ..config import ConfigError
 from .gains import ImpedanceGains
+from .impedance import windup_gate
 
 
 @dataclasses.dataclass
 class SmcConfig:
-    """c (-), lambda (1/s: K2 = c lambda T), switching gain Ks (m), boundary layer phi (N)."""
+    """c (-), lambda (1/s: K2 = c lambda T), switching gain Ks (m), boundary layer phi (N).
+
+    The rule (README, "The SMC"), checked by ``tests/test_smc.py``:
+    - the layer's slope Ks c / phi = 1.5 mm/N is the PI gain at which the loop with Pn, FTIC and
+      the 4.5 ms sampling delay keeps ||W2 T||_inf <= 0.75 against the thesis's uncertainty weight
+      (4.27) (0.73 with thesis-sim; 25 % to spare for the plant's stroke-end variation);
+    - Ks = 13 mm covers the p99 of the DOB's estimation error |d - d_hat| that the simulated
+      stations measure on the thesis's hardest sine (0.4 Hz, 30 mm; 12.6 mm with the 1.3 Hz Q), so
+      that the premise Ks >= |d~| of (4.64) holds;
+    - phi = Ks c / slope = 8.7 N follows; it is 170 times the load-cell noise (0.05 N), so noise
+      cannot chatter the switch.
+    Inside the layer, which is almost always, the SMC is the PI 1.5 mm/N (E + lam int E).
+    """
 
     c: float = 1.0
     lam: float = 1.0
-    switching_gain: float = 1.5e-3
-    boundary_layer: float = 1.0
+    switching_gain: float = 13e-3
+    boundary_layer: float = 13e-3 / 1.5e-3
 
     def __post_init__(self):
         if not (self.c > 0 and self.lam >= 0 and self.switching_gain >= 0 and self.boundary_layer >= 0):
             raise ConfigError(f"smc: need c > 0, lam >= 0, switching_gain >= 0, boundary_layer >= 0: {self}")
 
+    @property
+    def layer_slope(self) -> float:
+        """Ks c / phi (m/N): the proportional gain of the switching term inside the layer."""
+        return self.switching_gain * self.c / self.boundary_layer if self.boundary_layer > 0 else float("inf")
 
-SMC_STATE = {"sum": slice(0, 2), "sliding": slice(2, 4), "position": slice(4, 6), "reaching_stats": slice(6, 8)}
+
+def equivalent_control_coefficients(gains: ImpedanceGains, config: SmcConfig, period: float) -> dict:
+    """Mbar, Bbar, Kbar of (4.60) and the corrected (4.62)'s extra coefficient K2/c - 1."""
+    T = period
+    return {"Mbar": gains.M / T ** 2, "Bbar": -2 * gains.M / T ** 2 - gains.B / T,
+            "Kbar": gains.M / T ** 2 + gains.B / T + gains.k0, "K2": config.c * config.lam * T,
+            "unit_delayed": config.c * config.lam * T / config.c - 1.0}
 
 
-class SlidingMode(LeafSystem):
-    """Both sides' SMC correction dh_smc (2, m) from the force error E (2, N).
+SMC_OUTPUTS = {"position": slice(0, 2), "sliding": slice(2, 4)}
 
-    State per side: S (sum of E), s (last sliding value), and the count of steps outside the
-    boundary layer where |s_k| > |s_{k-1}| (the reaching condition 4.64 failed), for the log.
+
+def sliding_mode_system(config: SmcConfig, gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
+    """Both sides' SMC correction: input [E_f (2, N), shortfall (2, m)], output [dh (2, m), s (2, N)].
+
+    State per side: S (sum of E), s (last sliding value), y_{k-1}, y_{k-2}, E_{k-1} (the
+    equivalent-control recursion). dh = -(eta + 1) y_k + Ks sat(s_{k-1} / phi)."""
+    k = equivalent_control_coefficients(gains, config, period)
+    x = MakeVectorVariable(10, "smc")
+    e = MakeVectorVariable(2, "E")
+    short = MakeVectorVariable(2, "shortfall")
+    dynamics, position, sliding = [], [], []
+    for side in range(2):
+        S, s, y1, y2, e1 = x[5 * side:5 * side + 5]
+        E = e[side]
+        gate = windup_gate(E, short[side])
+        y = (-k["Mbar"] * y2 - k["Bbar"] * y1 + E + k["unit_delayed"] * e1) / k["Kbar"]
+        dynamics += [S + gate * E, config.c * E + k["K2"] * S,
+                     y1 + gate * (y - y1), y2 + gate * (y1 - y2), e1 + gate * (E - e1)]
+        if config.boundary_layer > 0:
+            switch = sym_max(-1.0, sym_min(1.0, s / config.boundary_layer))
+        else:
+            switch = if_then_else(s > 0, 1.0, if_then_else(s < 0, -1.0, 0.0))
+        position.append(-(gains.eta + 1) * y + config.switching_gain * switch)
+        sliding.append(s)
+    return SymbolicVectorSystem(state=x, input=np.concatenate([e, short]), dynamics=np.array(dynamics),
+                                output=np.array(position + sliding), time_period=period)
+
+
+def reaching_report(sliding, config: SmcConfig, dob_error=None) -> dict:
+    """What (4.64) presumes and what the SMC did, from a run's logs at the control period.
+
+    ``sliding`` (N, 2): s_k; ``dob_error`` (N, 2): d - d_hat (m) against the true lumped disturbance
+    (``dob.lumped_disturbance``), NaN where unknown. Returns the share of samples inside the
+    boundary layer (where the SMC is the linear PI), the share of steps outside it in which |s|
+    shrank, and, with ``dob_error``, its p95 and maximum and the share of samples where the premise
+    Ks >= |d - d_hat| holds. (4.64) itself only shows that s moves toward zero, not that |s| shrinks:
+    with Kbar ~ 1e9 N/m the impedance model's step would overshoot by orders of magnitude.
     """
-
-    def __init__(self, config: SmcConfig, gains: ImpedanceGains, period: float):
-        super().__init__()
-        self._c = config.c
-        self._K2 = config.c * config.lam * period
-        self._Ks = config.switching_gain
-        self._phi = config.boundary_layer
-        kbar = gains.M / period ** 2 + gains.B / period + gains.k0
-        self._g = (gains.eta + 1) * (1 - self._K2) / (config.c * kbar)
-        self._error = self.DeclareVectorInputPort("force_error", 2)
-        # One state vector: [S (2), s (2), dh (2), steps outside the layer, failures of (4.64)]
-        self._state = self.DeclareDiscreteState(8)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
-        self.DeclareStateOutputPort("state", self._state)
-
-    def _switch(self, s: float) -> float:
-        if self._phi > 0:
-            return max(-1.0, min(1.0, s / self._phi))
-        return math.copysign(1.0, s) if s != 0 else 0.0
-
-    def Update(self, context, discrete_state):
-        e = self._error.Eval(context).tolist()
-        x = context.get_discrete_state(self._state).get_value().tolist()
-        S, s_prev, (outside, failed) = x[0:2], x[2:4], x[6:8]
-        s_new, u = [0.0, 0.0], [0.0, 0.0]
-        for i in range(2):
-            if not math.isfinite(e[i]):
-                e[i] = 0.0
-            s_new[i] = self._c * e[i] + self._K2 * S[i]
-            u[i] = self._g * S[i] + self._Ks * self._switch(s_prev[i])
-            if abs(s_prev[i]) > self._phi:
-                outside += 1
-                failed += abs(s_new[i]) > abs(s_prev[i])
-        discrete_state.get_mutable_vector(self._state).SetFromVector(
-            [S[0] + e[0], S[1] + e[1]] + s_new + u + [outside, failed])
+    s = np.asarray(sliding, float)
+    inside = np.abs(s) <= config.boundary_layer
+    prev, new = np.abs(s[:-1]), np.abs(s[1:])
+    outside = ~inside[:-1]
+    out = {"inside_layer": float(inside.mean()),
+           "shrank_outside_layer": float((new[outside] < prev[outside]).mean()) if outside.any() else float("nan")}
+    if dob_error is not None:
+        err = np.abs(np.asarray(dob_error, float))
+        err = err[np.isfinite(err)]
+        out.update({"dob_error_p95": float(np.percentile(err, 95)), "dob_error_p99": float(np.percentile(err, 99)),
+                    "dob_error_max": float(err.max()),
+                    "premise_held": float((err <= config.switching_gain).mean())})
+    return out

@@ -63,6 +63,39 @@ def closed_loop(builder, station, controller, scenario, station_config, supervis
     return supervisor
 
 
+def _dob_report(t, force, extras, controller_config, scenario, station_config) -> dict:
+    """The DOB's estimation error against the true lumped disturbance (``dob.lumped_disturbance``,
+    from the noiseless force), and in the SMC mode the reaching report of ``smc.reaching_report``,
+    over the metrics window. Keys prefixed ``dob_`` / ``smc_``; errors in m."""
+    from ..control.dob import lumped_disturbance
+    from ..control.smc import reaching_report
+
+    period = station_config.control_period
+    _, applied = extras["applied_correction"]
+    times, d_hat = extras["dob_estimate"]
+    # the controller's force sample lags the true force by two periods (load cell, force stage)
+    lag = 2
+    f_true = np.zeros_like(applied)
+    n = min(len(force), len(applied) - lag)
+    f_true[lag:lag + n] = force[:n] - station_config.initial_force
+    d = lumped_disturbance(f_true, applied, period, controller_config.dob.delay_steps)
+    # d_hat estimates z^-n d: compare like with like
+    delay = controller_config.dob.delay_steps
+    error = np.full_like(d_hat, np.nan)
+    error[delay:] = d[:len(d) - delay] - d_hat[delay:]
+    start, end = scenario.metrics_window
+    keep = (times >= start) & (times <= end)
+    out = {}
+    if "smc_sliding" in extras:
+        report = reaching_report(extras["smc_sliding"][1][keep], controller_config.smc, error[keep])
+        out.update({f"smc_{k}": v for k, v in report.items()})
+    else:
+        err = np.abs(error[keep])
+        err = err[np.isfinite(err)]
+        out.update({"dob_error_p95": float(np.percentile(err, 95)), "dob_error_max": float(err.max())})
+    return out
+
+
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
                  meshcat=None, supervised: bool = False, operator_schedule=None) -> "Result":
@@ -104,13 +137,15 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
         "x_dc": LogVectorOutput(controller.GetOutputPort("impedance.x_dc"), builder, 0.01),
         "stiffness": LogVectorOutput(controller.GetOutputPort("impedance.stiffness"), builder, 0.01),
     }
+    logs["applied_correction"] = LogVectorOutput(controller.GetOutputPort("controller.applied_correction"), builder, dt)
+    logs["force_change"] = LogVectorOutput(controller.GetOutputPort("controller.force_change"), builder, dt)
     if "dob" in mode:
-        logs["dob_estimate"] = LogVectorOutput(controller.GetOutputPort("dob.estimate"), builder, 0.01)
+        logs["dob_estimate"] = LogVectorOutput(controller.GetOutputPort("dob.estimate"), builder, dt)
     if supervisor is not None:
         logs["safety_mode"] = LogVectorOutput(supervisor.mode_port, builder, dt)
         logs["safety_reason"] = LogVectorOutput(supervisor.reason_port, builder, dt)
     if "smc" in mode:
-        logs["smc_reaching"] = LogVectorOutput(controller.GetOutputPort("smc.reaching_stats"), builder, 0.1)
+        logs["smc_sliding"] = LogVectorOutput(controller.GetOutputPort("smc.sliding"), builder, dt)
     diagram = builder.Build()
     simulator = Simulator(diagram)
     if meshcat is not None:
@@ -126,10 +161,10 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     force = data["force"].data().T[first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
     extras = {name: (d.sample_times(), d.data().T) for name, d in data.items()
-              if name in ("x_dc", "stiffness", "dob_estimate", "smc_reaching", "safety_mode", "safety_reason")}
-    if "smc_reaching" in extras:
-        outside, failed = extras["smc_reaching"][1][-1]
-        metrics["smc_reaching_held"] = float(1.0 - failed / outside) if outside else 1.0
+              if name in ("x_dc", "stiffness", "dob_estimate", "smc_sliding", "safety_mode", "safety_reason",
+                          "applied_correction", "force_change")}
+    if "dob" in mode:
+        metrics.update(_dob_report(t, force, extras, controller_config, scenario, station_config))
     status = data["controller_status"].data()[0].astype(int) | data["station_status"].data()[0].astype(int)
     return Result(scenario.name, mode, plant, t, force, data["force_measured"].data().T[first:],
                   data["command"].data().T[first:], status[first:], metrics, extras, wall_time)

@@ -1,7 +1,7 @@
 """The multibody station: Drake plant of the unit and the moving wall behind the port contract.
 
 Inside: the SAP plant (``plant``), the EPOS2 servo emulation on the nuts (``drive_servo``, a
-C++ PidController), the wall segments' stiff position servo following ``sim.wall_offset`` plus
+discrete C++ AffineSystem), the wall segments' stiff position servo (a stateless PD) following ``sim.wall_offset`` plus
 the brush eccentricity, and the sensors. The pad forces come straight from the plant's
 generalized contact forces on the wall segments' joints (each segment touches one pad only),
 so no contact-results reader runs in the loop.
@@ -12,9 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.systems.controllers import PidController
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (Adder, ConstantVectorSource, Gain, MatrixGain,
+from pydrake.systems.primitives import (Adder, ConstantVectorSource, Gain, MatrixGain, Multiplexer,
                                         StateInterpolatorWithDiscreteDerivative)
 
 from .. import kinematics
@@ -33,11 +32,16 @@ def _add_wall_servo(builder, handles, config, wall_target_port):
     interp = builder.AddNamedSystem("wall_target_state", StateInterpolatorWithDiscreteDerivative(
         2, config.time_step, suppress_initial_transient=True))
     builder.Connect(wall_target_port, interp.get_input_port())
-    pid = builder.AddNamedSystem("wall_servo", PidController(
-        kp=np.full(2, kp), ki=np.zeros(2), kd=np.full(2, kd)))
-    builder.Connect(interp.get_output_port(), pid.get_input_port_desired_state())
-    builder.Connect(plant.get_state_output_port(handles.wall), pid.get_input_port_estimated_state())
-    builder.Connect(pid.get_output_port_control(), plant.get_actuation_input_port(handles.wall))
+    # A stateless PD as one MatrixGain on [desired (q, v); measured (q, v)]: a PidController with
+    # ki = 0 would still carry two continuous states, and SymbolicVectorSystem (the controller's
+    # stages) cannot sit in a diagram with continuous state on Drake 1.51.
+    mux = builder.AddNamedSystem("wall_servo_input", Multiplexer([4, 4]))
+    gain = np.hstack([kp * np.eye(2), kd * np.eye(2), -kp * np.eye(2), -kd * np.eye(2)])
+    pd = builder.AddNamedSystem("wall_servo", MatrixGain(gain))
+    builder.Connect(interp.get_output_port(), mux.get_input_port(0))
+    builder.Connect(plant.get_state_output_port(handles.wall), mux.get_input_port(1))
+    builder.Connect(mux.get_output_port(), pd.get_input_port())
+    builder.Connect(pd.get_output_port(), plant.get_actuation_input_port(handles.wall))
     return interp
 
 
