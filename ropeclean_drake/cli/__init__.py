@@ -117,12 +117,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _sysid_argument_problem(args):
+    """Why the sysid arguments cannot give a fit, checked before any experiment runs (or None)."""
+    import math
+    if not (math.isfinite(args.amplitude) and args.amplitude > 0):
+        return f"--amplitude must be a positive distance in m, got {args.amplitude:g}"
+    freqs = sorted(set(args.freqs))
+    if any(not (math.isfinite(f) and f > 0) for f in freqs):
+        return f"--freqs must be positive frequencies in Hz, got {args.freqs}"
+    need = 1 if args.thesis_family else 2
+    if len(freqs) < need:
+        return (f"--freqs needs at least {need} distinct frequencies for "
+                f"{'the two-parameter family' if args.thesis_family else 'the four coefficients b1, b0, a1, a0'}, "
+                f"got {len(freqs)}")
+    return None
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if getattr(args, "command", None) == "sysid":
         args.freqs_given = args.freqs is not None
         if args.freqs is None:
             args.freqs = [0.1, 0.2, 0.4, 0.7, 1.0, 1.5]
+        problem = _sysid_argument_problem(args)
+        if problem:
+            print(f"ropeclean sysid: error: {problem}", file=sys.stderr)
+            return 2
     if getattr(args, "command", None) == "taguchi" and args.data is None:
         from ..analysis.taguchi import TABLE_2_2
         args.data = TABLE_2_2
