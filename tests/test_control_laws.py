@@ -1,6 +1,7 @@
 """The control laws as the thesis derives them (issue 10): the SMC's terms, the reaching premise,
 anti-windup, (4.15) with M, the DOB's sample alignment and the Q filter's shape."""
 
+import dataclasses
 import math
 
 import control
@@ -8,7 +9,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Multiplexer, Sine
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Sine
 
 from ropeclean_drake.analysis import loops
 from ropeclean_drake.control import PRESETS, SmcConfig
@@ -57,17 +58,12 @@ def test_equivalent_control_is_ftic_with_its_unit_term_delayed():
     gains, smc = PRESETS["thesis-sim"], SmcConfig()
     rng = np.random.default_rng(1)
     E = np.cumsum(rng.normal(0, 0.3, 3000))
-    system = sliding_mode_system(dataclasses_replace(smc, switching_gain=0.0), gains, T)
+    system = sliding_mode_system(dataclasses.replace(smc, switching_gain=0.0), gains, T)
     ours = drive(system, np.c_[E, -E])[:, 0]
     expected = -(gains.eta + 1) * (thesis_recursion(gains, smc, E, True) - thesis_recursion(gains, smc, E, False))
     assert np.max(np.abs(ours - expected)) < 1e-6 * np.max(np.abs(expected))
     ftic = -(gains.eta + 1) * thesis_recursion(gains, smc, E, False)
     assert np.max(np.abs(ours)) < 1e-3 * np.max(np.abs(ftic))
-
-
-def dataclasses_replace(obj, **changes):
-    import dataclasses
-    return dataclasses.replace(obj, **changes)
 
 
 def test_the_printed_4_62_taken_literally_destabilises_the_loop():
@@ -89,7 +85,7 @@ def test_inside_the_layer_the_smc_is_a_pi():
     gains = PRESETS["thesis-sim"]
     E = np.full(400, 0.5)                        # inside the 8.7 N layer for 400 steps
     ours = drive(sliding_mode_system(smc, gains, T), np.c_[E, E])[:, 0]
-    eq = drive(sliding_mode_system(dataclasses_replace(smc, switching_gain=0.0), gains, T), np.c_[E, E])[:, 0]
+    eq = drive(sliding_mode_system(dataclasses.replace(smc, switching_gain=0.0), gains, T), np.c_[E, E])[:, 0]
     k = np.arange(len(E))
     s_prev = np.where(k >= 1, smc.c * 0.5 + smc.c * smc.lam * T * 0.5 * np.maximum(k - 1, 0), 0.0)
     assert np.allclose(ours - eq, smc.layer_slope * s_prev / smc.c, atol=1e-12)

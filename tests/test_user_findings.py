@@ -3,7 +3,6 @@ default cut-off against the whole-loop test, and one overall verdict from ``anal
 
 import warnings
 
-import control
 import numpy as np
 import pytest
 

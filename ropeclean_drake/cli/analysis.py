@@ -8,6 +8,8 @@ from pathlib import Path
 def verdict_lines(gains, ke: float) -> list[str]:
     """One verdict: Lambda(s), the loop with Pn (margins where they are read), the largest cut-off
     the whole-loop test certifies per Q kind, and whether the default cut-off passes."""
+    import math
+
     from ..analysis import loops
     from ..control import DobConfig
 
@@ -18,7 +20,7 @@ def verdict_lines(gains, ke: float) -> list[str]:
     lines = ["", "VERDICT",
              f"  Lambda(s) (4.14) at ke = {ke:g} N/m: {'stable' if lam['stable'] else 'UNSTABLE'}",
              f"  loop with Pn (4.23): {'stable' if loop['stable'] else 'UNSTABLE'}, zeta = {loop['zeta']:.2f}, "
-             f"gain margin {m['gain_margin']:.3g} ({20 * __import__('math').log10(max(m['gain_margin'], 1e-12)):.1f} dB) "
+             f"gain margin {m['gain_margin']:.3g} ({20 * math.log10(max(m['gain_margin'], 1e-12)):.1f} dB) "
              f"at the phase crossover {m['w_phase_crossover']:.3g} rad/s, phase margin {m['phase_margin_deg']:.1f} deg "
              f"at the gain crossover {m['w_gain_crossover']:.3g} rad/s"]
     for kind in ("butterworth", "binomial"):

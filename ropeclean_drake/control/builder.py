@@ -157,23 +157,22 @@ def make_controller(config: ControllerConfig | None = None):
     shortfall = builder.AddNamedSystem("output_shortfall", _select(POSITION_STATE["shortfall"], n_pos))
     builder.Connect(output.get_output_port(0), shortfall.get_input_port())
 
-    def error_and_shortfall(name):
-        mux = builder.AddNamedSystem(f"{name}_input", Multiplexer([2, 2]))
-        builder.Connect(error.get_output_port(), mux.get_input_port(0))
-        builder.Connect(shortfall.get_output_port(), mux.get_input_port(1))
-        return mux.get_output_port()
+    # [E_f, shortfall]: the input of FTIC and the SMC, both of which hold their state on it.
+    error_and_shortfall = builder.AddNamedSystem("error_and_shortfall", Multiplexer([2, 2]))
+    builder.Connect(error.get_output_port(), error_and_shortfall.get_input_port(0))
+    builder.Connect(shortfall.get_output_port(), error_and_shortfall.get_input_port(1))
 
     f_change = builder.AddNamedSystem("force_change", _select(FORCE_STATE["force_change"], n_force))
     builder.Connect(force_in.get_output_port(0), f_change.get_input_port())
     ftic = builder.AddNamedSystem("ftic", ftic_with_anti_windup(gains, T))
-    builder.Connect(error_and_shortfall("ftic"), ftic.get_input_port())
+    builder.Connect(error_and_shortfall.get_output_port(), ftic.get_input_port())
     ftic_dh = builder.AddNamedSystem("ftic_position", _select([0, 1], 6))
     builder.Connect(ftic.get_output_port(), ftic_dh.get_input_port())
     u = ftic_dh.get_output_port()
 
     if config.mode == "ftic+dob+smc":
         smc = builder.AddNamedSystem("smc", sliding_mode_system(config.smc, gains, T))
-        builder.Connect(error_and_shortfall("smc"), smc.get_input_port())
+        builder.Connect(error_and_shortfall.get_output_port(), smc.get_input_port())
         smc_out = {}
         for name in ("position", "sliding"):
             smc_out[name] = builder.AddNamedSystem(f"smc_{name}", _select(SMC_OUTPUTS[name], 4))

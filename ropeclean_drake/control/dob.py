@@ -30,6 +30,7 @@ from typing import Literal
 
 import control
 import numpy as np
+import scipy.signal
 from pydrake.systems.primitives import LinearSystem
 
 from ..analysis.loops import Q_COEFFICIENTS, nominal_plant, q_filter
@@ -95,10 +96,21 @@ def lumped_disturbance(force_change, applied, period: float, delay_steps: int = 
     num, den = np.ravel(Pn_d.num[0][0]), np.ravel(Pn_d.den[0][0])   # (b1 z + b0) / (z^2 + a1 z + a0)
     f = np.asarray(force_change, float)
     u = np.asarray(applied, float)
-    import scipy.signal
     # Pn_d^-1 = z (1 + a1 z^-1 + a0 z^-2) / (b1 + b0 z^-1): filter, then advance one step.
     inv = scipy.signal.lfilter(den, num, f, axis=0)
     d = np.full_like(u, np.nan)
     shift = delay_steps + 1
     d[:len(u) - shift] = inv[shift:] - u[:len(u) - shift]
     return d
+
+
+def dob_error_stats(error, bound=None) -> dict:
+    """p95, p99 and max of |d - d_hat| (m) over the finite samples of ``error``; with ``bound``
+    (a switching gain, m) also the share of samples within it (``premise_held``)."""
+    err = np.abs(np.asarray(error, float))
+    err = err[np.isfinite(err)]
+    out = {"dob_error_p95": float(np.percentile(err, 95)), "dob_error_p99": float(np.percentile(err, 99)),
+           "dob_error_max": float(err.max())}
+    if bound is not None:
+        out["premise_held"] = float((err <= bound).mean())
+    return out

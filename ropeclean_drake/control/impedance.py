@@ -9,9 +9,9 @@ eta x_dc, turns the target impedance (4.3) into the well-posed linear form (4.5)
 Here x_t is in the thesis's convention (away from the wall); the unit's pad distance moves by
 dh = -x_t. Implemented for both sides as one discrete C++ LinearSystem: the realisation with
 states [int E, x_dc, w = xdot_dc + kd E / M] discretised by Tustin's rule at the control period
-(frequency error (w T)^2 / 12: 0.03 % at 10 Hz for T = 1 ms; the thesis's backward differences,
-Eq. 4.58, are 5.2 % off at 10 Hz; measured in ``tests/test_controllers.py``). K(t) itself is only a
-log: ``adaptive_stiffness``.
+(0.056 % from C(s) at 10 Hz for T = 1 ms with the thesis-sim gains; the thesis's backward
+differences, Eq. 4.58, are 5.3 % off there; both measured in ``tests/test_control_laws.py``). K(t)
+itself is only a log: ``adaptive_stiffness``.
 
 Anti-windup (``ftic_with_anti_windup``): conditional integration. When the stroke, angle or speed
 limit held the last command short of the requested one (``shortfall`` = requested - applied, per

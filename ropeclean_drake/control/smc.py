@@ -14,7 +14,7 @@ prediction, which is what (4.61) does when solved consistently:
 
 The printed (4.62) has (K2 - 1)/c S_{k-1} in the last term: S_{k-1} (the sum) where s_{k-1} (the
 sliding value) belongs, since (K2 S_{k-1} - s_{k-1})/c = (K2/c - 1) E_{k-1}. Taken literally (4.62)
-adds integral action of DC gain (eta + 1)/k0 per N s, and the loop with Pn has a gain margin of 0.07.
+adds integral action of DC gain (eta + 1)/k0 per N s, and the loop with Pn has a gain margin of 0.08.
 
 So the corrected equivalent control is FTIC with its unit term delayed one step and scaled by
 (1 - K2/c). This system adds exactly the difference to FTIC's output, computed in the thesis's own
@@ -47,6 +47,7 @@ from pydrake.symbolic import MakeVectorVariable, if_then_else, max as sym_max, m
 from pydrake.systems.primitives import SymbolicVectorSystem
 
 from ..config import ConfigError
+from .dob import dob_error_stats
 from .gains import ImpedanceGains
 from .impedance import windup_gate
 
@@ -87,7 +88,7 @@ def equivalent_control_coefficients(gains: ImpedanceGains, config: SmcConfig, pe
     T = period
     return {"Mbar": gains.M / T ** 2, "Bbar": -2 * gains.M / T ** 2 - gains.B / T,
             "Kbar": gains.M / T ** 2 + gains.B / T + gains.k0, "K2": config.c * config.lam * T,
-            "unit_delayed": config.c * config.lam * T / config.c - 1.0}
+            "unit_delayed": config.lam * T - 1.0}   # K2 / c - 1
 
 
 SMC_OUTPUTS = {"position": slice(0, 2), "sliding": slice(2, 4)}
@@ -137,9 +138,5 @@ def reaching_report(sliding, config: SmcConfig, dob_error=None) -> dict:
     out = {"inside_layer": float(inside.mean()),
            "shrank_outside_layer": float((new[outside] < prev[outside]).mean()) if outside.any() else float("nan")}
     if dob_error is not None:
-        err = np.abs(np.asarray(dob_error, float))
-        err = err[np.isfinite(err)]
-        out.update({"dob_error_p95": float(np.percentile(err, 95)), "dob_error_p99": float(np.percentile(err, 99)),
-                    "dob_error_max": float(err.max()),
-                    "premise_held": float((err <= config.switching_gain).mean())})
+        out.update(dob_error_stats(dob_error, config.switching_gain))
     return out

@@ -67,7 +67,7 @@ def _dob_report(t, force, extras, controller_config, scenario, station_config) -
     """The DOB's estimation error against the true lumped disturbance (``dob.lumped_disturbance``,
     from the noiseless force), and in the SMC mode the reaching report of ``smc.reaching_report``,
     over the metrics window. Keys prefixed ``dob_`` / ``smc_``; errors in m."""
-    from ..control.dob import lumped_disturbance
+    from ..control.dob import dob_error_stats, lumped_disturbance
     from ..control.smc import reaching_report
 
     period = station_config.control_period
@@ -90,9 +90,7 @@ def _dob_report(t, force, extras, controller_config, scenario, station_config) -
         report = reaching_report(extras["smc_sliding"][1][keep], controller_config.smc, error[keep])
         out.update({f"smc_{k}": v for k, v in report.items()})
     else:
-        err = np.abs(error[keep])
-        err = err[np.isfinite(err)]
-        out.update({"dob_error_p95": float(np.percentile(err, 95)), "dob_error_max": float(err.max())})
+        out.update(dob_error_stats(error[keep]))
     return out
 
 
