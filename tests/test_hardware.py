@@ -8,7 +8,7 @@ import pytest
 from ropeclean_drake.hardware.config import BenchConfig
 from ropeclean_drake.hardware.emulator import EmulatedBench
 from ropeclean_drake.hardware.epos2 import DriveError
-from ropeclean_drake.hardware.runner import run_bench
+from ropeclean_drake.hardware.runner import read_log, run_bench
 from ropeclean_drake.scenarios import run_scenario
 from ropeclean_drake.station import Status, StationConfig, make_station, port_signature
 
@@ -52,7 +52,7 @@ def test_emulated_bench_matches_the_direct_simulation():
 
 
 def statuses(result):
-    data = np.genfromtxt(result.log, delimiter=",", names=True)
+    data = read_log(result.log)
     return data["station_status"].astype(int), data["time"]
 
 

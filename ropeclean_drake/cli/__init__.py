@@ -68,7 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and the hardware station: EPOS2 drives, load cells and IR sensors on CAN as "
                                    "configured in the bench YAML, or an emulated bench on a virtual bus "
                                    "(--emulate). Logs every sample to CSV, counts deadline misses, and on the end, "
-                                   "Ctrl-C, an error or a fault retracts the unit and disables the drives.")
+                                   "Ctrl-C, SIGTERM, an error or a fault retracts the unit and disables the drives. Exit codes: 0 "
+                                   "completed, 1 error, 2 bad configuration, 3 interrupted, 4 drive or bus fault, "
+                                   "5 the safety supervisor took over, 6 the bench did not answer.")
     p.add_argument("--config", default="hardware/bench.yaml")
     p.add_argument("--emulate", action="store_true", help="emulated bench (no hardware needed)")
     p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "

@@ -1,6 +1,13 @@
-"""``ropeclean bench``: the controller on the hardware station, real or emulated."""
+"""``ropeclean bench``: the controller on the hardware station, real or emulated.
+
+Exit codes (``hardware.runner.EXIT_CODES``): 0 completed, 1 error during the run, 2 bad
+configuration, 3 interrupted (Ctrl-C / SIGTERM), 4 drive or bus fault, 5 completed but the safety
+supervisor took over, 6 the bench did not answer at bring-up.
+"""
 
 from __future__ import annotations
+
+import sys
 
 
 def cmd_bench(args) -> int:
@@ -9,14 +16,20 @@ def cmd_bench(args) -> int:
     from ..hardware.runner import run_bench
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
                        duration=args.duration, log_path=args.log, control_rate=args.rate)
+    if result.cause == "unreachable":
+        print(f"ropeclean bench: {result.stopped_by.split(': ', 1)[1]} (log: {result.log})", file=sys.stderr)
+        return result.exit_code
     keep = result.t >= 1.0
     f = result.force[keep] if keep.any() else result.force
-    print(f"{result.rows} samples over {result.duration:g} s of bench time in {result.wall_time:.1f} s; "
-          f"stopped by: {result.stopped_by}")
+    print(f"{result.rows} samples, {result.bench_time:.2f} s of bench time (of {result.duration:g} s planned) "
+          f"in {result.wall_time:.1f} s; stopped by: {result.stopped_by}")
+    for event in result.events:
+        print(f"  event {event}")
     if len(f):
         print(f"force STD {np.nanstd(f):.3f} N, max-min {np.nanmax(f) - np.nanmin(f):.3f} N (from t = 1 s)")
     if result.lateness.size:
         print(f"deadline misses {result.misses} ({100 * result.misses / result.lateness.size:.2f} %), "
               f"lateness p99 {1000 * np.percentile(result.lateness, 99):.2f} ms")
     print(f"log: {result.log}")
-    return 0 if result.stopped_by in ("end", "interrupt") else 1
+    print(f"exit code {result.exit_code} ({result.cause})")
+    return result.exit_code

@@ -97,13 +97,13 @@ class Epos2Drive:
             else:
                 self.node.sdo[index][sub].raw = value
         except Exception as err:  # canopen raises SdoCommunicationError / SdoAbortedError
-            raise DriveError(f"{self.name}: SDO write 0x{index:04X}/{sub or 0} failed: {err}") from err
+            raise DriveError(f"{self.name} (node {self.node_id}): SDO write 0x{index:04X}/{sub or 0} failed: {err}") from err
 
     def _sdo_read(self, index, sub=None):
         try:
             return self.node.sdo[index].raw if sub is None else self.node.sdo[index][sub].raw
         except Exception as err:
-            raise DriveError(f"{self.name}: SDO read 0x{index:04X}/{sub or 0} failed: {err}") from err
+            raise DriveError(f"{self.name} (node {self.node_id}): SDO read 0x{index:04X}/{sub or 0} failed: {err}") from err
 
     def _map(self, comm, mapping_index, entries, cob):
         self._sdo_write(comm, 1, cob | 0x80000000)      # disable while mapping

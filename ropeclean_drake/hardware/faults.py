@@ -48,7 +48,7 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
                 mode: str = "ftic+dob", workdir=None) -> Episode:
     from ..kinematics import Geometry
     from .epos2 import DriveError
-    from .runner import run_bench
+    from .runner import read_log, run_bench
 
     rng = np.random.default_rng(seed)
     t_fault = float(rng.uniform(0.2, 0.6))
@@ -88,7 +88,7 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
                        log_path=log, on_cycle=inject)
     problems = []
     try:
-        data = np.genfromtxt(log, delimiter=",", names=True)
+        data = read_log(log)
         t = np.atleast_1d(data["time"])
     except Exception as err:  # noqa: BLE001 - an unreadable log is the failure being checked
         return Episode(kind, t_fault, False, None, None, result.stopped_by, [f"unreadable log: {err}"])
@@ -110,7 +110,7 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
     stopped = result.stopped_by != "end"
     if kind == "interrupt":
         detected = safe = float(t[-1])
-        if result.stopped_by != "interrupt":
+        if result.cause != "interrupt":
             problems.append(f"interrupt not honoured: {result.stopped_by}")
     elif detected is not None:
         if safe is None and stopped:

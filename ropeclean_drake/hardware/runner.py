@@ -3,37 +3,118 @@
 ``run_bench`` wires the hardware station (real or emulated), the controller of ``mode`` and the
 scenario's force reference and brush speed; paces the Drake ``Simulator`` at real time (or runs
 as fast as the emulated bench allows); writes every sample (time, commands, measurements,
-status, wall-clock lateness) to a CSV log as it goes, flushed every 0.1 s and closed cleanly on
-Ctrl-C, on an error and at the end; counts deadline misses; and stops in order: retract the
-unit, then disable the drives.
+status, wall-clock lateness) to a CSV log as it goes, flushed every 0.1 s; counts deadline
+misses; and stops in order: retract the unit, then disable the drives.
+
+Stops. The end of the run, Ctrl-C (SIGINT) and SIGTERM (what systemd and ``timeout`` send), at any
+moment including start-up, an error, a drive or bus fault: each leads to the same orderly stop
+(retract, disable, log closed), and the result carries the cause and an exit code (``EXIT_CODES``).
+
+The log. A commented header explains every column and the status codes; each row carries the
+codes and their names; a safety or station status change is written as a ``# event`` line when it
+happens; the stop reason, the bench time reached and the exit code close the file. ``read_log``
+reads it back (``pandas.read_csv(path, comment="#")`` does too).
 """
 
 from __future__ import annotations
 
 import csv
 import dataclasses
+import signal
+import threading
 import time
 from pathlib import Path
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from ..station.status import Status
+
 LOG_COLUMNS = ["time", "wall_time", "lateness", "q_cmd_1", "q_cmd_2", "q_1", "q_2", "force_1", "force_2",
-               "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status", "safety_mode", "safety_reason"]
+               "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status", "safety_mode", "safety_reason",
+               "station_status_names", "safety_mode_name", "safety_reason_names"]
 INPUTS = (("q_cmd", 2), ("q", 2), ("force", 2), ("ir", 4), ("station_status", 1), ("controller_status", 1),
           ("safety_mode", 1), ("safety_reason", 1))
+COLUMN_HELP = {
+    "time": "bench time of the sample, s (control periods since the start)",
+    "wall_time": "wall-clock time since the start, s",
+    "lateness": "wall_time - time, s (positive: behind the deadline; > one period counts as a miss)",
+    "q_cmd_1, q_cmd_2": "nut position commands sent to the drives (after the safety supervisor), m",
+    "q_1, q_2": "nut positions measured by the drives' encoders, m",
+    "force_1, force_2": "load-cell forces, N (compression positive; NaN = no valid reading)",
+    "ir_1 .. ir_4": "IR distances to the wall, m (NaN outside the sensor's valid range)",
+    "station_status, controller_status": "bit codes of station.Status: " + ", ".join(
+        f"{int(f)} {f.name.lower()}" for f in Status if f) + "; 0 ok",
+    "safety_mode": "safety supervisor: 0 run, 1 retract, 2 return",
+    "safety_reason": "what made the supervisor take over, station.Status bits (0: nothing)",
+    "station_status_names, safety_mode_name, safety_reason_names": "the same codes by name",
+}
+SAFETY_MODES = {0: "run", 1: "retract", 2: "return"}
+EXIT_CODES = {"end": 0, "error": 1, "interrupt": 3, "fault": 4, "supervisor": 5, "unreachable": 6}
+
+
+class BenchInterrupt(KeyboardInterrupt):
+    """SIGINT or SIGTERM received: stop in order."""
+
+
+def _stop_on_signal(signum, frame):
+    raise BenchInterrupt(signal.Signals(signum).name)
+
+
+class _LogToBenchLog:
+    """A ``logging`` handler that writes the libraries' messages (canopen, python-can) into the bench
+    log as comment lines, instead of onto the terminal."""
+
+    def __new__(cls, log):
+        import logging
+
+        class Handler(logging.Handler):
+            def emit(self, record):
+                log.note(f"{record.name} {record.levelname}: {record.getMessage()}")
+        return Handler(logging.INFO)
+
+
+def read_log(path) -> dict:
+    """The columns of a bench log (comment lines skipped): float arrays, names as strings."""
+    with open(path, newline="") as handle:
+        rows = [r for r in csv.reader(line for line in handle if not line.startswith("#"))]
+    if not rows:
+        raise ValueError(f"{path}: no header")
+    header, body = rows[0], rows[1:]
+    out = {}
+    for i, name in enumerate(header):
+        column = [r[i] for r in body]
+        try:
+            out[name] = np.array(column, float)
+        except ValueError:
+            out[name] = np.array(column, str)
+    return out
+
+
+def log_comments(path) -> list[str]:
+    """The comment lines of a bench log after its header (events and the stop), without '# '."""
+    with open(path) as handle:
+        lines = handle.read().splitlines()
+    first = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
+    return [line[2:] for line in lines[first:] if line.startswith("#")]
 
 
 class SampleLog(LeafSystem):
     """Writes one CSV row per control period; tracks lateness against the wall clock."""
 
-    def __init__(self, path: Path, period: float, realtime: bool):
+    def __init__(self, path: Path, period: float, realtime: bool, title: str = ""):
         super().__init__()
         self.period = period
         self.realtime = realtime
         self.file = open(path, "w", newline="")
+        self.file.write(f"# ropeclean bench log{': ' + title if title else ''}\n# columns:\n")
+        for name, text in COLUMN_HELP.items():
+            self.file.write(f"#   {name}: {text}\n")
         self.writer = csv.writer(self.file)
         self.writer.writerow(LOG_COLUMNS)
+        self.file.flush()
+        self.events = []
+        self._last_codes = None
         self.rows = 0
         self.misses = 0
         self.lateness = []
@@ -51,11 +132,26 @@ class SampleLog(LeafSystem):
             if late > self.period:
                 self.misses += 1
         values = [self._inputs[n].Eval(context) for n, _ in INPUTS]
+        station, mode, reason = (int(self._inputs[n].Eval(context)[0]) for n in ("station_status", "safety_mode",
+                                                                                  "safety_reason"))
+        names = [Status.describe(station), SAFETY_MODES.get(mode, str(mode)), Status.describe(reason)]
         self.writer.writerow([f"{context.get_time():.6f}", f"{now - self.start:.6f}", f"{late:.6f}",
-                              *(f"{v:.7g}" for arr in values for v in arr)])
+                              *(f"{v:.7g}" for arr in values for v in arr), *names])
+        if (station, mode, reason) != self._last_codes:
+            if self._last_codes is not None or (station, mode, reason) != (0, 0, 0):
+                event = (f"t = {context.get_time():.3f} s: safety {names[1]} (cause: {names[2]}), "
+                         f"station {names[0]}")
+                self.events.append(event)
+                self.note(f"event {event}")
+            self._last_codes = (station, mode, reason)
         self.rows += 1
         if self.rows % max(1, int(0.1 / self.period)) == 0:
             self.file.flush()
+
+    def note(self, text: str):
+        """A comment line in the log (events, the stop)."""
+        if not self.file.closed:
+            self.file.write(f"# {text}\n")
 
     def close(self):
         if not self.file.closed:
@@ -67,56 +163,157 @@ class SampleLog(LeafSystem):
 class BenchResult:
     log: Path
     rows: int
-    duration: float
+    duration: float        # planned, s
     wall_time: float
     misses: int
     lateness: np.ndarray
-    stopped_by: str        # "end", "interrupt", "error: ...", "fault: ..."
+    stopped_by: str        # "end", "interrupt", "interrupt (SIGTERM)", "error: ...", "fault: ...", "unreachable: ..."
     force: np.ndarray
     t: np.ndarray
+    bench_time: float = 0.0   # s of bench time actually run
+    events: list = dataclasses.field(default_factory=list)
+    supervised: bool = False   # the safety supervisor took over at some point
+
+    @property
+    def cause(self) -> str:
+        """The stop's kind: a key of ``EXIT_CODES``."""
+        kind = self.stopped_by.split(":")[0].split(" ")[0]
+        if kind == "end" and self.supervised:
+            return "supervisor"
+        return kind
+
+    @property
+    def exit_code(self) -> int:
+        """0 completed, 1 error, 3 interrupted (SIGINT/SIGTERM), 4 drive or bus fault, 5 completed but
+        the safety supervisor took over, 6 the bench did not answer (``EXIT_CODES``)."""
+        return EXIT_CODES.get(self.cause, 1)
 
 
 def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", mode="ftic+dob",
               emulate: bool = True, realtime: bool = True, duration: float | None = None,
               log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None) -> BenchResult:
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
+    """Run ``scenario``'s force reference with controller ``mode`` on the bench; see the module doc.
 
-    from ..brush import rpm_to_rad_s
+    Configuration mistakes (bad YAML, unknown scenario) raise before anything is opened; from then
+    on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code."""
     from ..config import to_dict
-    from ..control import ControllerConfig, make_controller
     from ..scenarios import load_scenario
-    from ..station import StationConfig, make_station
-    from ..station.status import Status
     from .config import BenchConfig
 
     bench = BenchConfig.load(bench_path)
     if control_rate is not None:
         bench = dataclasses.replace(bench, control_rate=control_rate)
-    period = bench.period
     scen = load_scenario(scenario)
     duration = scen.duration if duration is None else duration
+    log_path = Path(log_path)
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    log = SampleLog(log_path, bench.period, realtime,
+                    title=f"{scen.name}, {mode}, {'emulated' if emulate else bench.interface + ' ' + str(bench.channel)}, "
+                          f"{bench.control_rate:g} Hz")
+    import logging
+    library_log = _LogToBenchLog(log)
+    logging.getLogger().addHandler(library_log)
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, _stop_on_signal)
+    stopped_by, simulator, started = "end", None, {}
+    start = time.perf_counter()
+    try:
+        simulator, station = _build(bench, to_dict, scen, mode, emulate, realtime, log, started)
+        io = started["io"]
+        t = 0.0
+        while t < duration - 1e-9:
+            t = min(duration, t + 0.05)
+            simulator.AdvanceTo(t)
+            status = int(station.GetOutputPort("station.status").Eval(station.GetMyContextFromRoot(simulator.get_context()))[0])
+            if on_cycle is not None:
+                on_cycle(t, io)
+            if status & (Status.DRIVE_FAULT | Status.COMMUNICATION):
+                stopped_by = f"fault: {Status.describe(status)}"
+                break
+    except BenchInterrupt as err:
+        stopped_by = f"interrupt ({err.args[0]})"
+    except KeyboardInterrupt:
+        stopped_by = "interrupt"
+    except Exception as err:  # noqa: BLE001 - every error must still stop the unit and close the log
+        from .station import BenchUnreachable
+        stopped_by = f"{'unreachable' if isinstance(err, BenchUnreachable) else 'error'}: {err}"
+        import traceback
+        for line in traceback.format_exc().rstrip().splitlines():
+            log.note(f"traceback {line}")
+    finally:
+        for sig in handlers:   # a second signal during the orderly stop is noted, not obeyed
+            signal.signal(sig, lambda signum, frame: log.note(f"{signal.Signals(signum).name} ignored during the stop"))
+        wall = time.perf_counter() - start
+        bench_time = simulator.get_context().get_time() if simulator is not None else 0.0
+        io, geom = started.get("io"), started.get("geom")
+        try:
+            if io is not None:
+                from .. import kinematics
+                io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
+                log.note("stop: retracted to x1_min, drives disabled")
+        finally:
+            if io is not None:
+                if io.emulator is not None:
+                    io.emulator.close()
+                io.network.disconnect()
+            result = BenchResult(log_path, log.rows, duration, wall, log.misses, np.asarray(log.lateness),
+                                 stopped_by, np.zeros((0, 2)), np.zeros(0), bench_time, list(log.events),
+                                 any("safety retract" in e or "safety return" in e for e in log.events))
+            log.note(f"stopped_by: {stopped_by}")
+            log.note(f"bench_time: {bench_time:.3f} s of {duration:g} s planned; wall time {wall:.1f} s")
+            log.note(f"exit_code: {result.exit_code} ({result.cause})")
+            log.close()
+            logging.getLogger().removeHandler(library_log)
+            for sig, old in handlers.items():
+                signal.signal(sig, old)
+    data = read_log(log_path)
+    if data.get("time") is not None and data["time"].size:
+        result.force = np.column_stack([data["force_1"], data["force_2"]])
+        result.t = data["time"]
+    return result
+
+
+def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
+    """Start-up: the station (drives brought up), controller, supervisor and log in one Simulator.
+
+    ``started`` receives ``io`` and ``geom`` as soon as the drives are up, so that an interrupt or
+    an error later in start-up still stops them in order."""
     import tempfile
+
     import yaml
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from .. import kinematics
+    from ..brush import rpm_to_rad_s
+    from ..control import ControllerConfig, make_controller
+    from ..safety import SafetyConfig, add_supervisor
+    from ..station import StationConfig, make_station
+
+    period = bench.period
     bench_file = Path(tempfile.mkstemp(suffix=".yaml")[1])
-    bench_file.write_text(yaml.safe_dump(to_dict(bench)))
-    station_config = StationConfig(kind="hardware", bench=str(bench_file), emulate=emulate,
-                                   emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
-                                   initial_force=scen.force_reference)
-    station_config.brush.preset = scen.brush
-    builder = DiagramBuilder()
-    station = builder.AddNamedSystem("station", make_station(station_config))
+    try:
+        bench_file.write_text(yaml.safe_dump(to_dict(bench)))
+        station_config = StationConfig(kind="hardware", bench=str(bench_file), emulate=emulate,
+                                       emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
+                                       initial_force=scen.force_reference)
+        station_config.brush.preset = scen.brush
+        builder = DiagramBuilder()
+        station = builder.AddNamedSystem("station", make_station(station_config))
+    finally:
+        bench_file.unlink(missing_ok=True)
     io = station.GetSubsystemByName("can_io")
     io.lockstep = emulate and not realtime
+    started["io"], started["geom"] = io, station_config.load_geometry()   # from here on, stop in order
     controller = builder.AddNamedSystem("controller", make_controller(
         ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
                          max_nut_speed=bench.limits.max_nut_speed)))
     for name in ("load_cell.force_measured", "ball_screw.position_measured"):
         builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    from .. import kinematics
-    from ..safety import SafetyConfig, add_supervisor
-    geom = station_config.load_geometry()
+    geom = started["geom"]
     safety = SafetyConfig(force_reference=scen.force_reference, force_factor=bench.limits.force_factor,
                           load_cell_capacity=bench.load_cells.capacity, ir_obstacle=bench.limits.ir_obstacle,
                           max_nut_speed=bench.limits.max_nut_speed)
@@ -126,9 +323,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     builder.Connect(ref.get_output_port(), controller.GetInputPort("force_reference"))
     brush = builder.AddNamedSystem("brush_speed", ConstantVectorSource([rpm_to_rad_s(scen.brush_rpm)]))
     builder.Connect(brush.get_output_port(), station.GetInputPort("brush.speed_command"))
-    log_path = Path(log_path)
-    log_path.parent.mkdir(parents=True, exist_ok=True)
-    log = builder.AddNamedSystem("log", SampleLog(log_path, period, realtime))
+    builder.AddNamedSystem("log", log)
     # the command the drives get: the supervisor's output
     builder.Connect(builder.GetSubsystemByName("safety_outputs").get_output_port(4), log.GetInputPort("q_cmd"))
     builder.Connect(supervisor.mode_port, log.GetInputPort("safety_mode"))
@@ -140,36 +335,5 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     simulator = Simulator(builder.Build())
     if realtime:
         simulator.set_target_realtime_rate(1.0)
-    stopped_by = "end"
-    start = time.perf_counter()
-    try:
-        simulator.Initialize()
-        t = 0.0
-        while t < duration - 1e-9:
-            t = min(duration, t + 0.05)
-            simulator.AdvanceTo(t)
-            status = int(station.GetOutputPort("station.status").Eval(station.GetMyContextFromRoot(simulator.get_context()))[0])
-            if on_cycle is not None:
-                on_cycle(t, io)
-            if status & (Status.DRIVE_FAULT | Status.COMMUNICATION):
-                stopped_by = f"fault: {Status.describe(status)}"
-                break
-    except KeyboardInterrupt:
-        stopped_by = "interrupt"
-    except Exception as err:  # noqa: BLE001 - every error must still stop the unit and close the log
-        stopped_by = f"error: {err}"
-    finally:
-        wall = time.perf_counter() - start
-        log.close()
-        try:
-            io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
-        finally:
-            if io.emulator is not None:
-                io.emulator.close()
-            io.network.disconnect()
-            bench_file.unlink(missing_ok=True)
-    data = np.genfromtxt(log_path, delimiter=",", names=True)
-    data = np.atleast_1d(data)
-    force = np.column_stack([data["force_1"], data["force_2"]]) if data.size else np.zeros((0, 2))
-    return BenchResult(log_path, int(data.size), duration, wall, log.misses, np.asarray(log.lateness),
-                       stopped_by, force, data["time"] if data.size else np.zeros(0))
+    simulator.Initialize()
+    return simulator, station

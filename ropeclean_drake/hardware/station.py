@@ -21,7 +21,7 @@ from pydrake.systems.primitives import Demultiplexer
 from ..station.status import Status
 from .calibration import ScrewEncoder, ir_distance
 from .config import BenchConfig
-from .epos2 import Epos2Drive
+from .epos2 import DriveError, Epos2Drive
 from .pdo import POSITION_MODE, VELOCITY_MODE
 
 STATE = {"position": slice(0, 2), "velocity": slice(2, 4), "force": slice(4, 6), "ir": slice(6, 10),
@@ -82,7 +82,12 @@ class CanIo(LeafSystem):
         self._brush = self.DeclareVectorInputPort("brush.speed_command", 1)
         # Bring the drives up and read once now, so that the default state is a real measurement:
         # the controller latches its operating point from it at initialisation.
-        self._state = self.DeclareDiscreteState(self.start())
+        try:
+            initial = self.start()
+        except BaseException:   # Ctrl-C or an error while enabling: disable what was enabled
+            self.stop()
+            raise
+        self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(bench.period, 0.0, self.Cycle)
         self.DeclareStateOutputPort("state", self._state)
 
@@ -207,12 +212,25 @@ class CanIo(LeafSystem):
             drive.node.nmt.send_command(0x80)
 
 
+class BenchUnreachable(DriveError):
+    """The bench did not answer at bring-up: the interface cannot be opened or a node is silent."""
+
+
+CHECK = ("check that the drives are powered, the CAN cable is connected and terminated (120 ohm at both "
+         "ends), the node ids (bench.yaml drives.screw_nodes, brush_node) and the bitrate")
+
+
 def build_hardware_station(config):
-    """Diagram of the hardware station for a StationConfig of kind ``hardware``."""
+    """Diagram of the hardware station for a StationConfig of kind ``hardware``.
+
+    A bench that does not answer raises ``BenchUnreachable`` with one line naming the node, the
+    interface and what to check; whatever happens during bring-up (Ctrl-C included), the bus is
+    released."""
     from .. import kinematics
 
     bench = BenchConfig.load(config.bench or "hardware/bench.yaml")
     emulator = None
+    where = f"interface {bench.interface!r}, channel {bench.channel!r}, {bench.bitrate} bit/s"
     if config.emulate:
         from ..disturbances import Disturbance
         from .emulator import EmulatedBench
@@ -222,11 +240,24 @@ def build_hardware_station(config):
     else:
         import canopen
         network = canopen.Network()
-        network.connect(interface=bench.interface, channel=bench.channel, bitrate=bench.bitrate)
+        try:
+            network.connect(interface=bench.interface, channel=bench.channel, bitrate=bench.bitrate)
+        except Exception as err:  # noqa: BLE001 - python-can raises per-interface types
+            raise BenchUnreachable(f"cannot open the CAN {where}: {err}; check the interface name and that the "
+                                   "adapter is plugged in and up (e.g. `ip link set can0 up type can bitrate "
+                                   f"{bench.bitrate}`)") from err
     geom = config.load_geometry()
     q0 = kinematics.inverse(geom, *config.initial_pose)
     builder = DiagramBuilder()
-    io = builder.AddNamedSystem("can_io", CanIo(bench, network, q0))
+    try:
+        io = builder.AddNamedSystem("can_io", CanIo(bench, network, q0))
+    except BaseException as err:
+        network.disconnect()
+        if emulator is not None:
+            emulator.close()
+        if isinstance(err, DriveError):
+            raise BenchUnreachable(f"the bench does not answer on the {where}: {err}; {CHECK}") from err
+        raise
     io.emulator = emulator
     builder.ExportInput(io.get_input_port(0), "ball_screw.position_command")
     builder.ExportInput(io.get_input_port(1), "brush.speed_command")
