@@ -34,6 +34,8 @@ def cmd_sysid(args) -> int:
     fit = sysid.fit_two_pole_one_zero(fr.freqs_hz, fr.response, delay=delay, fixed=fixed)
     print("fit (N, mm)" + (" in the thesis's family (a1, b0 fixed)" if fixed else "") + ": "
           + ", ".join(f"{k} = {v:.2f}" for k, v in fit.in_thesis_units().items()))
+    for warning in sysid.fit_warnings(fr.freqs_hz, fr.response, fit, delay=delay, fixed=fixed):
+        print(f"WARNING: {warning}")
     for name, b in sysid.inside_thesis_band(fit).items():
         print(f"  {name}: {100 * b['deviation']:+.1f} % from Pn, band +-{100 * b['half_width']:g} %: "
               f"{'inside' if b['inside'] else 'OUTSIDE'}")
