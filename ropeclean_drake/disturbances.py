@@ -66,7 +66,7 @@ class DisturbanceComponent:
     def _load_log(self, base_dir: Optional[Path]):
         if self._log is None:
             path = Path(self.file)
-            if not path.is_absolute() and base_dir is not None and not path.exists():
+            if not path.is_absolute() and base_dir is not None:
                 path = base_dir / path
             self._log = load_distance_log(path, self.time_column, self.value_column)
         return self._log

@@ -2,6 +2,8 @@
 
 import time
 
+import numpy as np
+
 from ropeclean_drake.cli import main
 
 
@@ -36,3 +38,38 @@ def test_sysid_warns_on_non_physical_and_ill_conditioned_fits():
     wide = np.logspace(-1, np.log10(15), 20)
     Hw = pn.frequency_response(wide) * (1 + 0.01 * (rng.normal(size=20) + 1j * rng.normal(size=20)))
     assert sysid.fit_warnings(wide, Hw, sysid.fit_two_pole_one_zero(wide, Hw)) == []
+
+
+def test_simulate_takes_gains_cutoff_q_kind_and_writes_csv(tmp_path, capsys):
+    import csv
+    out = tmp_path / "ts.csv"
+    assert main(["simulate", "sim_sine_0.1hz_30mm", "--plant", "linear", "--mode", "ftic+dob", "--gains",
+                 "thesis-tuned", "--cutoff", "1.2", "--q-kind", "binomial", "--csv", str(out),
+                 "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    assert "std (N)" in text and "max_min (N)" in text
+    assert "settling_time" not in text                      # a sine never settles
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 21001 and "dob_estimate_1_m" in rows[0] and "force_1_N" in rows[0]
+    assert main(["simulate", "sim_step_30mm", "--plant", "linear", "--mode", "ftic", "--out", str(tmp_path)]) == 0
+    assert "settling_time (s)" in capsys.readouterr().out
+
+
+def test_paths_in_a_scenario_file_are_relative_to_it(tmp_path, monkeypatch):
+    """gains: and a log's file: next to the scenario YAML, run from another folder."""
+    import shutil
+
+    from ropeclean_drake.scenarios import SCENARIO_DIR, load_scenario, run_scenario
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    shutil.copy(SCENARIO_DIR / "climbing_9m_min.csv", folder / "wall.csv")
+    (folder / "gains.yaml").write_text("units: thesis\nM: 1\nB: 50\nK: 100\nkp: 6\nkd: 0.06\nki: 20\neta: 6\n")
+    (folder / "climb.yaml").write_text("duration: 2.0\ngains: gains.yaml\n"
+                                       "wall:\n  - {kind: log, file: wall.csv, scale: -1.0}\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    scenario = load_scenario(str(folder / "climb.yaml"))
+    assert scenario.gains == str(folder / "gains.yaml")
+    r = run_scenario(scenario, "ftic", "linear")
+    assert r.t[-1] == 2.0 and np.isfinite(r.metrics["std"])

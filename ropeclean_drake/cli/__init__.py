@@ -47,6 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--meshcat", action="store_true", help="watch it in Drake's Meshcat (localhost), real time")
     p.add_argument("--html", metavar="FILE", help="record the Meshcat animation into a standalone HTML file")
     p.add_argument("--supervised", action="store_true", help="with the safety supervisor between controller and station")
+    p.add_argument("--gains", help="gain preset (thesis-sim, thesis-tuned, thesis-initial) or YAML file; "
+                   "default: the scenario's")
+    p.add_argument("--cutoff", type=float, help="DOB Q-filter cut-off, Hz (default 1.3; tau = 1/(2 pi fc))")
+    p.add_argument("--q-kind", choices=("butterworth", "binomial"), help="DOB Q-filter coefficients (default butterworth)")
+    p.add_argument("--csv", metavar="FILE", help="write the time series (SI units) to FILE")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("analyse", help="stability, root locus, margins and DOB robust stability of the loops",

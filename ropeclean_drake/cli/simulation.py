@@ -62,7 +62,14 @@ def cmd_simulate(args) -> int:
         print(f"Meshcat at {meshcat.web_url()}")
         if args.html:
             meshcat.StartRecording()
-    result = run_scenario(scenario, args.mode, args.plant, meshcat=meshcat, supervised=args.supervised)
+    overrides = {}
+    if args.gains:
+        overrides["gains"] = args.gains
+    dob = {k: v for k, v in (("cutoff_hz", args.cutoff), ("kind", args.q_kind)) if v is not None}
+    if dob:
+        overrides["dob"] = dob
+    result = run_scenario(scenario, args.mode, args.plant, controller_overrides=overrides, meshcat=meshcat,
+                          supervised=args.supervised)
     if args.html:
         meshcat.StopRecording()
         meshcat.PublishRecording()
@@ -72,9 +79,12 @@ def cmd_simulate(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     figure = out / f"{scenario.name}_{args.mode}_{args.plant}.png"
     report.plot_scenario({args.mode: result}, scenario, figure)
-    for key in ("max_min", "std", "settling_time", "overshoot", "steady_state_error"):
-        print(f"{key:20s} both {result.metrics[key]:9.3f}  left {result.metrics[key + '_left']:9.3f}  "
+    for key, unit in metric_rows(scenario):
+        print(f"{key + ' (' + unit + ')':24s} both {result.metrics[key]:9.3f}  left {result.metrics[key + '_left']:9.3f}  "
               f"right {result.metrics[key + '_right']:9.3f}")
+    if args.csv:
+        write_time_series(result, Path(args.csv))
+        print(f"time series: {args.csv}")
     if "safety_mode" in result.extras:
         t, mode = result.extras["safety_mode"]
         took_over = t[mode[:, 0] > 0]
@@ -82,6 +92,35 @@ def cmd_simulate(args) -> int:
                                        if took_over.size else "never took over"))
     print(f"figure: {figure}  ({scenario.duration:.0f} s simulated in {result.wall_time:.1f} s)")
     return 0
+
+
+def metric_rows(scenario):
+    """(metric, unit) to print; the settling time only where the wall comes to rest (steps, ramps)."""
+    rows = [("max_min", "N"), ("std", "N"), ("overshoot", "N"), ("steady_state_error", "N")]
+    if scenario.wall and all(c.kind in ("step", "ramp") for c in scenario.wall):
+        rows.insert(2, ("settling_time", "s"))
+    return rows
+
+
+def write_time_series(result, path: Path):
+    """t (s), true and measured forces (N), nut commands (m), status, and the DOB estimate (m) when
+    the mode has one, one row per control period."""
+    import csv
+
+    import numpy as np
+    columns = {"time_s": result.t, "force_1_N": result.force[:, 0], "force_2_N": result.force[:, 1],
+               "force_measured_1_N": result.force_measured[:, 0], "force_measured_2_N": result.force_measured[:, 1],
+               "q_cmd_1_m": result.command[:, 0], "q_cmd_2_m": result.command[:, 1], "status": result.status}
+    if "dob_estimate" in result.extras:
+        t_est, est = result.extras["dob_estimate"]
+        for side in range(2):
+            columns[f"dob_estimate_{side + 1}_m"] = np.interp(result.t, t_est, est[:, side])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(list(columns))
+        for row in zip(*columns.values()):
+            writer.writerow([f"{v:.9g}" for v in row])
 
 
 def cmd_scenarios(args) -> int:

@@ -42,7 +42,7 @@ class Scenario:
 
     @property
     def disturbance(self) -> Disturbance:
-        return Disturbance(components=list(self.wall), base_dir=str(SCENARIO_DIR))
+        return Disturbance(components=list(self.wall))
 
     @property
     def metrics_window(self) -> tuple[float, float]:
@@ -69,7 +69,23 @@ def load_scenario(name_or_path) -> Scenario:
     scenario = load_dataclass(Scenario, path, f"scenario {path.stem}")
     if not scenario.name:
         scenario.name = path.stem
+    _resolve_paths(scenario, path.resolve().parent)
     return scenario
+
+
+def _resolve_paths(scenario: Scenario, base: Path):
+    """Relative paths in a scenario file (``gains:`` files, ``log`` disturbances' ``file:``) are
+    relative to that file, wherever the command runs; made absolute here, once, for every user."""
+    if isinstance(scenario.gains, str) and scenario.gains.endswith((".yaml", ".yml")):
+        gains = Path(scenario.gains)
+        if not gains.is_absolute():
+            scenario.gains = str(base / gains)
+        if not Path(scenario.gains).is_file():
+            raise ConfigError(f"scenario {scenario.name}: gains file {str(gains)!r} not found next to the scenario "
+                              f"({base})")
+    for component in scenario.wall:
+        if component.kind == "log" and component.file and not Path(component.file).is_absolute():
+            component.file = str(base / component.file)
 
 
 __all__ = ["Scenario", "Result", "list_scenarios", "load_scenario", "run_scenario"]
