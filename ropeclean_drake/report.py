@@ -63,30 +63,93 @@ def _pyplot():
     return plt
 
 
-def plot_scenario(results_by_mode: dict, scenario, path: Path):
-    """Force vs time of each mode, both sides (like Figs. 5.7-5.12)."""
+def _robust_limits(values, reference, pad=0.15):
+    """y-limits that show the tracking, not a brief spike: the 0.5-99.5 % range of the data, the
+    reference inside, padded."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    lo, hi = (np.percentile(v, [0.5, 99.5]) if v.size else (reference - 1, reference + 1))
+    lo, hi = min(lo, reference), max(hi, reference)
+    span = max(hi - lo, 1.0)
+    return lo - pad * span, hi + pad * span
+
+
+def plot_scenario(results_by_mode: dict, scenario, path: Path) -> dict:
+    """Force vs time of each mode, both sides (like Figs. 5.7-5.12), under the wall's motion.
+
+    Panels: the wall (offset in mm, angle in deg), the left and right forces with the reference,
+    each mode's STD and max-min beside the thesis's in the legend (outside the data), contact losses
+    shaded, and for steps a zoom on the first 2 s after the step. y-limits follow the tracking
+    (0.5-99.5 % of the samples); a spike beyond them is marked with its peak. Returns what it drew
+    (panel titles, legend texts), for tests."""
     plt = _pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    steps = [c.start for c in scenario.wall if c.kind == "step"]
+    rows = 4 if steps else 3
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 2.2 * rows + 0.6),
+                             gridspec_kw={"height_ratios": [0.7] + [1] * (rows - 1)})
+    first = next(iter(results_by_mode.values()))
+    t = first.t
+    wall = scenario.disturbance.evaluate(t)
+    axes[0].plot(t, 1000 * wall[:, 0], "k", lw=0.9, label="offset toward the unit (mm)")
+    if np.any(wall[:, 1]):
+        axes[0].plot(t, np.degrees(wall[:, 1]), "tab:purple", lw=0.9, label="angle (deg)")
+    axes[0].set_ylabel("wall (mm, deg)" if np.any(wall[:, 1]) else "wall (mm)")
+    if np.any(wall[:, 1]):
+        axes[0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    axes[0].set_title("wall disturbance", fontsize=8, loc="left")
+    legends = []
     for mode, r in results_by_mode.items():
-        for side, ax in enumerate(axes):
-            ax.plot(r.t, r.force[:, side], lw=0.9, label=f"{mode} (STD {r.metrics['std_' + ('left' if side == 0 else 'right')]:.2f} N)")
-    for side, ax in enumerate(axes):
+        thesis = scenario.thesis.get(mode, {})
+        for side, ax in enumerate(axes[1:3]):
+            key = "left" if side == 0 else "right"
+            label = (f"{mode}: STD {r.metrics['std_' + key]:.2f} N, max-min {r.metrics['max_min_' + key]:.1f} N"
+                     + (f"  | thesis {thesis['std']:.2f} / {thesis['max_min']:.1f} N" if thesis else ""))
+            line, = ax.plot(r.t, r.force[:, side], lw=0.9, label=label)
+            lost = r.force[:, side] <= 0.5
+            if lost.any():
+                ax.fill_between(r.t, 0, 1, where=lost, transform=ax.get_xaxis_transform(), color=line.get_color(),
+                                alpha=0.15, label=f"{mode}: contact lost {lost.mean() * (r.t[-1] - r.t[0]):.2f} s")
+    forces = np.concatenate([r.force.ravel() for r in results_by_mode.values()])
+    lo, hi = _robust_limits(forces, scenario.force_reference)
+    for side, ax in enumerate(axes[1:3]):
         ax.axhline(scenario.force_reference, color="k", lw=0.6, ls="--")
         ax.set_ylabel(f"force {'left' if side == 0 else 'right'} (N)")
-        ax.legend(fontsize=7, loc="upper right")
+        ax.set_title(f"contact force, {'left (load cell 1)' if side == 0 else 'right (load cell 2)'}",
+                     fontsize=8, loc="left")
+        ax.set_ylim(lo, hi)
+        peak = max(float(np.nanmax(r.force[:, side])) for r in results_by_mode.values())
+        if peak > hi:
+            ax.annotate(f"peak {peak:.0f} N (off scale)", xy=(0.01, 0.93), xycoords="axes fraction", fontsize=7,
+                        color="tab:red")
+        leg = ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        legends += [text.get_text() for text in leg.get_texts()]
+    if steps:
+        zoom = axes[3]
+        t0 = steps[0]
+        for mode, r in results_by_mode.items():
+            keep = (r.t >= t0 - 0.2) & (r.t <= t0 + 2.0)
+            zoom.plot(r.t[keep], r.force[keep, 0], lw=0.9, label=mode)
+        zoom.axhline(scenario.force_reference, color="k", lw=0.6, ls="--")
+        zoom.set_title(f"zoom: left force from {t0 - 0.2:g} to {t0 + 2:g} s (the step and its recovery)", fontsize=8,
+                       loc="left")
+        zoom.set_ylabel("force (N)")
+        zoom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    for ax in axes:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"{scenario.title}  [{scenario.source}]  ({next(iter(results_by_mode.values())).plant})", fontsize=9)
+    fig.suptitle(f"{scenario.title}  [{scenario.source}]  ({first.plant} station)", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    titles = [ax.get_title(loc="left") for ax in axes]
     plt.close(fig)
+    return {"titles": titles, "legends": legends, "ylim": (lo, hi)}
 
 
-def plot_comparison(rows, path: Path):
-    """STD per scenario and mode, ours beside the thesis's (like Fig. 5.20)."""
+def plot_comparison(rows, path: Path) -> dict:
+    """STD per scenario and mode, ours beside the thesis's (like Fig. 5.20); legend below the axes."""
     plt = _pyplot()
     names = sorted({r["scenario"] for r in rows})
-    fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(names)), 4.5))
+    fig, ax = plt.subplots(figsize=(max(8, 0.9 * len(names)), 5.2))
     width = 0.13
     x = np.arange(len(names))
     colors = {"ftic": "tab:red", "ftic+dob": "tab:blue", "ftic+dob+smc": "tab:green"}
@@ -99,11 +162,15 @@ def plot_comparison(rows, path: Path):
     ax.set_xticklabels(names, rotation=35, ha="right", fontsize=7)
     ax.set_ylabel("force STD (N)")
     ax.set_yscale("log")
-    ax.legend(fontsize=7, ncol=3)
+    ax.set_title("Force STD per scenario: ours (solid) beside the thesis's (hatched), Ch. 5", fontsize=10)
+    legend = fig.legend(*ax.get_legend_handles_labels(), fontsize=7, ncol=6, loc="lower center",
+                        bbox_to_anchor=(0.5, 0.0))
     ax.grid(alpha=0.3, axis="y")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(path, dpi=110)
+    inside = legend.get_window_extent().overlaps(ax.get_window_extent())
     plt.close(fig)
+    return {"title": ax.get_title(), "legend_overlaps_axes": bool(inside)}
 
 
 def plot_root_loci(gains, ke: float, path: Path, loop: str = "plant"):
