@@ -44,8 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=MODES, default="ftic+dob+smc")
     p.add_argument("--plant", choices=("multibody", "linear"), default="multibody")
     p.add_argument("--out", default="results")
-    p.add_argument("--meshcat", action="store_true", help="watch it in Drake's Meshcat (localhost), real time")
-    p.add_argument("--html", metavar="FILE", help="record the Meshcat animation into a standalone HTML file")
+    p.add_argument("--meshcat", action="store_true", help="watch it live in Drake's Meshcat (localhost), at real "
+                   "time; the page keeps serving after the run until Ctrl-C (see --no-wait)")
+    p.add_argument("--no-wait", action="store_true", help="with --meshcat: exit when the run ends")
+    p.add_argument("--html", metavar="FILE", help="record the Meshcat animation into a standalone HTML file "
+                   "(runs as fast as the simulation allows; prints the file's path)")
     p.add_argument("--supervised", action="store_true", help="with the safety supervisor between controller and station")
     p.add_argument("--gains", help="gain preset (thesis-sim, thesis-tuned, thesis-initial) or YAML file; "
                    "default: the scenario's")

@@ -59,9 +59,10 @@ def cmd_simulate(args) -> int:
     if args.meshcat or args.html:
         from pydrake.geometry import Meshcat, MeshcatParams
         meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
-        print(f"Meshcat at {meshcat.web_url()}")
+        if args.meshcat:
+            print(f"Meshcat at {meshcat.web_url()} (live, real time)", flush=True)
         if args.html:
-            meshcat.StartRecording()
+            meshcat.StartRecording(set_visualizations_while_recording=bool(args.meshcat))
     overrides = {}
     if args.gains:
         overrides["gains"] = args.gains
@@ -69,12 +70,14 @@ def cmd_simulate(args) -> int:
     if dob:
         overrides["dob"] = dob
     result = run_scenario(scenario, args.mode, args.plant, controller_overrides=overrides, meshcat=meshcat,
-                          supervised=args.supervised)
+                          supervised=args.supervised, realtime=bool(args.meshcat))
     if args.html:
         meshcat.StopRecording()
         meshcat.PublishRecording()
-        Path(args.html).write_text(meshcat.StaticHtml())
-        print(f"recording written to {args.html}")
+        html = Path(args.html).resolve()
+        html.parent.mkdir(parents=True, exist_ok=True)
+        html.write_text(meshcat.StaticHtml())
+        print(f"Meshcat recording: {html} (open it in a browser; press play in its Animation panel)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     figure = out / f"{scenario.name}_{args.mode}_{args.plant}.png"
@@ -91,6 +94,13 @@ def cmd_simulate(args) -> int:
         print("safety supervisor: " + (f"took over from {took_over[0]:.3f} s to {took_over[-1]:.3f} s"
                                        if took_over.size else "never took over"))
     print(f"figure: {figure}  ({scenario.duration:.0f} s simulated in {result.wall_time:.1f} s)")
+    if args.meshcat and not args.no_wait:
+        print(f"serving Meshcat at {meshcat.web_url()}; Ctrl-C to exit", flush=True)
+        try:
+            while True:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            print("closed")
     return 0
 
 

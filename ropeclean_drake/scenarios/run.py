@@ -96,12 +96,15 @@ def _dob_report(t, force, extras, controller_config, scenario, station_config) -
 
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
-                 meshcat=None, supervised: bool = False, operator_schedule=None) -> "Result":
+                 meshcat=None, supervised: bool = False, operator_schedule=None,
+                 realtime: bool = False) -> "Result":
     """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``.
 
     ``supervised``: put the safety supervisor (``ropeclean_drake.safety``) between the
     controller and the station; its mode and reason are logged in ``extras``.
-    ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs)."""
+    ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs).
+    ``realtime``: pace the simulation at real time (to watch it live in ``meshcat``); a Meshcat
+    recording does not need it."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import LogVectorOutput
@@ -146,7 +149,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
         logs["smc_sliding"] = LogVectorOutput(controller.GetOutputPort("smc.sliding"), builder, dt)
     diagram = builder.Build()
     simulator = Simulator(diagram)
-    if meshcat is not None:
+    if realtime:
         simulator.set_target_realtime_rate(1.0)
     start = time.perf_counter()
     simulator.AdvanceTo(scenario.duration)
