@@ -20,7 +20,19 @@ import yaml
 
 
 class ConfigError(ValueError):
-    """A configuration value is missing, unknown or of the wrong type."""
+    """A configuration value is missing, unknown or of the wrong type. The message is one line."""
+
+    def __init__(self, message):
+        super().__init__(" ".join(str(message).split()))
+
+
+def yaml_problem(err: Exception) -> str:
+    """A YAML parser error in one line: what is wrong and where (line and column, 1-based)."""
+    mark = getattr(err, "problem_mark", None)
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    context = getattr(err, "context", None)
+    return f"{where}{problem}" + (f" ({context})" if context else "")
 
 
 def _type_name(tp: Any) -> str:
@@ -111,7 +123,7 @@ def load_dataclass(schema: type, data: Any, path: str | None = None):
         try:
             data = yaml.safe_load(data)
         except yaml.YAMLError as err:
-            raise ConfigError(f"{path}: malformed YAML: {err}") from err
+            raise ConfigError(f"{path}: malformed YAML, {yaml_problem(err)}") from err
     if data is None:
         data = {}
     if not isinstance(data, dict):

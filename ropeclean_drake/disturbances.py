@@ -107,6 +107,9 @@ def load_distance_log(path: Path, time_column: str = "time", value_column: str =
             if col not in reader.fieldnames:
                 raise ConfigError(f"{path}: missing column {col!r} (columns: {reader.fieldnames})")
         rows = list(reader)
+    short = next((i for i, r in enumerate(rows) if r[time_column] is None or r[value_column] is None), None)
+    if short is not None:
+        raise ConfigError(f"{path}: data row {short + 1} has fewer columns than the header")
     try:
         times = np.array([float(r[time_column]) for r in rows])
         values = np.array([float(r[value_column]) for r in rows])

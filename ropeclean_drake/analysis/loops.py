@@ -327,7 +327,12 @@ def margins(gains: "ImpedanceGains", plant=None) -> dict:
     The gain margin is read at the phase crossover (angle L = -180 deg), ``w_phase_crossover``;
     the phase margin at the gain crossover (|L| = 1), ``w_gain_crossover`` (rad/s). python-control's
     ``margin`` returns them in the order (gm, pm, w at gm, w at pm)."""
-    gm, pm, w_gm, w_pm = control.margin(open_loop(gains, plant))
+    try:
+        with np.errstate(all="ignore"):
+            gm, pm, w_gm, w_pm = control.margin(open_loop(gains, plant))
+    except (IndexError, ValueError, ZeroDivisionError, np.linalg.LinAlgError):
+        # degenerate loops (no crossover found, coefficients under- or overflowing): no margins
+        gm = pm = w_gm = w_pm = float("nan")
     return {"gain_margin": float(gm), "phase_margin_deg": float(pm), "w_phase_crossover": float(w_gm),
             "w_gain_crossover": float(w_pm)}
 

@@ -89,6 +89,9 @@ class ControllerConfig:
             self.gains = ImpedanceGains.from_file(self.gains)
         elif isinstance(self.gains, str) and self.gains not in PRESETS and not self.gains.endswith((".yaml", ".yml")):
             raise ConfigError(f"unknown gain preset {self.gains!r}; presets are {sorted(PRESETS)}")
+        elif not isinstance(self.gains, (str, ImpedanceGains)):
+            raise ConfigError(f"controller.gains: a preset name {sorted(PRESETS)}, a YAML file or a mapping of "
+                              f"gains, got {self.gains!r}")
         if not (0 < self.control_period <= 0.1 and self.force_ramp_rate > 0 and self.max_nut_speed > 0):
             raise ConfigError(f"controller: control_period in (0, 0.1], force_ramp_rate > 0, max_nut_speed > 0: {self}")
 

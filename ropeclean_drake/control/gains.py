@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..config import ConfigError, load_dataclass
+from ..config import ConfigError, load_dataclass, yaml_problem
 
 MM_PER_M = 1000.0
 
@@ -65,7 +65,7 @@ class ImpedanceGains:
         try:
             data = yaml.safe_load(file.read_text()) or {}
         except yaml.YAMLError as err:
-            raise ConfigError(f"{file.name}: malformed YAML: {err}") from err
+            raise ConfigError(f"{file.name}: malformed YAML, {yaml_problem(err)}") from err
         if not isinstance(data, dict):
             raise ConfigError(f"{file.name}: expected a mapping of gains")
         units = data.pop("units", "si")
