@@ -59,8 +59,7 @@ def cmd_simulate(args) -> int:
     if args.meshcat or args.html:
         from pydrake.geometry import Meshcat, MeshcatParams
         meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
-        if args.meshcat:
-            print(f"Meshcat at {meshcat.web_url()} (live, real time)", flush=True)
+        print(f"Meshcat at {meshcat.web_url()} ({'live, real time' if args.meshcat else 'recording'})", flush=True)
         if args.html:
             meshcat.StartRecording(set_visualizations_while_recording=bool(args.meshcat))
     overrides = {}
