@@ -61,3 +61,8 @@ def test_analyse_ends_with_one_verdict():
     good = "\n".join(verdict_lines(PRESETS["thesis-tuned"], 2290.0))
     assert "gain margin 25.5" in good and "phase crossover 28.2 rad/s" in good
     assert "gain crossover 2.66 rad/s" in good and "passes" in good and "usable" in good
+
+
+def test_analyse_verdict_judges_the_requested_cutoffs():
+    text = "\n".join(verdict_lines(PRESETS["thesis-sim"], 2290.0, [1.0, 2.0]))
+    assert "requested cut-offs (butterworth): 1 Hz passes, 2 Hz FAILS" in text

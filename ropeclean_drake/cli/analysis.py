@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def verdict_lines(gains, ke: float) -> list[str]:
+def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth") -> list[str]:
     """One verdict: Lambda(s), the loop with Pn (margins where they are read), the largest cut-off
-    the whole-loop test certifies per Q kind, and whether the default cut-off passes."""
+    the whole-loop test certifies per Q kind, and whether the default cut-off and each of
+    ``cutoffs`` (Hz, Q of ``kind``) pass."""
     import math
 
     from ..analysis import loops
@@ -28,6 +29,10 @@ def verdict_lines(gains, ke: float) -> list[str]:
         lines.append(f"  DOB, {kind}: whole loop (4.46) certified up to fc = {largest:.3g} Hz")
     ok = loops.robust_stability([default.cutoff_hz], gains, default.kind)[0]["WT_stable"]
     lines.append(f"  default cut-off {default.cutoff_hz} Hz ({default.kind}): {'passes' if ok else 'FAILS'} (4.46)")
+    if len(cutoffs):
+        rows = loops.robust_stability(list(cutoffs), gains, kind)
+        lines.append(f"  requested cut-offs ({kind}): " + ", ".join(
+            f"{r['fc_hz']:g} Hz {'passes' if r['WT_stable'] else 'FAILS'}" for r in rows))
     overall = lam["stable"] and loop["stable"]
     lines.append(f"  overall: {'usable' if overall else 'REFUSED by make_controller'}"
                  f"{'' if ok or not overall else ' (DOB modes warn at the default cut-off)'}")
@@ -88,7 +93,7 @@ def cmd_analyse(args) -> int:
                               / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
               for fc in (None, args.cutoff[0]))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
-    for line in verdict_lines(gains, ke):
+    for line in verdict_lines(gains, ke, args.cutoff):
         print(line)
     report.plot_root_loci(gains, ke, out / "root_locus.png")
     report.plot_bode(gains, args.cutoff, out / "bode.png")
