@@ -24,9 +24,9 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth") -> li
              f"gain margin {m['gain_margin']:.3g} ({20 * math.log10(max(m['gain_margin'], 1e-12)):.1f} dB) "
              f"at the phase crossover {m['w_phase_crossover']:.3g} rad/s, phase margin {m['phase_margin_deg']:.1f} deg "
              f"at the gain crossover {m['w_gain_crossover']:.3g} rad/s"]
-    for kind in ("butterworth", "binomial"):
-        largest = loops.largest_stable_cutoff(gains, kind, key="WT")
-        lines.append(f"  DOB, {kind}: whole loop (4.46) certified up to fc = {largest:.3g} Hz")
+    for q_kind in ("butterworth", "binomial"):
+        largest = loops.largest_stable_cutoff(gains, q_kind, key="WT")
+        lines.append(f"  DOB, {q_kind}: whole loop (4.46) certified up to fc = {largest:.3g} Hz")
     ok = loops.robust_stability([default.cutoff_hz], gains, default.kind)[0]["WT_stable"]
     lines.append(f"  default cut-off {default.cutoff_hz} Hz ({default.kind}): {'passes' if ok else 'FAILS'} (4.46)")
     if len(cutoffs):
