@@ -1,8 +1,10 @@
 """Fault-injection suite over the emulated bench: randomised episodes of every kind of fault.
 
 Each episode (``ropeclean_drake.hardware.faults.run_episode``) must keep every command inside the
-limits, reach the safe state within 50 ms of detection, and leave a readable, complete log.
-Prints the counts per kind.
+limits, reach the safe state within 50 ms of detection, and leave a readable, complete log; a master
+loss must make every drive quick-stop by itself in time. ``--realtime`` runs every episode paced at
+real time against the emulator's own clock with the bus modelled (master loss needs it; in
+lock-step it is left out). Prints the counts per kind.
 """
 
 import argparse
@@ -10,29 +12,33 @@ import collections
 import tempfile
 import time
 
-from ropeclean_drake.hardware.faults import KINDS, run_episode
+from ropeclean_drake.hardware.faults import KINDS, REALTIME_ONLY, run_episode
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--episodes", type=int, default=204)
+    parser.add_argument("--realtime", action="store_true", help="paced, on the emulator's own clock")
     args = parser.parse_args()
+    kinds = KINDS if args.realtime else tuple(k for k in KINDS if k not in REALTIME_ONLY)
     counts = collections.defaultdict(lambda: [0, 0])
     latencies = []
     failures = []
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
         for k in range(args.episodes):
-            kind = KINDS[k % len(KINDS)]
-            ep = run_episode(kind, seed=k, workdir=work)
+            kind = kinds[k % len(kinds)]
+            ep = run_episode(kind, seed=k, workdir=work, realtime=args.realtime)
             counts[kind][0] += 1
             counts[kind][1] += ep.passed
             if ep.detected is not None and ep.safe is not None:
                 latencies.append(ep.safe - ep.detected)
             if not ep.passed:
                 failures.append((kind, k, ep.problems))
+                print("FAILED", kind, k, ep.problems, flush=True)
     print(f"{'fault':18s} {'episodes':>9s} {'passed':>7s}")
-    for kind in KINDS:
+    print(f"path: {'real time (wall clock, bus modelled)' if args.realtime else 'lock-step'}")
+    for kind in kinds:
         print(f"{kind:18s} {counts[kind][0]:9d} {counts[kind][1]:7d}")
     total = sum(c[0] for c in counts.values())
     passed = sum(c[1] for c in counts.values())
@@ -40,7 +46,7 @@ def main():
     if latencies:
         print(f"detection -> safe state: max {1000 * max(latencies):.1f} ms over {len(latencies)} episodes")
     for f in failures[:10]:
-        print("FAILED", f)
+        print("FAILED", f, flush=True)
 
 
 if __name__ == "__main__":

@@ -4,25 +4,53 @@ interface: virtual          # any python-can interface: socketcan, pcan, kvaser,
 channel: ropeclean          # e.g. can0 (socketcan) or PCAN_USBBUS1 (pcan)
 bitrate: 1000000
 control_rate: 500.0         # Hz: SYNC and control period
+pipelined: true             # each cycle takes the TPDOs of the last SYNC, then sends set-points and the next SYNC:
+                            # the bus round trip (~1 ms here) overlaps the controller, for one period more delay
 drives:
   object_dictionary: hardware/epos2_70_10.eds   # or the maker's EDS
   screw_nodes: [1, 2]       # left (side 1), right (side 2) ball screws, EPOS2 Position Mode
   brush_node: 3             # brush motor, EPOS2 Velocity Mode
   heartbeat_ms: 50          # producer heartbeat asked of each drive
   heartbeat_timeout_factor: 3.0
+  master_node_id: 127       # the master's own heartbeat (0x700 + 127) goes out every master_heartbeat_ms
+  master_heartbeat_ms: 20
+  consumer_heartbeat_ms: 60 # 0x1016: a drive that misses the master this long quick-stops (0x6007 = 3)
   sdo_timeout: 0.3          # s
   encoder_pulses: 500       # per motor revolution (x4 quadrature counts)
   gear_ratio: 4.8           # motor revolutions per ball-screw revolution
   lead: 0.01                # m per ball-screw revolution (models/geometry.yaml)
   brush_gear_ratio: 10.0    # motor revolutions per brush revolution
+  following_error: 0.015    # m: 0x6065 window (2x the emulated servo's 6.9 mm at 0.1 m/s); beyond it the drive faults
+  max_acceleration: 20.0    # m/s^2 of the nut: 0x60C5, and the quick-stop deceleration 0x6085
+  brush_ramp: 0.5           # s from standstill to full brush speed (Profile Velocity Mode, 0x6083/0x6084)
+  motor:                    # 0x6410; the thesis names no motor: a maxon RE 40 (24 V) is assumed
+    continuous_current_ma: 5770
+    output_current_ma: 11540
+    pole_pairs: 1
+    max_speed_rpm: 12000
+  identity:                 # 0x1018 must read these (the maker's EDS), or bring-up refuses
+    vendor_id: 0xFB
+    product_code: 0x64200000
+  homing:                   # Homing Mode before any position is trusted
+    method: 23              # 0x6098: home switch, positive speed; the switches sit at the retracted pose
+    speed: 0.05             # m/s toward the switch
+    zero_speed: 0.01        # m/s back onto its edge
+    acceleration: 2.0       # m/s^2
+    current_threshold_ma: 3000
+    offset: 0.0             # m moved off the switch (0x607C)
+    position: 0.5531        # m the drive then reads (0x2081): both nuts at x1_min = 0.2 m, x2 = 0 (models/geometry.yaml)
+    timeout: 6.0            # s
 load_cells:
   source: analog            # analog: EPOS2 analog input 1 of each screw drive; sensor_node: DBC frames
   gain: [0.0392, 0.0392]    # N per mV (DBCM20, 196 N at 5 V through its amplifier)
   tare: false               # true: zero the bias at start (the unit must be off the wall)
-  offset_mv: [35.0, -20.0]  # bias measured once, used when tare is false
+  offset_mv: [535.0, 480.0] # bias measured once, used when tare is false
   capacity: 196.0           # N
+  analog_range_mv: [0.0, 5000.0]   # the EPOS2 70/10's analog inputs read 0..5 V: a reading at a rail is no reading
 sensor_node:
-  dbc: hardware/sensors.dbc
+  dbc: hardware/sensors.dbc # frame ids 0x190 / 0x290: the node's TPDOs as node 16, where no drive listens
+  node_id: 16
+  ir_every: 1               # SYNCs between IR frames
 ir:
   # SHARP GP2Y0A21: distance = k / (V - v0), per-sensor calibration (k in m V, v0 in V)
   k: [0.2786, 0.2786, 0.2786, 0.2786]
@@ -33,3 +61,6 @@ limits:
   ir_obstacle: 0.11         # m: an IR reading below this means an obstacle (inside the valid range)
   stale_timeout: 0.02       # s without a fresh sample -> safe state
   max_nut_speed: 0.1        # m/s
+  max_error_frames: 5       # more error frames than this within error_window: communication fault
+  error_window: 1.0         # s
+  max_bus_load: 0.85        # worst-case share of the bus the cyclic PDOs may take; a faster rate is refused

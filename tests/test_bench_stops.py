@@ -43,7 +43,8 @@ def test_sigterm_mid_run_stops_in_order(tmp_path):
     assert proc.returncode == EXIT_CODES["interrupt"] == 3, (out, err)
     comments = log_comments(log)
     assert "stopped_by: interrupt (SIGTERM)" in comments
-    assert "stop: retracted to x1_min, drives disabled" in comments
+    assert ("stop: retracted to x1_min; quick stop then disable confirmed by every drive (screw 1 switch on disabled, "
+            "screw 2 switch on disabled, brush switch on disabled)") in comments
     assert "exit_code: 3 (interrupt)" in comments
     bench_time = float(out.split(" s of bench time")[0].split()[-1])
     assert 0.4 < bench_time < 30.0                     # the time run, not the 30 s planned

@@ -59,7 +59,8 @@ def statuses(result):
 FAULTS = {
     "emcy": (dict(emcy_node=1), Status.DRIVE_FAULT, True),
     "heartbeat": (dict(heartbeat_lost={2}), Status.COMMUNICATION, True),
-    "bus_error": (dict(bus_error=True), Status.COMMUNICATION, True),
+    "error_burst": (dict(error_frames=20), Status.COMMUNICATION, True),
+    "bus_off": (dict(bus_off=True), Status.COMMUNICATION, True),
     "lost_frames": (dict(drop_probability=1.0), Status.STALE_SENSOR, False),
     "out_of_range": (dict(force_out_of_range=True), Status.NONFINITE, False),
 }
@@ -135,9 +136,18 @@ def test_tare_zeroes_the_bias_when_the_unit_starts_off_the_wall(tmp_path):
 
 @pytest.mark.parametrize("kind", __import__("ropeclean_drake.hardware.faults", fromlist=["KINDS"]).KINDS)
 def test_fault_episode(kind, tmp_path):
-    """One randomised episode of each kind (benchmarks/fault_injection.py runs 204)."""
+    """One randomised episode of each kind (benchmarks/fault_injection.py runs 204); master loss on
+    the real-time path, which it needs."""
+    from ropeclean_drake.hardware.faults import REALTIME_ONLY, run_episode
+    episode = run_episode(kind, seed=3, workdir=tmp_path, realtime=kind in REALTIME_ONLY)
+    assert episode.passed, episode
+
+
+@pytest.mark.parametrize("kind", ["emcy", "lost_frames", "drive_quick_stop", "interrupt"])
+def test_fault_episode_on_the_real_time_path(kind, tmp_path):
+    """Paced at real time against the emulator's own clock and modelled bus, not lock-step."""
     from ropeclean_drake.hardware.faults import run_episode
-    episode = run_episode(kind, seed=3, workdir=tmp_path)
+    episode = run_episode(kind, seed=5, workdir=tmp_path, realtime=True)
     assert episode.passed, episode
 
 

@@ -11,7 +11,7 @@ import os
 import sys
 
 from .analysis import cmd_analyse
-from .bench import cmd_bench
+from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
 from .simulation import MODES, cmd_compare, cmd_scenarios, cmd_simulate
 
@@ -88,7 +88,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
     p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")
     p.add_argument("--log", default="results/bench_log.csv")
+    p.add_argument("--reset-faults", action="store_true", help="the operator's action after a fault or a quick "
+                   "stop: clear it on every drive (fault-reset edge, then disable voltage) and exit; drives that "
+                   "faulted or quick-stopped are never re-enabled automatically")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("emulate-bench", help="serve an emulated bench in its own process (drives on their own clock)",
+                       description="Runs the adversarial emulated bench (three EPOS2 and the sensor node, the bus "
+                                   "modelled) on the bench YAML's interface and channel, which must cross processes "
+                                   "(udp_multicast), so that `ropeclean bench --config` talks to it as to real drives "
+                                   "and killing the bench's process is a real loss of the master.")
+    p.add_argument("--config", default="hardware/bench.yaml")
+    p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="its wall motion")
+    p.add_argument("--duration", type=float, default=3600.0, help="s to serve (default: an hour, or until SIGTERM)")
+    p.add_argument("--summary", default=None, help="write what the drives did as JSON here at exit")
+    p.set_defaults(func=cmd_emulate_bench)
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=cmd_scenarios)

@@ -14,6 +14,8 @@ def cmd_bench(args) -> int:
     import numpy as np
 
     from ..hardware.runner import run_bench
+    if args.reset_faults:
+        return reset_faults(args.config)
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
                        duration=args.duration, log_path=args.log, control_rate=args.rate)
     if result.cause == "unreachable":
@@ -33,3 +35,40 @@ def cmd_bench(args) -> int:
     print(f"log: {result.log}")
     print(f"exit code {result.exit_code} ({result.cause})")
     return result.exit_code
+
+
+def reset_faults(config) -> int:
+    """The operator's action: clear FAULT / QUICK STOP ACTIVE on every drive (nothing is enabled)."""
+    import canopen
+
+    from ..hardware.config import BenchConfig
+    from ..hardware.station import reset_faults as reset
+    bench = BenchConfig.load(config)
+    network = canopen.Network()
+    try:
+        network.connect(interface=bench.interface, channel=bench.channel, bitrate=bench.bitrate)
+        for line in reset(bench, network):
+            print(line)
+    except Exception as err:  # noqa: BLE001 - one line for the operator
+        print(f"ropeclean bench --reset-faults: {err}", file=sys.stderr)
+        return 6
+    finally:
+        network.disconnect()
+    return 0
+
+
+def cmd_emulate_bench(args) -> int:
+    """Serve an emulated bench on the bench YAML's interface and channel until SIGTERM or --duration."""
+    from ..hardware.config import BenchConfig
+    from ..hardware.emulator import serve
+    bench = BenchConfig.load(args.config)
+    if bench.interface == "virtual":
+        print("ropeclean emulate-bench: a virtual bus does not cross processes; use an interface such as "
+              "udp_multicast (channel 239.74.163.2) in the bench YAML", file=sys.stderr)
+        return 2
+    print(f"emulated bench on {bench.interface} {bench.channel}", flush=True)
+    summary = serve(bench, args.scenario, args.duration, args.summary)
+    for node, drive in summary["drives"].items():
+        print(f"node {node}: {drive['state']}" + (f", quick stop at {drive['quick_stop_at']:.4f} s"
+                                                  if drive["quick_stop_at"] is not None else ""))
+    return 0

@@ -1,85 +1,100 @@
 """EPOS2 70/10 driver on ``canopen`` over python-can (thesis Sec. 2.2.3: three EPOS2 on CAN).
 
-Boot: NMT pre-operational, SDO configuration (mode of operation written to 0x6060 and read
-back from 0x6061 directly: canopen's ``BaseNode402.op_mode`` cannot name the EPOS2's negative
-modes), producer heartbeat, the PDO mapping of ``pdo``, NMT operational, then the CiA 402
-state machine to OPERATION ENABLED. Each control cycle the owner writes the set-point
-(``set_position`` / ``set_velocity``), sends SYNC, and reads what the TPDOs brought. EMCY
-messages are decoded and latched; the drive's heartbeat is consumed with a timeout; the fault
-reset is our own sequence (controlword 0x80 edge, then shutdown, switch on, enable), because
-canopen's ``reset_from_fault`` mis-times with event-driven TPDOs.
+Bring-up (``configure``), each write read back, a mismatch refused with the object named:
+identity 0x1018 against ``bench.yaml``; heartbeat: the drive's own (0x1017) and its consumer of the
+master's (0x1016) with the abort connection option 0x6007 = quick stop, so that a drive quick-stops
+by itself when the master goes quiet; node guarding off (0x100C/0x100D); motor and encoder data
+(0x6410, 0x2210); speed, acceleration and quick-stop limits (0x607F, 0x60C5, 0x6085); following
+error window (0x6065); the one RPDO and one TPDO of ``pdo`` mapped and every other PDO invalidated.
+
+Enable and stop follow CiA 402: ``enable`` walks the state ladder from SWITCH ON DISABLED only;
+a drive found in FAULT or QUICK STOP ACTIVE is refused (``reset_faults`` is the operator's action);
+once enabled the controlword stays ENABLE OPERATION, and a drive that leaves OPERATION ENABLED
+on its own is held there with QUICK STOP, never walked back (``hold_controlword``). ``home`` runs
+Homing Mode (6) with the method of ``bench.yaml`` before Position Mode is entered, and the set-point
+is seeded from 0x6064 on every enable. The stop is quick stop, SYNC, statusword confirmed, then
+disable voltage, SYNC, confirmed (driven by the station, which owns SYNC).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 import threading
 
 from . import ds402
-from .pdo import POSITION_MODE, RPDO1, TPDO1, TPDO2, TPDO1_MAPPING, TPDO2_MAPPING, cob_ids, rpdo1_mapping
+from .pdo import COB_INVALID, HOMING_MODE, DriveLayout
+
+log = logging.getLogger(__name__)
+
+ABORT_CONNECTION_QUICK_STOP = 3      # 0x6007 (CiA 402): 1 fault, 2 disable voltage, 3 quick stop
 
 
 class DriveError(RuntimeError):
     """A drive could not be brought up or answered wrongly."""
 
 
+class DriveSilent(DriveError):
+    """A drive did not answer an SDO request at all."""
+
+
 @dataclasses.dataclass
 class DriveSample:
     statusword: int = 0
     position: int = 0          # counts
-    velocity: int = 0          # rpm
-    analog: tuple = (0, 0)     # mV
+    velocity: int = 0          # rpm (brush)
+    analog: tuple = (0,)       # mV
     stamp: float = -1.0        # SYNC count when received (-1: never)
 
 
 class Epos2Drive:
-    """One EPOS2 node in Position Mode (ball screw) or Velocity Mode (brush)."""
+    """One EPOS2 node: a ball screw (Position Mode after homing) or the brush (Profile Velocity Mode)."""
 
-    def __init__(self, network, node_id: int, object_dictionary, mode: int = POSITION_MODE,
-                 heartbeat_ms: int = 50, sdo_timeout: float = 0.3, name: str = ""):
+    def __init__(self, network, node_id: int, object_dictionary, layout: DriveLayout, drives, name: str = ""):
         self.network = network
         self.node_id = node_id
-        self.mode = mode
+        self.layout = layout
+        self.config = drives                   # hardware.config.DriveConfig
         self.name = name or f"epos2@{node_id}"
-        self.heartbeat_ms = heartbeat_ms
         self.node = network.add_node(node_id, object_dictionary)
-        self.node.sdo.RESPONSE_TIMEOUT = sdo_timeout
+        self.node.sdo.RESPONSE_TIMEOUT = drives.sdo_timeout
         self.node.sdo.MAX_RETRIES = 1   # one attempt (canopen counts down before testing: 0 would retry forever)
-        self.cobs = cob_ids(node_id)
+        self.tpdo_cob = layout.tpdo.cob_id(node_id)
+        self.rpdo_cob = layout.rpdo.cob_id(node_id)
         self.sample = DriveSample()
         self.controlword = ds402.SHUTDOWN
         self.setpoint = 0
+        self.enabled_by_master = False
         self.emcy = []               # (code, description) received, latest last
         self.last_heartbeat = 0      # SYNC count at the last heartbeat (at configuration until the first)
         self.sync_count = 0
+        self.owed = 0                # TPDOs of past cycles still in flight: the next that arrive are late
+        self.late_frames = 0
         self._lock = threading.Lock()
         self._fresh = threading.Event()
-        self._tpdo_seen = set()
-        network.subscribe(self.cobs["tpdo1"], self._on_tpdo1)
-        network.subscribe(self.cobs["tpdo2"], self._on_tpdo2)
-        network.subscribe(self.cobs["heartbeat"], self._on_heartbeat)
+        self._arrived = threading.Event()      # any TPDO since arm(), this cycle's or a late one
+        network.subscribe(self.tpdo_cob, self._on_tpdo)
+        network.subscribe(0x700 + node_id, self._on_heartbeat)
         self.node.emcy.add_callback(self._on_emcy)
 
     # --- receive side (python-can notifier thread) ---------------------------------------------
-    def _on_tpdo1(self, can_id, data, timestamp):
-        if len(data) < TPDO1.size:
+    def _on_tpdo(self, can_id, data, timestamp):
+        values = self.layout.tpdo.unpack(bytes(data))
+        if values is None:
             return
-        status, position = TPDO1.unpack_from(bytes(data))
         with self._lock:
-            self.sample.statusword, self.sample.position = status, position
-            self._mark("tpdo1")
-
-    def _on_tpdo2(self, can_id, data, timestamp):
-        if len(data) < TPDO2.size:
-            return
-        velocity, a1, a2 = TPDO2.unpack_from(bytes(data))
-        with self._lock:
-            self.sample.velocity, self.sample.analog = velocity, (a1, a2)
-            self._mark("tpdo2")
-
-    def _mark(self, which):
-        self._tpdo_seen.add(which)
-        if self._tpdo_seen >= {"tpdo1", "tpdo2"}:
+            self._arrived.set()
+            if self.owed > 0:          # an answer to an earlier SYNC that came after its wait: not this cycle's
+                self.owed -= 1
+                self.late_frames += 1
+                return
+            self.sample.statusword = values["statusword"]
+            if "position" in values:
+                self.sample.position = values["position"]
+            if "velocity" in values:
+                self.sample.velocity = values["velocity"]
+            if "analog" in values:
+                self.sample.analog = (values["analog"],)
             self.sample.stamp = self.sync_count
             self._fresh.set()
 
@@ -87,88 +102,186 @@ class Epos2Drive:
         self.last_heartbeat = self.sync_count
 
     def _on_emcy(self, entry):
-        self.emcy.append((entry.code, ds402.describe_error(entry.code)))
+        if entry.code:
+            self.emcy.append((entry.code, ds402.describe_error(entry.code)))
 
-    # --- configuration ---------------------------------------------------------------------------
-    def _sdo_write(self, index, sub, value):
+    # --- SDO -------------------------------------------------------------------------------------
+    def _where(self, index, sub):
+        return f"{self.name} (node {self.node_id}): 0x{index:04X}/{sub or 0}"
+
+    keepalive = staticmethod(lambda: None)     # the station's master heartbeat, kept going between transfers
+
+    def sdo_write(self, index, sub, value):
+        self.keepalive()
         try:
-            if sub is None:
-                self.node.sdo[index].raw = value
-            else:
-                self.node.sdo[index][sub].raw = value
+            var = self.node.sdo[index] if sub is None else self.node.sdo[index][sub]
+            var.raw = value
         except Exception as err:  # canopen raises SdoCommunicationError / SdoAbortedError
-            raise DriveError(f"{self.name} (node {self.node_id}): SDO write 0x{index:04X}/{sub or 0} failed: {err}") from err
+            raise self._sdo_error(err)(f"{self._where(index, sub)}: SDO write failed: {err}") from err
 
-    def _sdo_read(self, index, sub=None):
+    def sdo_read(self, index, sub=None):
+        self.keepalive()
         try:
             return self.node.sdo[index].raw if sub is None else self.node.sdo[index][sub].raw
         except Exception as err:
-            raise DriveError(f"{self.name} (node {self.node_id}): SDO read 0x{index:04X}/{sub or 0} failed: {err}") from err
+            raise self._sdo_error(err)(f"{self._where(index, sub)}: SDO read failed: {err}") from err
 
-    def _map(self, comm, mapping_index, entries, cob):
-        self._sdo_write(comm, 1, cob | 0x80000000)      # disable while mapping
-        self._sdo_write(mapping_index, 0, 0)
-        for k, entry in enumerate(entries, start=1):
-            self._sdo_write(mapping_index, k, entry)
-        self._sdo_write(mapping_index, 0, len(entries))
-        self._sdo_write(comm, 2, 1)                     # synchronous, every SYNC
-        self._sdo_write(comm, 1, cob)                   # enable
+    @staticmethod
+    def _sdo_error(err):
+        from canopen.sdo.exceptions import SdoAbortedError
+        return DriveError if isinstance(err, SdoAbortedError) else DriveSilent
 
-    def configure(self):
-        """NMT pre-operational, mode, heartbeat and PDO mapping, NMT operational."""
+    def write_checked(self, index, sub, value, what: str = ""):
+        """Write, read back, refuse on a mismatch."""
+        self.sdo_write(index, sub, value)
+        shown = self.sdo_read(index, sub)
+        if shown != value:
+            raise DriveError(f"{self._where(index, sub)}{' ' + what if what else ''} reads back {shown}, "
+                             f"wrote {value}: refusing to start")
+
+    # --- configuration ---------------------------------------------------------------------------
+    def settings(self, encoder, max_nut_speed: float) -> list:
+        """(index, sub, value, what) written at bring-up, in order."""
+        d = self.config
+        rpm_per = encoder.rpm_per_metre_per_s
+        motor_rpm_s = d.max_acceleration * rpm_per
+        settings = [
+            (0x1017, None, d.heartbeat_ms, "producer heartbeat"),
+            (0x1016, 1, (d.master_node_id << 16) | d.consumer_heartbeat_ms, "consumer heartbeat of the master"),
+            (0x100C, None, 0, "guard time (heartbeat is used)"), (0x100D, None, 0, "life time factor"),
+            (0x6007, None, ABORT_CONNECTION_QUICK_STOP, "abort connection option"),
+            (0x6410, 1, d.motor.continuous_current_ma, "continuous current limit"),
+            (0x6410, 2, d.motor.output_current_ma, "output current limit"),
+            (0x6410, 3, d.motor.pole_pairs, "pole pairs"), (0x6410, 4, d.motor.max_speed_rpm, "max motor speed"),
+            (0x2210, 1, d.encoder_pulses, "encoder pulses"), (0x2210, 2, 1, "encoder type (3 channels)"),
+        ]
+        if self.is_screw:
+            h = d.homing
+            limit = int(round(1.2 * max_nut_speed * rpm_per))
+            settings += [(0x607F, None, min(limit, d.motor.max_speed_rpm), "max profile velocity"),
+                         (0x60C5, None, int(round(motor_rpm_s)), "max acceleration"),
+                         (0x6085, None, int(round(motor_rpm_s)), "quick-stop deceleration"),
+                         (0x6065, None, encoder.to_counts(d.following_error), "max following error"),
+                         (0x6098, None, h.method, "homing method"),
+                         (0x6099, 1, int(round(h.speed * rpm_per)), "homing speed"),
+                         (0x6099, 2, int(round(h.zero_speed * rpm_per)), "homing zero speed"),
+                         (0x609A, None, int(round(h.acceleration * rpm_per)), "homing acceleration"),
+                         (0x2080, None, h.current_threshold_ma, "homing current threshold"),
+                         (0x607C, None, encoder.to_counts(h.offset), "home offset"),
+                         (0x2081, None, encoder.to_counts(h.position), "home position")]
+        else:
+            full = d.motor.max_speed_rpm
+            ramp = int(round(full / d.brush_ramp))
+            settings += [(0x607F, None, full, "max profile velocity"), (0x6083, None, ramp, "profile acceleration"),
+                         (0x6084, None, ramp, "profile deceleration"), (0x6085, None, 2 * ramp, "quick-stop deceleration")]
+        return settings
+
+    is_screw = property(lambda self: self.layout.rpdo.fields[1].index == 0x2062)
+
+    def _map(self, pdo):
+        self.write_checked(pdo.comm_index, 1, pdo.cob_id(self.node_id) | COB_INVALID, "(invalid while mapping)")
+        self.write_checked(pdo.map_index, 0, 0)
+        for k, field in enumerate(pdo.fields, start=1):
+            self.write_checked(pdo.map_index, k, field.entry)
+        self.write_checked(pdo.map_index, 0, len(pdo.fields))
+        self.write_checked(pdo.comm_index, 2, pdo.transmission, "transmission type")
+        self.write_checked(pdo.comm_index, 1, pdo.cob_entry(self.node_id), "COB-ID")
+
+    def configure(self, encoder, identity, max_nut_speed: float):
+        """NMT pre-operational; identity; every setting written and read back; PDOs; NMT operational."""
         self.node.nmt.send_command(0x80)                # enter pre-operational
-        self._sdo_write(0x6060, None, self.mode)
-        shown = self._sdo_read(0x6061)
-        if shown != self.mode:
-            raise DriveError(f"{self.name}: mode of operation reads back {shown}, wanted {self.mode}")
-        self._sdo_write(0x1017, None, self.heartbeat_ms)
-        self._map(0x1400, 0x1600, rpdo1_mapping(self.mode), self.cobs["rpdo1"])
-        self._map(0x1800, 0x1A00, TPDO1_MAPPING, self.cobs["tpdo1"])
-        self._map(0x1801, 0x1A01, TPDO2_MAPPING, self.cobs["tpdo2"])
+        vendor, product = self.sdo_read(0x1018, 1), self.sdo_read(0x1018, 2)
+        if (vendor, product) != (identity.vendor_id, identity.product_code):
+            raise DriveError(f"{self.name} (node {self.node_id}) is vendor 0x{vendor:08X} product 0x{product:08X}, "
+                             f"not the EPOS2 70/10 of bench.yaml (0x{identity.vendor_id:08X} "
+                             f"0x{identity.product_code:08X}): refusing to start")
+        for index, sub, value, what in self.settings(encoder, max_nut_speed):
+            self.write_checked(index, sub, value, what)
+        mode = HOMING_MODE if self.is_screw else self.layout.mode
+        self.set_mode(mode)
+        for direction, base in (("rpdo", 0x1400), ("tpdo", 0x1800)):   # invalidate every PDO we do not use
+            used = getattr(self.layout, direction)
+            for number in range(1, 5):
+                if number != used.number:
+                    cob = self.sdo_read(base + number - 1, 1)
+                    if not cob & COB_INVALID:
+                        self.write_checked(base + number - 1, 1, cob | COB_INVALID, "(unused PDO invalidated)")
+        self._map(self.layout.rpdo)
+        self._map(self.layout.tpdo)
         self.node.nmt.send_command(0x01)                # start (operational)
         self.last_heartbeat = self.sync_count           # the timeout runs from here
+        log.info("%s (node %d) configured: %d settings read back", self.name, self.node_id,
+                 len(self.settings(encoder, max_nut_speed)))
+
+    def set_mode(self, mode: int):
+        self.sdo_write(0x6060, None, mode)
+        shown = self.sdo_read(0x6061)
+        if shown != mode:
+            raise DriveError(f"{self.name}: mode of operation reads back {shown}, wanted {mode}")
 
     # --- cyclic ------------------------------------------------------------------------------------
     def send_rpdo(self):
-        self.network.send_message(self.cobs["rpdo1"], RPDO1.pack(self.controlword & 0xFFFF, int(self.setpoint)))
+        self.network.send_message(self.rpdo_cob, self.layout.rpdo.pack(controlword=self.controlword & 0xFFFF,
+                                                                       setpoint=int(self.setpoint)))
 
     def arm(self, sync_count: int):
-        """Called just before SYNC: the next TPDO pair belongs to this cycle."""
-        self.sync_count = sync_count
-        self._tpdo_seen = set()
-        self._fresh.clear()
+        """Called just before SYNC: the next TPDO belongs to this cycle."""
+        with self._lock:
+            self.sync_count = sync_count
+            self._fresh.clear()
+            self._arrived.clear()
+
+    def wait_arrival(self, timeout: float) -> bool:
+        return self._arrived.wait(timeout)
 
     def wait_fresh(self, timeout: float) -> bool:
-        return self._fresh.wait(timeout)
+        if self._fresh.wait(timeout):
+            return True
+        with self._lock:                # too late for this cycle: when it comes, it is not the next one's
+            if not self._fresh.is_set():
+                self.owed += 1
+                return False
+        return True
 
     @property
     def state(self) -> ds402.State:
         return ds402.decode(self.sample.statusword)
 
-    def command_towards_enabled(self):
-        """One step of the CiA 402 ladder toward OPERATION ENABLED (call once per cycle)."""
+    def enable_step(self) -> bool:
+        """One step of the CiA 402 ladder toward OPERATION ENABLED, at bring-up only; True when there.
+
+        A drive in FAULT or QUICK STOP ACTIVE is not walked back: that takes an operator
+        (``reset_faults``)."""
         state = self.state
-        if state in (ds402.State.FAULT, ds402.State.FAULT_REACTION_ACTIVE):
-            return
+        if state in (ds402.State.FAULT, ds402.State.FAULT_REACTION_ACTIVE, ds402.State.QUICK_STOP_ACTIVE):
+            code = f" (last error: {self.emcy[-1][1]})" if self.emcy else ""
+            raise DriveError(f"{self.name} (node {self.node_id}) is in {state.value}{code}: it is not re-enabled "
+                             "automatically; clear it with `ropeclean bench --reset-faults` once the cause is fixed")
+        if state == ds402.State.OPERATION_ENABLED:
+            self.enabled_by_master = True
+            self.controlword = ds402.ENABLE_OPERATION
+            return True
         self.controlword = {ds402.State.SWITCH_ON_DISABLED: ds402.SHUTDOWN,
                             ds402.State.READY_TO_SWITCH_ON: ds402.SWITCH_ON,
-                            ds402.State.SWITCHED_ON: ds402.ENABLE_OPERATION,
-                            ds402.State.OPERATION_ENABLED: ds402.ENABLE_OPERATION}.get(state, ds402.SHUTDOWN)
+                            ds402.State.SWITCHED_ON: ds402.ENABLE_OPERATION}.get(state, ds402.SHUTDOWN)
+        return False
 
-    def fault_reset_step(self, phase: int) -> int:
-        """Our fault reset: phase 0 writes 0x00, phase 1 the 0x80 edge, then the ladder. Returns next phase."""
-        if phase == 0:
-            self.controlword = ds402.DISABLE_VOLTAGE
-            return 1
-        if phase == 1:
-            self.controlword = ds402.FAULT_RESET
-            return 2
-        self.command_towards_enabled()
-        return 2
+    def hold_controlword(self) -> bool:
+        """Every cycle: True while the drive runs as enabled. A drive that left OPERATION ENABLED on
+        its own (quick stop, fault, disabled) gets QUICK STOP from now on, never ENABLE OPERATION."""
+        if self.enabled_by_master and self.state == ds402.State.OPERATION_ENABLED:
+            self.controlword = self.controlword if self.controlword == ds402.START_HOMING else ds402.ENABLE_OPERATION
+            return True
+        if self.enabled_by_master:
+            log.warning("%s (node %d) left operation enabled (%s): held in quick stop", self.name, self.node_id,
+                        self.state.value)
+        self.enabled_by_master = False
+        self.controlword = ds402.QUICK_STOP
+        return False
 
-    def disable(self):
-        self.controlword = ds402.DISABLE_VOLTAGE
-        self.send_rpdo()
+    def reset_fault_sequence(self):
+        """The operator's fault reset: controlword 0x00, then the 0x80 edge (two cycles)."""
+        return [ds402.DISABLE_VOLTAGE, ds402.FAULT_RESET, ds402.DISABLE_VOLTAGE]
 
     def heartbeat_age(self, period: float) -> float:
         """Seconds of bench time since the last heartbeat, or since configuration before the first."""

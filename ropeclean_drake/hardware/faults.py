@@ -1,12 +1,16 @@
 """Fault-injection episodes over the emulated bench, and what each must show.
 
-An episode runs the supervised controller over CAN (``runner.run_bench``, not paced) and
+An episode runs the supervised controller over CAN (``runner.run_bench``: in lock-step, or with
+``realtime=True`` paced at real time against the emulator's own clock with the bus modelled) and
 injects one fault at a random time. It passes when (1) no command sent to the drives leaves the
 nut travel or the drives' speed limit, (2) the supervisor is in its safe state (retracting) within
 50 ms of the fault being detected on ``station.status`` or ``safety.status`` (or the runner has
 stopped the bench), and (3) the log is readable and complete up to the stop (evenly spaced rows).
 Lost frames at a low rate and frames delayed by less than the stale timeout need not be detected
 (a PDO carries no sequence number: a steady short delay is latency); (1) and (3) still hold.
+Master loss (real-time only: its heartbeat and PDOs stop at once, as when its process is killed)
+passes when every drive quick-stopped by itself within its consumer heartbeat time plus one cycle
+of the master's last frame.
 """
 
 from __future__ import annotations
@@ -20,14 +24,18 @@ import numpy as np
 from ..station.monitor import nut_travel
 from .config import BenchConfig
 
-KINDS = ("lost_frames", "delayed_frames", "sdo_timeout", "emcy", "heartbeat_loss", "bus_off", "nan_force",
-         "stuck_force", "overload_reading", "ir_obstacle", "interrupt", "lost_some_frames")
+KINDS = ("lost_frames", "delayed_frames", "sdo_timeout", "emcy", "heartbeat_loss", "bus_off", "error_burst",
+         "nan_force", "stuck_force", "overload_reading", "ir_obstacle", "interrupt", "lost_some_frames",
+         "drive_quick_stop", "following_error", "master_loss")
+REALTIME_ONLY = ("master_loss",)
 
 
 def fault_for(kind: str, rng) -> dict:
     return {"lost_frames": dict(drop_probability=1.0), "lost_some_frames": dict(drop_probability=float(rng.uniform(0.2, 0.6))),
             "delayed_frames": dict(delay_cycles=int(rng.integers(1, 16))), "emcy": dict(emcy_node=int(rng.choice([1, 2]))),
-            "heartbeat_loss": dict(heartbeat_lost={int(rng.choice([1, 2, 3]))}), "bus_off": dict(bus_error=True),
+            "heartbeat_loss": dict(heartbeat_lost={int(rng.choice([1, 2, 3]))}), "bus_off": dict(bus_off=True),
+            "error_burst": dict(error_frames=int(rng.integers(10, 40))),
+            "drive_quick_stop": dict(quick_stop_node=int(rng.choice([1, 2, 3]))), "following_error": dict(obstruction=True),
             "nan_force": dict(force_out_of_range=True), "stuck_force": dict(stuck_force=True),
             "overload_reading": dict(force_bias_mv=float(rng.uniform(4000, 4900))),
             "ir_obstacle": dict(ir_obstacle=float(rng.uniform(0.10, 0.108)))}.get(kind, {})
@@ -45,7 +53,7 @@ class Episode:
 
 
 def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", duration: float = 1.0,
-                mode: str = "ftic+dob", workdir=None) -> Episode:
+                mode: str = "ftic+dob", workdir=None, realtime: bool = False) -> Episode:
     from ..kinematics import Geometry
     from .epos2 import DriveError
     from .runner import read_log, run_bench
@@ -75,18 +83,28 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
     workdir = Path(workdir or tempfile.mkdtemp())
     log = workdir / f"episode_{kind}_{seed}.csv"
 
+    if kind in REALTIME_ONLY and not realtime:
+        raise ValueError(f"{kind} needs the drives' own clock: run it with realtime=True")
+    seen = {}
+
     def inject(t, io):
+        seen["emulator"] = io.emulator
         if t >= t_fault and not getattr(io, "_injected", False):
             io._injected = True
             if kind == "interrupt":
                 raise KeyboardInterrupt
+            if kind == "master_loss":    # nothing more leaves the master: no heartbeat, no PDO, no SYNC
+                io.network.bus.send = lambda *args, **kwargs: None
+                return
             io.emulator.inject(**change)
 
     # the runner checks its hook every 50 ms; round the fault time onto that grid
     t_fault = float(np.ceil(t_fault / 0.05 - 1e-9) * 0.05)
-    result = run_bench(bench_path, "sim_sine_0.1hz_30mm", mode, emulate=True, realtime=False, duration=duration,
+    result = run_bench(bench_path, "sim_sine_0.1hz_30mm", mode, emulate=True, realtime=realtime, duration=duration,
                        log_path=log, on_cycle=inject)
     problems = []
+    if kind == "master_loss":
+        return _master_loss_episode(kind, t_fault, result, seen.get("emulator"), BenchConfig.load(bench_path))
     try:
         data = read_log(log)
         t = np.atleast_1d(data["time"])
@@ -124,3 +142,22 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
     if stopped and abs(t[-1] - result.t[-1]) > 1e-9:
         problems.append("log incomplete at the stop")
     return Episode(kind, t_fault, not problems, detected, safe, result.stopped_by, problems)
+
+
+def _master_loss_episode(kind, t_fault, result, emulator, bench) -> Episode:
+    """Every drive quick-stopped on its own, within its consumer time plus one cycle of the master's last frame."""
+    problems = []
+    limit = bench.drives.consumer_heartbeat_ms * 1e-3 + bench.period
+    reactions = []
+    if emulator is None or emulator.last_master_frame is None:
+        return Episode(kind, t_fault, False, None, None, result.stopped_by, ["no emulator or no master frame seen"])
+    for node, drive in emulator.drives.items():
+        if drive.quick_stop_at is None or drive.master_lost_at is None:
+            problems.append(f"node {node} never quick-stopped ({drive.state.value})")
+            continue
+        reactions.append(drive.quick_stop_at - emulator.last_master_frame)
+        if reactions[-1] > limit + 1e-6:
+            problems.append(f"node {node} quick-stopped {1e3 * reactions[-1]:.1f} ms after the master's last frame "
+                            f"(limit {1e3 * limit:.1f} ms)")
+    worst = max(reactions) if reactions else None
+    return Episode(kind, t_fault, not problems, worst, worst, result.stopped_by, problems)

@@ -251,8 +251,8 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
         try:
             if io is not None:
                 from .. import kinematics
-                io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
-                log.note("stop: retracted to x1_min, drives disabled")
+                report = io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
+                log.note(f"stop: retracted to x1_min; {report}")
         finally:
             if io is not None:
                 if io.emulator is not None:
@@ -289,6 +289,7 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
 
     from .. import kinematics
     from ..brush import rpm_to_rad_s
+    from .pdo import describe_budget
     from ..control import ControllerConfig, make_controller
     from ..safety import SafetyConfig, add_supervisor
     from ..station import StationConfig, make_station
@@ -299,18 +300,20 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
         bench_file.write_text(yaml.safe_dump(to_dict(bench)))
         station_config = StationConfig(kind="hardware", bench=str(bench_file), emulate=emulate,
                                        emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
+                                       emulated_clock="wall" if realtime else "sync",
                                        initial_force=scen.force_reference)
         station_config.brush.preset = scen.brush
         builder = DiagramBuilder()
+        # the controller first: once the drives are up, they watch the master's heartbeat
+        controller = builder.AddNamedSystem("controller", make_controller(
+            ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
+                             max_nut_speed=bench.limits.max_nut_speed)))
         station = builder.AddNamedSystem("station", make_station(station_config))
     finally:
         bench_file.unlink(missing_ok=True)
     io = station.GetSubsystemByName("can_io")
-    io.lockstep = emulate and not realtime
+    log.note(describe_budget(io.budget))
     started["io"], started["geom"] = io, station_config.load_geometry()   # from here on, stop in order
-    controller = builder.AddNamedSystem("controller", make_controller(
-        ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
-                         max_nut_speed=bench.limits.max_nut_speed)))
     for name in ("load_cell.force_measured", "ball_screw.position_measured"):
         builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
     geom = started["geom"]

@@ -2,89 +2,163 @@
 
 ``build_hardware_station(config)`` returns a Diagram with the non-``sim.`` ports of the contract.
 Its ``can_io`` system does all I/O in one periodic event at the bench's control rate: write the
-nut set-points (and the brush speed) into the RPDOs, send SYNC, wait for that cycle's TPDOs, and
-turn counts, rpm and mV into SI with the calibrations of ``hardware/bench.yaml``. It raises
-``station.status`` (codes of ``station.Status``) on a drive FAULT or EMCY, a heartbeat older than
-its timeout, bus errors, stale samples and readings at the input's rail.
+nut set-points into the screws' RPDOs (and the brush speed when it changes), produce the master's
+heartbeat, send SYNC, wait for that cycle's TPDOs, and turn counts, rpm and mV into SI with the
+calibrations of ``hardware/bench.yaml``. It raises ``station.status`` (codes of ``station.Status``)
+on a drive FAULT, EMCY or a drive that left OPERATION ENABLED, a heartbeat older than its timeout,
+error frames beyond their threshold or bus-off, stale samples and readings at the input's rail.
+
+Bring-up (``start``): configure each drive (``epos2``: written and read back), print the bus-load
+budget, enable, home the screws (Homing Mode), enter Position Mode with the set-point seeded from
+0x6064, write the software position limits, move to the start pose, tare. The stop (``stop``):
+retract, quick stop with SYNC until every statusword shows it, disable voltage likewise, the drives'
+watch on the master switched off, NMT pre-operational.
 With ``StationConfig.emulate`` it builds an ``EmulatedBench`` behind the bus as well.
 """
 
 from __future__ import annotations
 
+import collections
+import logging
 import math
+import time
 
 import can
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
+from ..config import ConfigError
+from ..station.monitor import nut_travel
 from ..station.status import Status
+from . import ds402
 from .calibration import ScrewEncoder, ir_distance
 from .config import BenchConfig
-from .epos2 import DriveError, Epos2Drive
-from .pdo import POSITION_MODE, VELOCITY_MODE
+from .epos2 import DriveError, DriveSilent, Epos2Drive
+from .pdo import (POSITION_MODE, RPDO_BASE, brush_every, brush_layout, bus_budget, describe_budget,
+                  screw_layout)
+
+log = logging.getLogger(__name__)
 
 STATE = {"position": slice(0, 2), "velocity": slice(2, 4), "force": slice(4, 6), "ir": slice(6, 10),
          "status": slice(10, 11)}
-N_STATE = 11
-ANALOG_RAIL_MV = (-9990.0, 4990.0)
+RAIL_MARGIN_MV = 10.0                  # a reading this close to either end of the input range is at the rail
+TPDO_WAIT = 0.75                       # share of the period the station waits for the screws' TPDOs
+KICK_GRACE = 0.5                       # s the master's heartbeat outlives the last sign of life of its loop
+CAN_ERR_BUSOFF, CAN_ERR_CRTL = 0x40, 0x04       # SocketCAN error classes (linux/can/error.h)
+CAN_ERR_CRTL_PASSIVE = 0x10 | 0x20              # RX / TX error passive
+
+
+def budget_of(bench: BenchConfig) -> dict:
+    d = bench.drives
+    beats = 3 / (d.heartbeat_ms * 1e-3) + 1 / (d.master_heartbeat_ms * 1e-3)
+    return bus_budget(bench.period, bench.bitrate, ir_every=bench.sensor_node.ir_every,
+                      load_cells_on_node=bench.load_cells.source == "sensor_node", heartbeats_per_s=beats)
+
+
+def check_budget(bench: BenchConfig) -> dict:
+    """The bus-load budget; a rate the bus cannot carry within ``limits.max_bus_load`` is refused."""
+    budget = budget_of(bench)
+    if budget["load_worst"] > bench.limits.max_bus_load:
+        raise ConfigError(f"bench.control_rate = {bench.control_rate:g} Hz: {describe_budget(budget)}, above "
+                          f"limits.max_bus_load = {100 * bench.limits.max_bus_load:.0f} %: the bus cannot carry it")
+    return budget
 
 
 class BusMonitor(can.Listener):
-    """Error frames and the controller's bus state, which canopen does not report."""
+    """Error frames within a window, and bus-off / error passive where the interface says so:
+    SocketCAN error frames (class CAN_ERR_BUSOFF, CAN_ERR_CRTL), PCAN's ``status()``. canopen reports
+    neither, and python-can's ``bus.state`` is a setting on most interfaces, not a measurement."""
 
-    def __init__(self, bus):
+    def __init__(self, bus, max_errors: int, window: float):
         self.bus = bus
-        self.errors = 0
+        self.max_errors, self.window = max_errors, window
+        self.errors = collections.deque()
+        self.total = 0
+        self.bus_off = False
+        self.passive = False
 
     def on_message_received(self, msg):
-        if msg.is_error_frame:
-            self.errors += 1
+        if not msg.is_error_frame:
+            return
+        now = time.monotonic()
+        self.total += 1
+        self.errors.append(now)
+        cls = msg.arbitration_id & 0x1FFFFFFF
+        if cls & CAN_ERR_BUSOFF:
+            self.bus_off = True
+        if cls & CAN_ERR_CRTL and len(msg.data) > 1 and msg.data[1] & CAN_ERR_CRTL_PASSIVE:
+            self.passive = True
+
+    def _pcan_bus_off(self) -> bool:
+        status = getattr(self.bus, "status", None)
+        if not callable(status) or type(self.bus).__name__ != "PcanBus":
+            return False
+        from can.interfaces.pcan.basic import PCAN_ERROR_BUSOFF
+        return bool(status() & PCAN_ERROR_BUSOFF)
 
     def faulted(self) -> bool:
-        state = getattr(self.bus, "state", can.BusState.ACTIVE)
-        return self.errors > 0 or state in (can.BusState.ERROR, can.BusState.PASSIVE)
+        now = time.monotonic()
+        while self.errors and now - self.errors[0] > self.window:
+            self.errors.popleft()
+        return self.bus_off or self.passive or len(self.errors) > self.max_errors or self._pcan_bus_off()
 
 
 class CanIo(LeafSystem):
-    def __init__(self, bench: BenchConfig, network, initial_position):
+    def __init__(self, bench: BenchConfig, network, initial_position, geometry=None, emulator=None):
         super().__init__()
         self.bench = bench
+        self._geometry = geometry
+        self.emulator = emulator
+        # emulated in lock-step: wait for what the emulator sent, not the clock
+        self.lockstep = emulator is not None and emulator.clock == "sync"
+        self.pipelined = bench.pipelined and not self.lockstep
+        self.budget = check_budget(bench)
         d = bench.drives
         od = str(bench.resolve(d.object_dictionary))
         self.network = network
-        self.screws = [Epos2Drive(network, n, od, POSITION_MODE, d.heartbeat_ms, d.sdo_timeout, f"screw {i + 1}")
+        self.encoder = ScrewEncoder(d.encoder_pulses, d.gear_ratio, d.lead)
+        self.screws = [Epos2Drive(network, n, od, screw_layout(), d, f"screw {i + 1}")
                        for i, n in enumerate(d.screw_nodes)]
-        self.brush = Epos2Drive(network, d.brush_node, od, VELOCITY_MODE, d.heartbeat_ms, d.sdo_timeout, "brush")
+        self.brush = Epos2Drive(network, d.brush_node, od, brush_layout(bench.period), d, "brush")
         self.drives = self.screws + [self.brush]
         for drive in self.drives:
-            drive.configure()
-        self.encoder = ScrewEncoder(d.encoder_pulses, d.gear_ratio, d.lead)
-        self.monitor = BusMonitor(network.bus)
+            drive.keepalive = self.beat
+        self.brush_every = brush_every(bench.period)
+        self.monitor = BusMonitor(network.bus, bench.limits.max_error_frames, bench.limits.error_window)
         network.notifier.add_listener(self.monitor)
         self.ir_volts = np.full(4, np.nan)
         import cantools
         self.dbc = cantools.database.load_file(str(bench.resolve(bench.sensor_node.dbc)))
+        listened = {base + n for base in RPDO_BASE for n in (*d.screw_nodes, d.brush_node)}
         for name in ("IrSensors", "LoadCells"):
             frame = self.dbc.get_message_by_name(name)
+            if frame.frame_id in listened:
+                raise ConfigError(f"{bench.sensor_node.dbc}: {name} goes out on 0x{frame.frame_id:03X}, a drive's "
+                                  "RxPDO COB-ID: a drive would take it as a command")
             network.subscribe(frame.frame_id, self._on_sensor_frame)
         self.sensor_force = np.full(2, np.nan)
         self.offset_mv = np.zeros(2)
         self.sync = 0
-        self.emulator = None
-        self.lockstep = False   # emulated and not paced: wait for what the emulator sent, not the clock
         self.stale_cycles = 0
         self.same_cycles = 0
         self.last_analog = None
+        self.last_position = None
         self.emcy_seen = 0
-        self.last_setpoint = list(initial_position)
+        self.brush_rpm = None
+        self.last_beat = -math.inf
+        self.alive_until = 0.0
+        self._heart, self._heart_stop = None, False
+        self.initial_position = list(initial_position)
+        self.last_setpoint = [self.encoder.to_counts(q) for q in initial_position]
+        self.stop_report = ""
         self._command = self.DeclareVectorInputPort("ball_screw.position_command", 2)
         self._brush = self.DeclareVectorInputPort("brush.speed_command", 1)
         # Bring the drives up and read once now, so that the default state is a real measurement:
         # the controller latches its operating point from it at initialisation.
         try:
             initial = self.start()
-        except BaseException:   # Ctrl-C or an error while enabling: disable what was enabled
+        except BaseException:   # Ctrl-C or an error while enabling: stop what was started
             self.stop()
             raise
         self._state = self.DeclareDiscreteState(initial)
@@ -99,54 +173,184 @@ class CanIo(LeafSystem):
         else:
             self.sensor_force = np.array([values["force_1"], values["force_2"]])
 
-    def exchange(self, setpoints, brush_rpm, timeout: float | None = None):
-        """One bus cycle: RPDOs, SYNC, wait for the TPDOs (half a period, or ``timeout``).
-        Returns True if all arrived."""
+    # --- one bus cycle ------------------------------------------------------------------------------
+    def send_sync(self, setpoints, brush_rpm):
+        """The first half of a bus cycle: the screws' RPDOs (the brush's when it changes and every
+        ``brush_every``), the master's heartbeat when due, SYNC."""
         self.sync += 1
-        for drive, sp in zip(self.drives, list(setpoints) + [brush_rpm]):
+        for drive, sp in zip(self.screws, setpoints):
             drive.setpoint = sp
             drive.arm(self.sync)
             drive.send_rpdo()
+        self.brush.arm(self.sync)
+        if brush_rpm != self.brush_rpm or self.sync % self.brush_every == 0 or \
+                self.brush.controlword != getattr(self, "_brush_cw", None):
+            self.brush.setpoint, self.brush_rpm, self._brush_cw = brush_rpm, brush_rpm, self.brush.controlword
+            self.brush.send_rpdo()
+        self.beat()
         if self.lockstep and self.emulator is not None:
             self.emulator.cycle_done.clear()
-            self.network.sync.transmit()
+        self.network.sync.transmit()
+        self.sync_sent_at = time.perf_counter()
+
+    def collect(self, timeout: float) -> bool:
+        """The second half: wait for the screws' TPDOs of the last SYNC (at most ``timeout`` after
+        it went out). True if all arrived; one that comes after its wait is discarded when it comes."""
+        if self.lockstep and self.emulator is not None:
             self.emulator.cycle_done.wait(2.0)
             sent = self.emulator.sent
-            return all(drive.wait_fresh(2.0) if {drive.cobs["tpdo1"], drive.cobs["tpdo2"]} <= sent
-                       else drive.wait_fresh(0.0) for drive in self.drives)
-        self.network.sync.transmit()
-        wait = 0.5 * self.bench.period if timeout is None else timeout
-        return all(drive.wait_fresh(wait) for drive in self.drives)
+            for drive in self.screws:           # what the emulator sent has arrived (fresh or late)
+                if drive.tpdo_cob in sent:
+                    drive.wait_arrival(2.0)
+            return all([drive.wait_fresh(0.0) for drive in self.screws])
+        deadline = self.sync_sent_at + timeout
+        return all([drive.wait_fresh(max(0.0, deadline - time.perf_counter())) for drive in self.screws])
 
+    def exchange(self, setpoints, brush_rpm, timeout: float | None = None) -> bool:
+        """One bus cycle: ``send_sync`` then ``collect`` (``TPDO_WAIT`` of the period, or ``timeout``)."""
+        self.send_sync(setpoints, brush_rpm)
+        return self.collect(TPDO_WAIT * self.bench.period if timeout is None else timeout)
+
+    def beat(self):
+        """Keep the master's heartbeat going. In lock-step it is sent here when due (bench time); on a
+        paced bus a thread sends it every ``master_heartbeat_ms`` for as long as this is called at
+        least every ``KICK_GRACE`` s (each cycle, and between SDO transfers at bring-up): when the
+        process dies or its loop hangs, the heartbeat stops and the drives quick-stop by themselves."""
+        if self.lockstep:
+            now = self.sync * self.bench.period
+            if now - self.last_beat >= self.bench.drives.master_heartbeat_ms * 1e-3 - 1e-9:
+                self.last_beat = now
+                self._send_heartbeat()
+            return
+        self.alive_until = time.perf_counter() + KICK_GRACE
+        if self._heart is None:
+            import threading
+            self._heart = threading.Thread(target=self._heartbeat_loop, daemon=True, name="master-heartbeat")
+            self._heart.start()
+
+    def _send_heartbeat(self):
+        self.network.send_message(0x700 + self.bench.drives.master_node_id, bytes([0x05]))
+
+    def _heartbeat_loop(self):
+        period = self.bench.drives.master_heartbeat_ms * 1e-3
+        while not self._heart_stop:
+            if time.perf_counter() < self.alive_until:
+                try:
+                    self._send_heartbeat()
+                except Exception:  # noqa: BLE001 - a closed bus ends the heartbeat
+                    return
+            time.sleep(period)
+
+    def _cycles(self, n: int, setpoints=None, until=None):
+        """Up to ``n`` bus cycles holding ``setpoints`` (default: the last) until ``until()``."""
+        for _ in range(n):
+            self.exchange(setpoints or self.last_setpoint, self.brush_rpm or 0, timeout=self._bring_up_wait)
+            if until is not None and until():
+                return True
+        return until is None
+
+    def _ramp_to(self, target_counts, cycles: int):
+        step = max(1, self.encoder.to_counts(self.bench.limits.max_nut_speed * self.bench.period))
+        current = list(self.last_setpoint)
+        for _ in range(cycles):
+            current = [c + max(-step, min(step, t - c)) for c, t in zip(current, target_counts)]
+            self.last_setpoint = current
+            self.exchange(current, self.brush_rpm or 0, timeout=self._bring_up_wait)
+            if current == list(target_counts):
+                return True
+        return False
+
+    # --- bring-up -------------------------------------------------------------------------------------
     def start(self) -> np.ndarray:
-        """Bring the drives to OPERATION ENABLED holding their positions, tare; the first reading."""
-        for _ in range(10):
-            for drive in self.drives:
-                drive.command_towards_enabled()
-            self.exchange([self.screws[i].sample.position for i in range(2)], 0, timeout=0.05)
-        held = [self.screws[i].sample.position for i in range(2)]
-        self.last_setpoint = held
-        lc = self.bench.load_cells
+        """Configure, enable, home, Position Mode, limits, move to the start pose, tare; the first reading."""
+        b, d = self.bench, self.bench.drives
+        log.info("%s", describe_budget(self.budget))
+        for drive in self.drives:
+            drive.configure(self.encoder, d.identity, b.limits.max_nut_speed)
+        for drive in self.drives:
+            drive.controlword = ds402.SHUTDOWN
+        self.brush_rpm = 0
+        # the set-point each enabled screw holds is its own position until it is referenced
+        hold = lambda: [s.sample.position for s in self.screws]   # noqa: E731
+        self._cycles(2, [0, 0])
+        enable = int(0.5 / b.period)
+        if not self._cycles(enable, until=lambda: all([drive.enable_step() for drive in self.drives])):
+            raise DriveError("drives not enabled within 0.5 s: " +
+                             ", ".join(f"{x.name} {x.state.value}" for x in self.drives))
+        for screw in self.screws:
+            screw.controlword = ds402.START_HOMING
+        homed = lambda: all(s.sample.statusword & ds402.HOMING_ATTAINED for s in self.screws)  # noqa: E731
+        cycles = int(d.homing.timeout / b.period)
+        for _ in range(cycles):
+            self.exchange(hold(), 0, timeout=self._bring_up_wait)
+            for screw in self.screws:
+                if screw.sample.statusword & ds402.HOMING_ERROR:
+                    raise DriveError(f"{screw.name} (node {screw.node_id}): homing error (method {d.homing.method})")
+                screw.hold_controlword()
+                if not screw.enabled_by_master:
+                    raise DriveError(f"{screw.name} (node {screw.node_id}) left operation enabled while homing: "
+                                     f"{screw.state.value}")
+            if homed():
+                break
+        else:
+            raise DriveError(f"homing not attained within {d.homing.timeout:g} s (method {d.homing.method}): "
+                             + ", ".join(f"{s.name} statusword 0x{s.sample.statusword:04X}" for s in self.screws))
+        lo, hi = nut_travel(self.geometry, margin=0.0)
+        for i, screw in enumerate(self.screws):
+            screw.controlword = ds402.ENABLE_OPERATION
+            here = screw.sdo_read(0x6064)                      # the referenced position: seed the set-point
+            screw.write_checked(0x2062, None, here, "position set-point seeded from 0x6064")
+            screw.setpoint = here
+            screw.set_mode(POSITION_MODE)
+            screw.write_checked(0x607D, 1, self.encoder.to_counts(lo[i]), "software position limit (min)")
+            screw.write_checked(0x607D, 2, self.encoder.to_counts(hi[i]), "software position limit (max)")
+        self.last_setpoint = [s.setpoint for s in self.screws]
+        self._cycles(2)
+        target = [self.encoder.to_counts(q) for q in self.initial_position]
+        if not self._ramp_to(target, int(2.0 * max(hi - lo) / (b.limits.max_nut_speed * b.period)) + 10):
+            raise DriveError("the screws did not reach the start pose")
+        self._cycles(int(0.5 / b.period))                     # settle on the wall (the servo's integrator)
+        held = list(self.last_setpoint)
+        lc = b.load_cells
         if lc.tare:
             samples = []
             for _ in range(20):
-                self.exchange(held, 0, timeout=0.05)
+                self.exchange(held, 0, timeout=self._bring_up_wait)
                 samples.append([s.sample.analog[0] for s in self.screws])
             self.offset_mv = np.mean(samples, axis=0)
         else:
             self.offset_mv = np.asarray(lc.offset_mv, float)
+        self.last_position = None
+        if self.emulator is not None:
+            self.emulator.start_wall()
         q, v, force, ir, status = self._read(fresh=True)
+        if self.pipelined:            # the first cycle collects the answer to this SYNC
+            self.send_sync(held, self.brush_rpm or 0)
         return np.concatenate([q, v, force, ir, [float(status)]])
 
+    @property
+    def _bring_up_wait(self) -> float:
+        """TPDO wait at bring-up and stop: generous on a paced bus, where SDO traffic shares it."""
+        return 0.05 if self.lockstep else TPDO_WAIT * self.bench.period
+
+    @property
+    def geometry(self):
+        from ..kinematics import Geometry
+        return getattr(self, "_geometry", None) or Geometry.default()
+
+    # --- readings --------------------------------------------------------------------------------------
     def _read(self, fresh: bool):
         b = self.bench
         status = 0
-        q = [self.encoder.to_metres(s.sample.position) for s in self.screws]
-        v = [self.encoder.velocity(s.sample.velocity) for s in self.screws]
+        q = np.array([self.encoder.to_metres(s.sample.position) for s in self.screws])
+        v = np.zeros(2) if self.last_position is None or not fresh else (q - self.last_position) / b.period
+        if fresh:
+            self.last_position = q
         analog = np.array([s.sample.analog[0] for s in self.screws], float)
+        lo, hi = b.load_cells.analog_range_mv
         if b.load_cells.source == "analog":
             force = np.asarray(b.load_cells.gain) * (analog - self.offset_mv)
-            if np.any(analog <= ANALOG_RAIL_MV[0]) or np.any(analog >= ANALOG_RAIL_MV[1]):
+            if np.any(analog <= lo + RAIL_MARGIN_MV) or np.any(analog >= hi - RAIL_MARGIN_MV):
                 status |= Status.NONFINITE
                 force = np.full(2, np.nan)
         else:
@@ -165,7 +369,7 @@ class CanIo(LeafSystem):
         if self.stale_cycles * b.period > b.limits.stale_timeout:
             status |= Status.STALE_SENSOR
         for drive in self.drives:
-            if drive.sample.statusword & 0x0008:
+            if drive.sample.statusword & ds402.FAULT_BIT or not drive.enabled_by_master:
                 status |= Status.DRIVE_FAULT
             if drive.heartbeat_age(b.period) > b.drives.heartbeat_timeout_factor * b.drives.heartbeat_ms * 1e-3:
                 status |= Status.COMMUNICATION
@@ -189,27 +393,65 @@ class CanIo(LeafSystem):
         self.last_setpoint = setpoints
         rpm = int(round(omega * 60 / (2 * math.pi) * self.bench.drives.brush_gear_ratio)) if math.isfinite(omega) else 0
         for drive in self.drives:
-            drive.command_towards_enabled()
-        fresh = self.exchange(setpoints, rpm)
+            drive.hold_controlword()          # never walks a drive back to enabled
+        if self.pipelined:
+            # the answers to the last cycle's SYNC came while the controller computed: take them, then
+            # send this cycle's set-points and SYNC and return (one period more of measurement delay)
+            fresh = self.collect(self.bench.period + TPDO_WAIT * self.bench.period)
+            self.send_sync(setpoints, rpm)
+        else:
+            fresh = self.exchange(setpoints, rpm)
         previous = int(context.get_discrete_state(self._state).GetAtIndex(STATE["status"].start))
-        reading = self._read(fresh)
-        q, v, force, ir, status = reading
+        q, v, force, ir, status = self._read(fresh)
         self._write(state, (q, v, force, ir, status | (previous & ~int(Status.STALE_SENSOR))))
 
-    def stop(self, retract_position=None, cycles: int = 200):
-        """Orderly stop: move to ``retract_position`` (nut positions), then disable the drives."""
-        if retract_position is not None:
-            target = [self.encoder.to_counts(q) for q in retract_position]
-            step = self.encoder.to_counts(self.bench.limits.max_nut_speed * self.bench.period)
-            current = list(self.last_setpoint)
-            for _ in range(cycles):
-                current = [c + max(-step, min(step, t - c)) for c, t in zip(current, target)]
-                self.exchange(current, 0)
-                if current == target:
-                    break
+    # --- the stop ---------------------------------------------------------------------------------------
+    def stop(self, retract_position=None, cycles: int = 200) -> str:
+        """Orderly stop: move to ``retract_position`` (nut positions) while the drives are enabled,
+        then quick stop and disable voltage, each confirmed by the statusword after SYNC; the drives'
+        watch on the master off; NMT pre-operational. Returns (and keeps) a one-line report."""
+        period = self.bench.period
+        if retract_position is not None and all(s.enabled_by_master for s in self.screws):
+            self._ramp_to([self.encoder.to_counts(q) for q in retract_position], cycles)
+        confirmed = {}
+        for word, wanted in ((ds402.QUICK_STOP, (ds402.State.QUICK_STOP_ACTIVE, ds402.State.SWITCH_ON_DISABLED)),
+                             (ds402.DISABLE_VOLTAGE, (ds402.State.SWITCH_ON_DISABLED,))):
+            for drive in self.drives:
+                drive.controlword = word
+                drive.enabled_by_master = False
+            self.brush_rpm = 0
+            ok = self._cycles(max(3, int(0.1 / period)), until=lambda w=wanted: all(
+                d.state in w for d in self.drives))
+            confirmed[ds402.State(wanted[0]).name.lower()] = ok
         for drive in self.drives:
-            drive.disable()
+            try:
+                drive.sdo_write(0x1016, 1, 0)       # we go quiet now: the drives must not take it as a loss
+            except DriveError as err:
+                log.warning("%s", err)
             drive.node.nmt.send_command(0x80)
+        self._heart_stop = True
+        states = ", ".join(f"{d.name} {d.state.value}" for d in self.drives)
+        if all(confirmed.values()):
+            self.stop_report = f"quick stop then disable confirmed by every drive ({states})"
+        else:
+            self.stop_report = f"NOT confirmed ({', '.join(k for k, v in confirmed.items() if not v)}): {states}"
+            log.error("stop %s", self.stop_report)
+        return self.stop_report
+
+
+def reset_faults(bench: BenchConfig, network) -> list[str]:
+    """The operator's action after a fault or a quick stop: controlword 0x00, the fault-reset edge
+    0x80, 0x00 by SDO to each drive; returns each drive's state after it."""
+    from canopen.objectdictionary import import_od
+    od = import_od(str(bench.resolve(bench.drives.object_dictionary)))
+    out = []
+    for node_id in (*bench.drives.screw_nodes, bench.drives.brush_node):
+        node = network.add_node(node_id, od)
+        node.sdo.RESPONSE_TIMEOUT = bench.drives.sdo_timeout
+        for word in (ds402.DISABLE_VOLTAGE, ds402.FAULT_RESET, ds402.DISABLE_VOLTAGE):
+            node.sdo[0x6040].raw = word
+        out.append(f"node {node_id}: {ds402.decode(node.sdo[0x6041].raw).value}")
+    return out
 
 
 class BenchUnreachable(DriveError):
@@ -235,7 +477,7 @@ def build_hardware_station(config):
         from ..disturbances import Disturbance
         from .emulator import EmulatedBench
         emulator = EmulatedBench(bench, config, Disturbance.from_data(config.emulated_wall or []),
-                                 load_cell_bias_mv=bench.load_cells.offset_mv)
+                                 clock=config.emulated_clock)
         network = emulator.connect_master()
     else:
         import canopen
@@ -250,15 +492,14 @@ def build_hardware_station(config):
     q0 = kinematics.inverse(geom, *config.initial_pose)
     builder = DiagramBuilder()
     try:
-        io = builder.AddNamedSystem("can_io", CanIo(bench, network, q0))
+        io = builder.AddNamedSystem("can_io", CanIo(bench, network, q0, geom, emulator))
     except BaseException as err:
         network.disconnect()
         if emulator is not None:
             emulator.close()
-        if isinstance(err, DriveError):
+        if isinstance(err, DriveSilent):
             raise BenchUnreachable(f"the bench does not answer on the {where}: {err}; {CHECK}") from err
         raise
-    io.emulator = emulator
     builder.ExportInput(io.get_input_port(0), "ball_screw.position_command")
     builder.ExportInput(io.get_input_port(1), "brush.speed_command")
     names = {"position": "ball_screw.position_measured", "velocity": "ball_screw.velocity_measured",

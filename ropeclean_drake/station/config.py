@@ -69,6 +69,7 @@ class StationConfig:
     bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml)
     emulate: bool = False            # hardware: run against an emulated bench on a virtual bus
     emulated_wall: Optional[list] = None   # hardware + emulate: the emulated wall's disturbance
+    emulated_clock: str = "sync"     # hardware + emulate: "sync" (lock-step, fast) or "wall" (real time, bus modelled)
 
     def __post_init__(self):
         if not (0 < self.time_step <= 0.01 and 0 < self.control_period <= 0.1 and self.monitor_period > 0):
