@@ -72,8 +72,8 @@ def run(rate: float, duration: float, in_process: bool, pipelined: bool) -> dict
     c1 = os.times()
     late = r.lateness * 1000
     io = seen.get("io")
-    wall = read_log(r.log)["wall_time"]
-    return {"rate": rate, "achieved": (len(wall) - 1) / max(1e-9, wall[-1] - wall[0]),
+    wall = np.atleast_1d(read_log(r.log).get("wall_time", np.zeros(0)))
+    return {"rate": rate, "achieved": (len(wall) - 1) / max(1e-9, wall[-1] - wall[0]) if wall.size > 1 else 0.0,
             "misses": r.misses, "miss_pct": 100 * r.misses / max(1, late.size),
             "p50": np.percentile(late, 50) if late.size else np.nan, "p99": np.percentile(late, 99) if late.size else np.nan,
             "late_frames": sum(d.late_frames for d in io.screws) if io else -1,

@@ -14,7 +14,7 @@ drives:
   heartbeat_timeout_factor: 3.0
   master_node_id: 127       # the master's own heartbeat (0x700 + 127) goes out every master_heartbeat_ms
   master_heartbeat_ms: 20
-  consumer_heartbeat_ms: 60 # 0x1016: a drive that misses the master this long quick-stops (0x6007 = 3)
+  consumer_heartbeat_ms: 100  # 0x1016: a drive that misses the master this long quick-stops (0x6007 = 3)
   sdo_timeout: 0.3          # s
   encoder_pulses: 500       # per motor revolution (x4 quadrature counts)
   gear_ratio: 4.8           # motor revolutions per ball-screw revolution

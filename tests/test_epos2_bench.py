@@ -225,14 +225,18 @@ def test_a_late_tpdo_is_not_taken_for_the_next_cycles():
 
 
 def test_the_tpdo_wait_covers_the_modelled_bus():
+    """The round trip takes at least the bits the bus must carry (bandwidth modelled), and the wait covers it."""
     station, io, emulator = bring_up(clock="wall")
     try:
-        fresh = []
+        fresh, took = [], []
         for _ in range(250):
             start = time.perf_counter()
             fresh.append(io.exchange(io.last_setpoint, 0))
+            took.append(time.perf_counter() - start)
             time.sleep(max(0.0, T - (time.perf_counter() - start)))
         assert np.mean(fresh) > 0.97, np.mean(fresh)
+        carried = (2 * frame_bits(6) + frame_bits(0) + 2 * frame_bits(8)) / BENCH.bitrate   # RPDOs, SYNC, TPDOs
+        assert np.median(took) > carried, (np.median(took), carried)
     finally:
         close(io)
 
@@ -324,3 +328,21 @@ def test_bench_comes_up_on_drives_built_from_the_makers_eds():
         assert all(emulator.drives[n].referenced for n in bench.drives.screw_nodes)
     finally:
         close(io)
+
+
+def test_bus_monitor_reads_socketcan_error_frames():
+    import can
+
+    from ropeclean_drake.hardware.station import BusMonitor
+
+    def frame(cls, data):
+        return can.Message(is_error_frame=True, arbitration_id=0x20000000 | cls, data=bytes(data), is_extended_id=True)
+    monitor = BusMonitor(None, max_errors=5, window=1.0)
+    for _ in range(5):
+        monitor.on_message_received(frame(0x04, [0, 0x08, 0, 0, 0, 0, 96, 0]))      # warning level: counted
+    assert not monitor.faulted()
+    monitor.on_message_received(frame(0x200, [0, 0, 0, 0, 0, 0, 130, 4]))          # TX counter 130: passive
+    assert monitor.faulted() and monitor.counters == (130, 4)
+    off = BusMonitor(None, max_errors=5, window=1.0)
+    off.on_message_received(frame(0x40, [0] * 8))
+    assert off.faulted() and off.bus_off

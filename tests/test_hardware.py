@@ -36,9 +36,11 @@ def test_object_dictionary_agrees_with_the_makers_eds():
         for sub, var in entries:
             ref = theirs[obj.index] if isinstance(obj, canopen.objectdictionary.ODVariable) else theirs[obj.index][sub]
             assert (var.data_type, var.access_type) == (ref.data_type, ref.access_type), (hex(obj.index), sub)
+            assert var.default == ref.default, (hex(obj.index), sub)     # the maker's defaults: RPDO1-4 valid, ...
             checked += 1
-    assert checked >= 50
-    for index in (0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x606C, 0x2062, 0x206B, 0x207C, 0x1017, 0x1600, 0x1A00):
+    assert checked >= 150
+    for index in (0x6040, 0x6041, 0x6060, 0x6061, 0x6064, 0x606C, 0x2062, 0x60FF, 0x207C, 0x1016, 0x1017, 0x1018,
+                  0x6007, 0x6065, 0x607D, 0x6098, 0x2081, 0x1403, 0x1603, 0x1803, 0x1A03):
         assert index in ours
 
 

@@ -66,8 +66,8 @@ def cmd_emulate_bench(args) -> int:
         print("ropeclean emulate-bench: a virtual bus does not cross processes; use an interface such as "
               "udp_multicast (channel 239.74.163.2) in the bench YAML", file=sys.stderr)
         return 2
-    print(f"emulated bench on {bench.interface} {bench.channel}", flush=True)
-    summary = serve(bench, args.scenario, args.duration, args.summary)
+    summary = serve(bench, args.scenario, args.duration, args.summary,
+                    ready=lambda: print(f"emulated bench on {bench.interface} {bench.channel}", flush=True))
     for node, drive in summary["drives"].items():
         print(f"node {node}: {drive['state']}" + (f", quick stop at {drive['quick_stop_at']:.4f} s"
                                                   if drive["quick_stop_at"] is not None else ""))

@@ -49,7 +49,7 @@ class DriveConfig:
     heartbeat_timeout_factor: float = 3.0
     master_node_id: int = 127
     master_heartbeat_ms: int = 20
-    consumer_heartbeat_ms: int = 60
+    consumer_heartbeat_ms: int = 100
     sdo_timeout: float = 0.3
     encoder_pulses: int = 500
     gear_ratio: float = 4.8

@@ -516,6 +516,9 @@ class EmulatedBench:
             i = self.screw_index(drive)
             drive.offset_counts = -self.encoder.to_counts(self.q[i]) if i is not None else 0
         self.dbc = cantools.database.load_file(str(bench.resolve(bench.sensor_node.dbc)))
+        # what a master sends: NMT, SYNC, SDO requests, RPDOs to our drives, its heartbeat
+        self._master_cobs = {0x000, 0x080, 0x700 + d.master_node_id} | {
+            base + n for n in self.drives for base in (0x200, 0x300, 0x400, 0x500, 0x600)}
         self.network.notifier.add_listener(self)        # every frame: RPDOs by mapping, SYNC, heartbeats
         self._can = can
         self._sdo_handlers = {n: drive.local.sdo.on_request for n, drive in self.drives.items()}
@@ -573,6 +576,8 @@ class EmulatedBench:
         if msg.is_error_frame or self._closed:
             return
         cob, data = msg.arbitration_id, bytes(msg.data)
+        if cob not in self._master_cobs:       # our own frames, looped back by some interfaces
+            return
         with self._lock:
             self._occupy(len(data))
             self.last_master_frame = self.now
@@ -775,7 +780,7 @@ class EmulatedBench:
         self.network.disconnect()
 
 
-def serve(bench, scenario: str, seconds: float, summary_path=None) -> dict:
+def serve(bench, scenario: str, seconds: float, summary_path=None, ready=None) -> dict:
     """Run an emulated bench in this process on the bench's own interface and channel (e.g.
     ``udp_multicast``, which crosses processes), as drives on a real bus would be, for ``seconds``
     or until SIGTERM / Ctrl-C; write ``summary()`` as JSON to ``summary_path``."""
@@ -792,6 +797,8 @@ def serve(bench, scenario: str, seconds: float, summary_path=None) -> dict:
                              interface=bench.interface, channel=bench.channel, auto_wall=True)
     stop = threading.Event()
     previous = signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    if ready is not None:
+        ready()
     try:
         stop.wait(seconds)
     except KeyboardInterrupt:

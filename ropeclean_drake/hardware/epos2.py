@@ -23,7 +23,7 @@ import logging
 import threading
 
 from . import ds402
-from .pdo import COB_INVALID, HOMING_MODE, DriveLayout
+from .pdo import COB_INVALID, HOMING_MODE, POSITION_MODE, DriveLayout
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +65,7 @@ class Epos2Drive:
         self.controlword = ds402.SHUTDOWN
         self.setpoint = 0
         self.enabled_by_master = False
+        self.configured = False      # NMT operational with our mapping: only then does the stop send it PDOs
         self.emcy = []               # (code, description) received, latest last
         self.last_heartbeat = 0      # SYNC count at the last heartbeat (at configuration until the first)
         self.sync_count = 0
@@ -176,7 +177,9 @@ class Epos2Drive:
                          (0x6084, None, ramp, "profile deceleration"), (0x6085, None, 2 * ramp, "quick-stop deceleration")]
         return settings
 
-    is_screw = property(lambda self: self.layout.rpdo.fields[1].index == 0x2062)
+    @property
+    def is_screw(self) -> bool:
+        return self.layout.mode == POSITION_MODE
 
     def _map(self, pdo):
         self.write_checked(pdo.comm_index, 1, pdo.cob_id(self.node_id) | COB_INVALID, "(invalid while mapping)")
@@ -209,6 +212,7 @@ class Epos2Drive:
         self._map(self.layout.rpdo)
         self._map(self.layout.tpdo)
         self.node.nmt.send_command(0x01)                # start (operational)
+        self.configured = True
         self.last_heartbeat = self.sync_count           # the timeout runs from here
         log.info("%s (node %d) configured: %d settings read back", self.name, self.node_id,
                  len(self.settings(encoder, max_nut_speed)))
@@ -278,10 +282,6 @@ class Epos2Drive:
         self.enabled_by_master = False
         self.controlword = ds402.QUICK_STOP
         return False
-
-    def reset_fault_sequence(self):
-        """The operator's fault reset: controlword 0x00, then the 0x80 edge (two cycles)."""
-        return [ds402.DISABLE_VOLTAGE, ds402.FAULT_RESET, ds402.DISABLE_VOLTAGE]
 
     def heartbeat_age(self, period: float) -> float:
         """Seconds of bench time since the last heartbeat, or since configuration before the first."""

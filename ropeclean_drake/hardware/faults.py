@@ -80,6 +80,8 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
         return Episode(kind, 0.0, not problems, 0.0, 0.0, "refused to start", problems)
 
     change = fault_for(kind, rng)
+    if kind == "following_error":   # a jammed nut is found once the commands have run 15 mm ahead of it
+        duration = max(duration, 6.0)
     workdir = Path(workdir or tempfile.mkdtemp())
     log = workdir / f"episode_{kind}_{seed}.csv"
 
@@ -89,6 +91,8 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
 
     def inject(t, io):
         seen["emulator"] = io.emulator
+        if kind == "heartbeat_loss" and getattr(io, "_injected", False):
+            seen["beats"] = {d.name: f"heartbeat age {d.heartbeat_age(io.bench.period):.3f} s" for d in io.drives}
         if t >= t_fault and not getattr(io, "_injected", False):
             io._injected = True
             if kind == "interrupt":
@@ -112,6 +116,8 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
         return Episode(kind, t_fault, False, None, None, result.stopped_by, [f"unreadable log: {err}"])
     bench = BenchConfig.load(bench_path)
     period = bench.period
+    if t.size == 0:
+        return Episode(kind, t_fault, False, None, None, result.stopped_by, [f"no sample logged: {result.stopped_by}"])
     if t.size < 2 or not np.allclose(np.diff(t), period, atol=1e-6) or abs(t[0]) > 1e-9:
         problems.append("log rows are not evenly spaced from t = 0")
     q = np.column_stack([data["q_cmd_1"], data["q_cmd_2"]])
@@ -138,7 +144,8 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
     elif kind == "delayed_frames" and change["delay_cycles"] * period <= bench.limits.stale_timeout:
         pass   # a short, steady delay is latency, not a fault: no sequence number on a PDO shows it
     elif kind not in ("lost_some_frames",):
-        problems.append("fault never detected")
+        problems.append(f"fault never detected (injected {change} at {t_fault:.2f} s; log to {t[-1]:.3f} s, "
+                        f"{result.stopped_by}; emulator {seen.get('beats', '')})")
     if stopped and abs(t[-1] - result.t[-1]) > 1e-9:
         problems.append("log incomplete at the stop")
     return Episode(kind, t_fault, not problems, detected, safe, result.stopped_by, problems)
@@ -150,7 +157,8 @@ def _master_loss_episode(kind, t_fault, result, emulator, bench) -> Episode:
     limit = bench.drives.consumer_heartbeat_ms * 1e-3 + bench.period
     reactions = []
     if emulator is None or emulator.last_master_frame is None:
-        return Episode(kind, t_fault, False, None, None, result.stopped_by, ["no emulator or no master frame seen"])
+        return Episode(kind, t_fault, False, None, None, result.stopped_by,
+                       [f"the run never reached the fault: {result.stopped_by}"])
     for node, drive in emulator.drives.items():
         if drive.quick_stop_at is None or drive.master_lost_at is None:
             problems.append(f"node {node} never quick-stopped ({drive.state.value})")

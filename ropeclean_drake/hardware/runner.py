@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import gc
 import signal
+import sys
 import threading
 import time
 from pathlib import Path
@@ -218,6 +220,9 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
         for sig in (signal.SIGINT, signal.SIGTERM):
             handlers[sig] = signal.signal(sig, _stop_on_signal)
     stopped_by, simulator, started = "end", None, {}
+    switch = sys.getswitchinterval()
+    if realtime:          # the bus threads (TPDOs, the master's heartbeat) get the interpreter within 1 ms
+        sys.setswitchinterval(0.001)
     start = time.perf_counter()
     try:
         simulator, station = _build(bench, to_dict, scen, mode, emulate, realtime, log, started)
@@ -268,6 +273,8 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
             logging.getLogger().removeHandler(library_log)
             for sig, old in handlers.items():
                 signal.signal(sig, old)
+            sys.setswitchinterval(switch)
+            gc.unfreeze()
     data = read_log(log_path)
     if data.get("time") is not None and data["time"].size:
         result.force = np.column_stack([data["force_1"], data["force_2"]])
@@ -295,6 +302,9 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     from ..station import StationConfig, make_station
 
     period = bench.period
+    if realtime:      # a full collection of a big heap stalls every thread (the master's heartbeat too)
+        gc.collect()
+        gc.freeze()
     bench_file = Path(tempfile.mkstemp(suffix=".yaml")[1])
     try:
         bench_file.write_text(yaml.safe_dump(to_dict(bench)))

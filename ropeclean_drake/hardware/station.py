@@ -47,6 +47,7 @@ TPDO_WAIT = 0.75                       # share of the period the station waits f
 KICK_GRACE = 0.5                       # s the master's heartbeat outlives the last sign of life of its loop
 CAN_ERR_BUSOFF, CAN_ERR_CRTL = 0x40, 0x04       # SocketCAN error classes (linux/can/error.h)
 CAN_ERR_CRTL_PASSIVE = 0x10 | 0x20              # RX / TX error passive
+CAN_ERR_CNT = 0x200                             # data[6], data[7] carry the error counters
 
 
 def budget_of(bench: BenchConfig) -> dict:
@@ -77,6 +78,7 @@ class BusMonitor(can.Listener):
         self.total = 0
         self.bus_off = False
         self.passive = False
+        self.counters = None
 
     def on_message_received(self, msg):
         if not msg.is_error_frame:
@@ -89,6 +91,9 @@ class BusMonitor(can.Listener):
             self.bus_off = True
         if cls & CAN_ERR_CRTL and len(msg.data) > 1 and msg.data[1] & CAN_ERR_CRTL_PASSIVE:
             self.passive = True
+        if cls & CAN_ERR_CNT and len(msg.data) >= 8:          # the controller's TX / RX error counters
+            self.counters = (msg.data[6], msg.data[7])
+            self.passive = self.passive or max(self.counters) >= 128
 
     def _pcan_bus_off(self) -> bool:
         status = getattr(self.bus, "status", None)
@@ -331,7 +336,7 @@ class CanIo(LeafSystem):
     @property
     def _bring_up_wait(self) -> float:
         """TPDO wait at bring-up and stop: generous on a paced bus, where SDO traffic shares it."""
-        return 0.05 if self.lockstep else TPDO_WAIT * self.bench.period
+        return 0.05 if self.lockstep else max(TPDO_WAIT * self.bench.period, 0.005)
 
     @property
     def geometry(self):
@@ -411,6 +416,10 @@ class CanIo(LeafSystem):
         then quick stop and disable voltage, each confirmed by the statusword after SYNC; the drives'
         watch on the master off; NMT pre-operational. Returns (and keeps) a one-line report."""
         period = self.bench.period
+        if not any(drive.configured for drive in self.drives):
+            self._heart_stop = True
+            self.stop_report = "no drive had been configured: nothing to stop"
+            return self.stop_report
         if retract_position is not None and all(s.enabled_by_master for s in self.screws):
             self._ramp_to([self.encoder.to_counts(q) for q in retract_position], cycles)
         confirmed = {}
@@ -424,6 +433,8 @@ class CanIo(LeafSystem):
                 d.state in w for d in self.drives))
             confirmed[ds402.State(wanted[0]).name.lower()] = ok
         for drive in self.drives:
+            if not drive.configured:
+                continue
             try:
                 drive.sdo_write(0x1016, 1, 0)       # we go quiet now: the drives must not take it as a loss
             except DriveError as err:
