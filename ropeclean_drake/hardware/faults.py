@@ -132,6 +132,10 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
     safe_rows = after & (data["safety_mode"] > 0)
     safe = float(t[safe_rows][0]) if np.any(safe_rows) else None
     stopped = result.stopped_by != "end"
+    if detected is None and result.stopped_by.startswith("fault") and t[-1] >= t_fault - 1e-9:
+        # the runner read the fault off the station between two log rows and stopped: its orderly stop,
+        # at the last row, is the detection and the safe state
+        detected = safe = float(t[-1])
     if kind == "interrupt":
         detected = safe = float(t[-1])
         if result.cause != "interrupt":
