@@ -168,7 +168,7 @@ def test_a_drive_that_quick_stopped_is_not_walked_back(tmp_path):
 
 
 def test_a_drive_in_fault_at_bring_up_is_refused_and_reset_by_the_operator():
-    from ropeclean_drake.hardware.station import reset_faults
+    from ropeclean_drake.hardware.epos2 import reset_faults
 
     def faulted(emulator):
         emulator.drives[2].fault(0x8611)
@@ -308,7 +308,7 @@ def test_bus_budget_counts_frames_and_refuses_what_the_bus_cannot_carry():
     assert b1k["load"] < 0.65 and b500["load"] < 0.35
     assert legacy_budget_bits(worst_case=True) > 1000 * 1.2      # the old map: over 1 ms at 1 Mbit/s
     fast = dataclasses.replace(BENCH, control_rate=2000.0)
-    from ropeclean_drake.hardware.station import check_budget
+    from ropeclean_drake.hardware.bus import check_budget
     with pytest.raises(ConfigError, match="bus cannot carry"):
         check_budget(fast)
     check_budget(dataclasses.replace(BENCH, control_rate=1000.0))   # 1 kHz fits with the slimmed map
@@ -333,7 +333,7 @@ def test_bench_comes_up_on_drives_built_from_the_makers_eds():
 def test_bus_monitor_reads_socketcan_error_frames():
     import can
 
-    from ropeclean_drake.hardware.station import BusMonitor
+    from ropeclean_drake.hardware.bus import BusMonitor
 
     def frame(cls, data):
         return can.Message(is_error_frame=True, arbitration_id=0x20000000 | cls, data=bytes(data), is_extended_id=True)

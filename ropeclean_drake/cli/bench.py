@@ -42,7 +42,7 @@ def reset_faults(config) -> int:
     import canopen
 
     from ..hardware.config import BenchConfig
-    from ..hardware.station import reset_faults as reset
+    from ..hardware.epos2 import reset_faults as reset
     bench = BenchConfig.load(config)
     network = canopen.Network()
     try:
@@ -60,7 +60,6 @@ def reset_faults(config) -> int:
 def cmd_emulate_bench(args) -> int:
     """Serve an emulated bench on the bench YAML's interface and channel until SIGTERM or --duration."""
     from ..hardware.config import BenchConfig
-    from ..hardware.emulator import serve
     bench = BenchConfig.load(args.config)
     if bench.interface == "virtual":
         print("ropeclean emulate-bench: a virtual bus does not cross processes; use an interface such as "
@@ -72,3 +71,39 @@ def cmd_emulate_bench(args) -> int:
         print(f"node {node}: {drive['state']}" + (f", quick stop at {drive['quick_stop_at']:.4f} s"
                                                   if drive["quick_stop_at"] is not None else ""))
     return 0
+
+
+def serve(bench, scenario: str, seconds: float, summary_path=None, ready=None) -> dict:
+    """Run an emulated bench in this process on the bench's own interface and channel (e.g.
+    ``udp_multicast``, which crosses processes), as drives on a real bus would be, for ``seconds``
+    or until SIGTERM / Ctrl-C; write ``summary()`` as JSON to ``summary_path``."""
+    import json
+    import signal
+    import threading
+    from pathlib import Path
+
+    from ..config import to_dict
+    from ..disturbances import Disturbance
+    from ..hardware.emulator import EmulatedBench
+    from ..scenarios import load_scenario
+    from ..station import StationConfig
+    scen = load_scenario(scenario)
+    station = StationConfig(kind="linear", initial_force=scen.force_reference)
+    station.brush.preset = scen.brush
+    emulator = EmulatedBench(bench, station, Disturbance.from_data([to_dict(c) for c in scen.wall]), clock="wall",
+                             interface=bench.interface, channel=bench.channel, auto_wall=True)
+    stop = threading.Event()
+    previous = signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    if ready is not None:
+        ready()
+    try:
+        stop.wait(seconds)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        summary = emulator.summary()
+        emulator.close()
+        if summary_path:
+            Path(summary_path).write_text(json.dumps(summary, indent=1, default=str))
+    return summary

@@ -198,7 +198,8 @@ class Epos2Drive:
             raise DriveError(f"{self.name} (node {self.node_id}) is vendor 0x{vendor:08X} product 0x{product:08X}, "
                              f"not the EPOS2 70/10 of bench.yaml (0x{identity.vendor_id:08X} "
                              f"0x{identity.product_code:08X}): refusing to start")
-        for index, sub, value, what in self.settings(encoder, max_nut_speed):
+        settings = self.settings(encoder, max_nut_speed)
+        for index, sub, value, what in settings:
             self.write_checked(index, sub, value, what)
         mode = HOMING_MODE if self.is_screw else self.layout.mode
         self.set_mode(mode)
@@ -215,7 +216,7 @@ class Epos2Drive:
         self.configured = True
         self.last_heartbeat = self.sync_count           # the timeout runs from here
         log.info("%s (node %d) configured: %d settings read back", self.name, self.node_id,
-                 len(self.settings(encoder, max_nut_speed)))
+                 len(settings))
 
     def set_mode(self, mode: int):
         self.sdo_write(0x6060, None, mode)
@@ -286,3 +287,18 @@ class Epos2Drive:
     def heartbeat_age(self, period: float) -> float:
         """Seconds of bench time since the last heartbeat, or since configuration before the first."""
         return (self.sync_count - self.last_heartbeat) * period
+
+
+def reset_faults(bench, network) -> list[str]:
+    """The operator's action after a fault or a quick stop: controlword 0x00, the fault-reset edge
+    0x80, 0x00 by SDO to each drive; returns each drive's state after it."""
+    from canopen.objectdictionary import import_od
+    od = import_od(str(bench.resolve(bench.drives.object_dictionary)))
+    out = []
+    for node_id in (*bench.drives.screw_nodes, bench.drives.brush_node):
+        node = network.add_node(node_id, od)
+        node.sdo.RESPONSE_TIMEOUT = bench.drives.sdo_timeout
+        for word in (ds402.DISABLE_VOLTAGE, ds402.FAULT_RESET, ds402.DISABLE_VOLTAGE):
+            node.sdo[0x6040].raw = word
+        out.append(f"node {node_id}: {ds402.decode(node.sdo[0x6041].raw).value}")
+    return out

@@ -18,25 +18,23 @@ With ``StationConfig.emulate`` it builds an ``EmulatedBench`` behind the bus as 
 
 from __future__ import annotations
 
-import collections
 import logging
 import math
 import time
 
-import can
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
 from ..config import ConfigError
-from ..station.monitor import nut_travel
 from ..station.status import Status
 from . import ds402
 from .calibration import ScrewEncoder, ir_distance
 from .config import BenchConfig
 from .epos2 import DriveError, DriveSilent, Epos2Drive
-from .pdo import (POSITION_MODE, RPDO_BASE, brush_every, brush_layout, bus_budget, describe_budget,
-                  screw_layout)
+from .bringup import bring_up
+from .bus import BusMonitor, check_budget
+from .pdo import RPDO_BASE, brush_every, brush_layout, screw_layout
 
 log = logging.getLogger(__name__)
 
@@ -45,68 +43,6 @@ STATE = {"position": slice(0, 2), "velocity": slice(2, 4), "force": slice(4, 6),
 RAIL_MARGIN_MV = 10.0                  # a reading this close to either end of the input range is at the rail
 TPDO_WAIT = 0.75                       # share of the period the station waits for the screws' TPDOs
 KICK_GRACE = 0.5                       # s the master's heartbeat outlives the last sign of life of its loop
-CAN_ERR_BUSOFF, CAN_ERR_CRTL = 0x40, 0x04       # SocketCAN error classes (linux/can/error.h)
-CAN_ERR_CRTL_PASSIVE = 0x10 | 0x20              # RX / TX error passive
-CAN_ERR_CNT = 0x200                             # data[6], data[7] carry the error counters
-
-
-def budget_of(bench: BenchConfig) -> dict:
-    d = bench.drives
-    beats = 3 / (d.heartbeat_ms * 1e-3) + 1 / (d.master_heartbeat_ms * 1e-3)
-    return bus_budget(bench.period, bench.bitrate, ir_every=bench.sensor_node.ir_every,
-                      load_cells_on_node=bench.load_cells.source == "sensor_node", heartbeats_per_s=beats)
-
-
-def check_budget(bench: BenchConfig) -> dict:
-    """The bus-load budget; a rate the bus cannot carry within ``limits.max_bus_load`` is refused."""
-    budget = budget_of(bench)
-    if budget["load_worst"] > bench.limits.max_bus_load:
-        raise ConfigError(f"bench.control_rate = {bench.control_rate:g} Hz: {describe_budget(budget)}, above "
-                          f"limits.max_bus_load = {100 * bench.limits.max_bus_load:.0f} %: the bus cannot carry it")
-    return budget
-
-
-class BusMonitor(can.Listener):
-    """Error frames within a window, and bus-off / error passive where the interface says so:
-    SocketCAN error frames (class CAN_ERR_BUSOFF, CAN_ERR_CRTL), PCAN's ``status()``. canopen reports
-    neither, and python-can's ``bus.state`` is a setting on most interfaces, not a measurement."""
-
-    def __init__(self, bus, max_errors: int, window: float):
-        self.bus = bus
-        self.max_errors, self.window = max_errors, window
-        self.errors = collections.deque()
-        self.total = 0
-        self.bus_off = False
-        self.passive = False
-        self.counters = None
-
-    def on_message_received(self, msg):
-        if not msg.is_error_frame:
-            return
-        now = time.monotonic()
-        self.total += 1
-        self.errors.append(now)
-        cls = msg.arbitration_id & 0x1FFFFFFF
-        if cls & CAN_ERR_BUSOFF:
-            self.bus_off = True
-        if cls & CAN_ERR_CRTL and len(msg.data) > 1 and msg.data[1] & CAN_ERR_CRTL_PASSIVE:
-            self.passive = True
-        if cls & CAN_ERR_CNT and len(msg.data) >= 8:          # the controller's TX / RX error counters
-            self.counters = (msg.data[6], msg.data[7])
-            self.passive = self.passive or max(self.counters) >= 128
-
-    def _pcan_bus_off(self) -> bool:
-        status = getattr(self.bus, "status", None)
-        if not callable(status) or type(self.bus).__name__ != "PcanBus":
-            return False
-        from can.interfaces.pcan.basic import PCAN_ERROR_BUSOFF
-        return bool(status() & PCAN_ERROR_BUSOFF)
-
-    def faulted(self) -> bool:
-        now = time.monotonic()
-        while self.errors and now - self.errors[0] > self.window:
-            self.errors.popleft()
-        return self.bus_off or self.passive or len(self.errors) > self.max_errors or self._pcan_bus_off()
 
 
 class CanIo(LeafSystem):
@@ -151,6 +87,7 @@ class CanIo(LeafSystem):
         self.last_position = None
         self.emcy_seen = 0
         self.brush_rpm = None
+        self._brush_cw = None
         self.last_beat = -math.inf
         self.alive_until = 0.0
         self._heart, self._heart_stop = None, False
@@ -189,7 +126,7 @@ class CanIo(LeafSystem):
             drive.send_rpdo()
         self.brush.arm(self.sync)
         if brush_rpm != self.brush_rpm or self.sync % self.brush_every == 0 or \
-                self.brush.controlword != getattr(self, "_brush_cw", None):
+                self.brush.controlword != self._brush_cw:
             self.brush.setpoint, self.brush_rpm, self._brush_cw = brush_rpm, brush_rpm, self.brush.controlword
             self.brush.send_rpdo()
         self.beat()
@@ -267,71 +204,8 @@ class CanIo(LeafSystem):
 
     # --- bring-up -------------------------------------------------------------------------------------
     def start(self) -> np.ndarray:
-        """Configure, enable, home, Position Mode, limits, move to the start pose, tare; the first reading."""
-        b, d = self.bench, self.bench.drives
-        log.info("%s", describe_budget(self.budget))
-        for drive in self.drives:
-            drive.configure(self.encoder, d.identity, b.limits.max_nut_speed)
-        for drive in self.drives:
-            drive.controlword = ds402.SHUTDOWN
-        self.brush_rpm = 0
-        # the set-point each enabled screw holds is its own position until it is referenced
-        hold = lambda: [s.sample.position for s in self.screws]   # noqa: E731
-        self._cycles(2, [0, 0])
-        enable = int(0.5 / b.period)
-        if not self._cycles(enable, until=lambda: all([drive.enable_step() for drive in self.drives])):
-            raise DriveError("drives not enabled within 0.5 s: " +
-                             ", ".join(f"{x.name} {x.state.value}" for x in self.drives))
-        for screw in self.screws:
-            screw.controlword = ds402.START_HOMING
-        homed = lambda: all(s.sample.statusword & ds402.HOMING_ATTAINED for s in self.screws)  # noqa: E731
-        cycles = int(d.homing.timeout / b.period)
-        for _ in range(cycles):
-            self.exchange(hold(), 0, timeout=self._bring_up_wait)
-            for screw in self.screws:
-                if screw.sample.statusword & ds402.HOMING_ERROR:
-                    raise DriveError(f"{screw.name} (node {screw.node_id}): homing error (method {d.homing.method})")
-                screw.hold_controlword()
-                if not screw.enabled_by_master:
-                    raise DriveError(f"{screw.name} (node {screw.node_id}) left operation enabled while homing: "
-                                     f"{screw.state.value}")
-            if homed():
-                break
-        else:
-            raise DriveError(f"homing not attained within {d.homing.timeout:g} s (method {d.homing.method}): "
-                             + ", ".join(f"{s.name} statusword 0x{s.sample.statusword:04X}" for s in self.screws))
-        lo, hi = nut_travel(self.geometry, margin=0.0)
-        for i, screw in enumerate(self.screws):
-            screw.controlword = ds402.ENABLE_OPERATION
-            here = screw.sdo_read(0x6064)                      # the referenced position: seed the set-point
-            screw.write_checked(0x2062, None, here, "position set-point seeded from 0x6064")
-            screw.setpoint = here
-            screw.set_mode(POSITION_MODE)
-            screw.write_checked(0x607D, 1, self.encoder.to_counts(lo[i]), "software position limit (min)")
-            screw.write_checked(0x607D, 2, self.encoder.to_counts(hi[i]), "software position limit (max)")
-        self.last_setpoint = [s.setpoint for s in self.screws]
-        self._cycles(2)
-        target = [self.encoder.to_counts(q) for q in self.initial_position]
-        if not self._ramp_to(target, int(2.0 * max(hi - lo) / (b.limits.max_nut_speed * b.period)) + 10):
-            raise DriveError("the screws did not reach the start pose")
-        self._cycles(int(0.5 / b.period))                     # settle on the wall (the servo's integrator)
-        held = list(self.last_setpoint)
-        lc = b.load_cells
-        if lc.tare:
-            samples = []
-            for _ in range(20):
-                self.exchange(held, 0, timeout=self._bring_up_wait)
-                samples.append([s.sample.analog[0] for s in self.screws])
-            self.offset_mv = np.mean(samples, axis=0)
-        else:
-            self.offset_mv = np.asarray(lc.offset_mv, float)
-        self.last_position = None
-        if self.emulator is not None:
-            self.emulator.start_wall()
-        q, v, force, ir, status = self._read(fresh=True)
-        if self.pipelined:            # the first cycle collects the answer to this SYNC
-            self.send_sync(held, self.brush_rpm or 0)
-        return np.concatenate([q, v, force, ir, [float(status)]])
+        """Bring the bench up (``bringup.bring_up``); the first reading."""
+        return bring_up(self)
 
     @property
     def _bring_up_wait(self) -> float:
@@ -448,21 +322,6 @@ class CanIo(LeafSystem):
             self.stop_report = f"NOT confirmed ({', '.join(k for k, v in confirmed.items() if not v)}): {states}"
             log.error("stop %s", self.stop_report)
         return self.stop_report
-
-
-def reset_faults(bench: BenchConfig, network) -> list[str]:
-    """The operator's action after a fault or a quick stop: controlword 0x00, the fault-reset edge
-    0x80, 0x00 by SDO to each drive; returns each drive's state after it."""
-    from canopen.objectdictionary import import_od
-    od = import_od(str(bench.resolve(bench.drives.object_dictionary)))
-    out = []
-    for node_id in (*bench.drives.screw_nodes, bench.drives.brush_node):
-        node = network.add_node(node_id, od)
-        node.sdo.RESPONSE_TIMEOUT = bench.drives.sdo_timeout
-        for word in (ds402.DISABLE_VOLTAGE, ds402.FAULT_RESET, ds402.DISABLE_VOLTAGE):
-            node.sdo[0x6040].raw = word
-        out.append(f"node {node_id}: {ds402.decode(node.sdo[0x6041].raw).value}")
-    return out
 
 
 class BenchUnreachable(DriveError):
