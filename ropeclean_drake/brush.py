@@ -18,9 +18,11 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.symbolic import MakeVectorVariable, floor, if_then_else, sin
+from pydrake.systems.primitives import SymbolicVectorSystem
 
 from .config import ConfigError
+from .expressions import is_finite
 
 BRUSH_PRESETS_M = {"none": 0.0, "general": 3.0e-3, "spiral": 3.0e-3 * 0.64 / 1.13,
                    "v": 3.0e-3 * 0.91 / 1.13}
@@ -55,31 +57,17 @@ class BrushConfig:
         return bool(np.any(self.amplitudes > 0))
 
 
-class BrushEccentricity(LeafSystem):
-    """Per-side contact displacement (2, m) from the brush speed (1, rad/s).
+def brush_eccentricity(config: BrushConfig, period: float) -> SymbolicVectorSystem:
+    """Per-side contact displacement (2, m) from the brush speed (1, rad/s): one discrete C++ system.
 
-    Discrete state: brush angle phi, updated phi += omega T every period T (rectangle rule).
+    State: the brush angle phi, phi += omega T every period T (rectangle rule), kept in [0, 2 pi);
+    a non-finite speed counts as 0. Output A_i sin(phi + phase_i).
     """
-
-    def __init__(self, config: BrushConfig, period: float):
-        super().__init__()
-        self._amp = config.amplitudes
-        self._phase = np.asarray(config.side_phase, dtype=float)
-        self._period = period
-        self.DeclareVectorInputPort("speed", 1)
-        self._angle = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Integrate)
-        self.DeclareVectorOutputPort("displacement", 2, self.CalcDisplacement,
-                                     prerequisites_of_calc={self.xd_ticket()})
-
-    def Integrate(self, context, discrete_state):
-        omega = self.get_input_port(0).Eval(context)[0]
-        if not math.isfinite(omega):
-            omega = 0.0
-        phi = context.get_discrete_state(self._angle).GetAtIndex(0)
-        discrete_state.get_mutable_vector(self._angle).SetAtIndex(
-            0, math.fmod(phi + omega * self._period, 2.0 * math.pi))
-
-    def CalcDisplacement(self, context, output: BasicVector):
-        phi = context.get_discrete_state(self._angle).GetAtIndex(0)
-        output.SetFromVector(self._amp * np.sin(phi + self._phase))
+    phi = MakeVectorVariable(1, "phi")[0]
+    omega = MakeVectorVariable(1, "omega")[0]
+    step = phi + if_then_else(is_finite(omega), omega, 0.0) * period
+    two_pi = 2.0 * math.pi
+    update = step - two_pi * floor(step / two_pi)
+    amp, phase = config.amplitudes, np.asarray(config.side_phase, dtype=float)
+    return SymbolicVectorSystem(state=[phi], input=[omega], dynamics=[update],
+                                output=[amp[i] * sin(phi + phase[i]) for i in range(2)], time_period=period)

@@ -25,18 +25,21 @@ import warnings
 from typing import Literal, Optional
 
 import numpy as np
+from pydrake.symbolic import MakeVectorVariable
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (Adder, ConstantVectorSource, Gain, MatrixGain, Multiplexer, PassThrough,
-                                        Saturation)
+from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer,
+                                        Saturation, SymbolicVectorSystem, ZeroOrderHold)
 
 from ..analysis.loops import check_gains, check_loop, robust_stability
 from ..config import ConfigError, load_dataclass
 from ..kinematics import Geometry
-from .dob import DobConfig, dob_filters
+from ..expressions import clamp
+from .dob import DobConfig, dob_estimator_system
 from .gains import PRESETS, ImpedanceGains
-from .impedance import AdaptiveStiffness, ftic_with_anti_windup
-from .signals import FORCE_STATE, POSITION_STATE, ForceInput, PositionOutput
-from .smc import SMC_OUTPUTS, SmcConfig, sliding_mode_system
+from .impedance import FTIC_ROWS, adaptive_stiffness_system, ftic_law
+from .signals import (FORCE_STATE, POSITION_STATE, OperatingPoint, force_input_law, position_output_law,
+                      position_target_law)
+from .smc import SMC_OUTPUTS, SmcConfig, sliding_mode_law
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
 
@@ -103,21 +106,9 @@ class ControllerConfig:
         return ImpedanceGains.load(self.gains)
 
 
-def _select(rows, total):
-    if isinstance(rows, slice):
-        rows = list(range(total))[rows]
-    m = np.zeros((len(rows), total))
-    for r, i in enumerate(rows):
-        m[r, i] = 1.0
-    return MatrixGain(m)
-
-
-def make_controller(config: ControllerConfig | None = None):
-    """Build the controller Diagram for ``config`` (refuses gains that fail the Hurwitz test)."""
-    config = config or ControllerConfig()
-    if not isinstance(config, ControllerConfig):
-        config = ControllerConfig.from_yaml(config)
-    gains = config.impedance_gains()
+def _check_or_refuse(config: "ControllerConfig", gains: ImpedanceGains):
+    """Refuse gains that fail Lambda(s) (4.14) or the loop with Pn (unless allowed); warn once per
+    gain set and cut-off that the whole-loop small-gain test (4.46) does not certify."""
     verdict = check_controller(config)
     if not config.allow_unstable_gains:
         lam, loop = verdict["lambda"], verdict["loop"]
@@ -141,110 +132,172 @@ def make_controller(config: ControllerConfig | None = None):
             f"DOB cut-off {config.dob.cutoff_hz} Hz ({config.dob.kind}) is not certified by the whole-loop "
             f"small-gain test (4.46): ||W2 T'||_inf = {robust['WT_away']:.2f} >= 1 with gains "
             f"{gains.in_thesis_units()}; `ropeclean analyse` gives the largest certified cut-off",
-            RobustnessWarning, stacklevel=2)
-    geom = Geometry.from_yaml(config.geometry) if config.geometry else Geometry.default()
+            RobustnessWarning, stacklevel=3)
+
+
+LAW_OUTPUTS = ("dh_ctrl", "error", "int_error", "x_dc")
+
+
+def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
+    """Force input (``signals.force_input_law``), FTIC (``impedance.ftic_law``) and, in the SMC mode,
+    the SMC (``smc.sliding_mode_law``) as one stateless C++ system evaluated once a step, and the size
+    of its state (``_add_discrete_law`` holds it). Input [force_reference (2), force_measured (2),
+    hold (1), operating point force (4), position stage state (9), own state]; output [next state,
+    the rows of ``LAW_OUTPUTS`` (2 each)]. The state is [``FORCE_STATE`` rows, FTIC (6), SMC (10)]."""
     T = config.control_period
+    smc = config.mode == "ftic+dob+smc"
+    u = MakeVectorVariable(2 + 2 + 1 + 4 + 9, "u")
+    target, measured, hold, f0, target0, pos = u[0:2], u[2:4], u[4], u[5:7], u[7:9], u[9:18]
+    xf, xi = MakeVectorVariable(9, "force"), MakeVectorVariable(6, "ftic")
+    xs = MakeVectorVariable(10, "smc") if smc else []
+    shortfall = pos[POSITION_STATE["shortfall"]]
+    force_next, force = force_input_law(xf, target, measured, hold, f0, target0, T, config.force_ramp_rate)
+    ftic_next, ftic = ftic_law(xi, force["error"], shortfall, gains, T)
+    dh = ftic[FTIC_ROWS["dh"]]
+    state, dynamics = list(xf) + list(xi), list(force_next) + list(ftic_next)
+    if smc:
+        smc_next, smc_out = sliding_mode_law(xs, force["error"], shortfall, config.smc, gains, T)
+        dh = dh + smc_out[SMC_OUTPUTS["position"]]
+        state, dynamics = state + list(xs), dynamics + list(smc_next)
+    outputs = list(dh) + force["error"] + list(ftic[FTIC_ROWS["int_error"]]) + list(ftic[FTIC_ROWS["x_dc"]])
+    return SymbolicVectorSystem(input=list(u) + state, output=dynamics + outputs), len(state)
+
+
+def position_systems(config: "ControllerConfig", geom, with_dob: bool):
+    """The position stage (``signals``) as two stateless C++ systems: the clamped pose and the inverse
+    kinematics, input [dh (2), (DOB estimate before its bound (2),) operating point pose (4)]; and
+    the next state (speed limit, fault hold, the supervisor's hold), input [``TARGET_ROWS`` (7),
+    q_measured (2), hold (1), fault (1), q0 (2), operating point pose (4), own state (9)]."""
+    dh = MakeVectorVariable(2, "dh")
+    raw = MakeVectorVariable(2, "d_raw") if with_dob else []
+    pose = MakeVectorVariable(4, "pose")
+    bound = config.dob.max_estimate
+    correction = [dh[i] - clamp(raw[i], -bound, bound) for i in range(2)] if with_dob else list(dh)
+    target = SymbolicVectorSystem(input=list(dh) + list(raw) + list(pose),
+                                  output=position_target_law(correction, pose[2:4], geom))
+    u = MakeVectorVariable(7 + 2 + 1 + 1 + 2 + 4, "u")
+    x = MakeVectorVariable(9, "position")
+    update = position_output_law(x, u[0:7], u[7:9], u[9], u[10], u[11:13], u[13:15], u[15:17], geom,
+                                 config.control_period, config.max_nut_speed)
+    return target, SymbolicVectorSystem(input=list(u) + list(x), output=update)
+
+
+def _add_discrete_law(builder, name: str, law, input_sizes, n_state: int, period: float):
+    """Wire a stateless ``law`` (input [inputs, x], output [x_next, y]) with a ``ZeroOrderHold``
+    holding x: x_{k+1} = f(x_k, u_k) and y_k = g(x_k, u_k) from one evaluation a step, and readers of
+    the state (logs included) read the hold, never re-evaluating the law. The state starts at zero.
+    Returns (input multiplexer, state port, y port or None)."""
+    system = builder.AddNamedSystem(name, law)
+    mux = builder.AddNamedSystem(f"{name}_input", Multiplexer(list(input_sizes) + [n_state]))
+    builder.Connect(mux.get_output_port(), system.get_input_port())
+    hold = builder.AddNamedSystem(f"{name}_state", ZeroOrderHold(period, n_state))
+    builder.Connect(hold.get_output_port(), mux.get_input_port(len(input_sizes)))
+    n_out = law.get_output_port().size() - n_state
+    if n_out == 0:
+        builder.Connect(system.get_output_port(), hold.get_input_port())
+        return mux, hold.get_output_port(), None
+    split = builder.AddNamedSystem(f"{name}_output", Demultiplexer([n_state, n_out]))
+    builder.Connect(system.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(0), hold.get_input_port())
+    return mux, hold.get_output_port(), split.get_output_port(1)
+
+
+def _split(builder, name, port, sizes: dict) -> dict:
+    """{row name: port} of a Demultiplexer splitting ``port`` into ``sizes`` (in order)."""
+    demux = builder.AddNamedSystem(name, Demultiplexer(list(sizes.values())))
+    builder.Connect(port, demux.get_input_port())
+    return {row: demux.get_output_port(i) for i, row in enumerate(sizes)}
+
+
+def make_controller(config: ControllerConfig | None = None):
+    """Build the controller Diagram for ``config`` (refuses gains that fail the Hurwitz test).
+
+    Every system that runs at the control rate evaluates in C++: ``control_law`` (force input,
+    FTIC, SMC), ``dob_estimator`` (Q and Q Pn^-1), ``position_target`` and ``position_output``; the
+    operating point is latched once, at initialisation (``signals.OperatingPoint``)."""
+    config = config or ControllerConfig()
+    if not isinstance(config, ControllerConfig):
+        config = ControllerConfig.from_yaml(config)
+    gains = config.impedance_gains()
+    _check_or_refuse(config, gains)
+    geom = Geometry.from_yaml(config.geometry) if config.geometry else Geometry.default()
+    with_dob = config.mode != "ftic"
     builder = DiagramBuilder()
 
-    force_in = builder.AddNamedSystem("force_input", ForceInput(T, config.force_ramp_rate))
-    builder.ExportInput(force_in.get_input_port(0), "force_reference")
-    builder.ExportInput(force_in.get_input_port(1), "load_cell.force_measured")
-    n_force = FORCE_STATE["fault"].stop
-    error = builder.AddNamedSystem("force_error", _select(FORCE_STATE["error"], n_force))
-    builder.Connect(force_in.get_output_port(0), error.get_input_port())
-    fault = builder.AddNamedSystem("force_fault", _select(FORCE_STATE["fault"], n_force))
-    builder.Connect(force_in.get_output_port(0), fault.get_input_port())
+    T = config.control_period
+    op = builder.AddNamedSystem("operating_point", OperatingPoint(geom))
+    law, n_law = control_law_system(config, gains)
+    law_in, law_state, law_y = _add_discrete_law(builder, "control_law", law, [2, 2, 1, 4, 9], n_law, T)
+    law_port = _split(builder, "control_law_rows", law_y, {name: 2 for name in LAW_OUTPUTS})
+    state_port = _split(builder, "control_law_state_rows", law_state, dict(
+        [(name, rows.stop - rows.start) for name, rows in FORCE_STATE.items()] + [("impedance", n_law - 9)]))
+    law_port.update({name: state_port[name] for name in ("force", "error_rate", "fault")})
 
-    output = builder.AddNamedSystem("position_output", PositionOutput(geom, T, config.max_nut_speed))
-    n_pos = POSITION_STATE["status"].stop
-    shortfall = builder.AddNamedSystem("output_shortfall", _select(POSITION_STATE["shortfall"], n_pos))
-    builder.Connect(output.get_output_port(0), shortfall.get_input_port())
+    target, position = position_systems(config, geom, with_dob)
+    target = builder.AddNamedSystem("position_target", target)
+    target_in = builder.AddNamedSystem("position_target_input", Multiplexer([2, 2, 4] if with_dob else [2, 4]))
+    builder.Connect(target_in.get_output_port(), target.get_input_port())
+    pos_in, pos_state, _ = _add_discrete_law(builder, "position_output", position, [7, 2, 1, 1, 2, 4], 9, T)
+    pos_port = _split(builder, "position_output_rows", pos_state,
+                      {name: rows.stop - rows.start for name, rows in POSITION_STATE.items()})
 
-    # [E_f, shortfall]: the input of FTIC and the SMC, both of which hold their state on it.
-    error_and_shortfall = builder.AddNamedSystem("error_and_shortfall", Multiplexer([2, 2]))
-    builder.Connect(error.get_output_port(), error_and_shortfall.get_input_port(0))
-    builder.Connect(shortfall.get_output_port(), error_and_shortfall.get_input_port(1))
+    # inputs, fanned out to the operating point and the stages
+    for name, port, stages in (("force_reference", "force_reference", [law_in.get_input_port(0)]),
+                               ("load_cell.force_measured", "force_measured", [law_in.get_input_port(1)]),
+                               ("ball_screw.position_measured", "position_measured", [pos_in.get_input_port(1)])):
+        index = builder.ExportInput(op.GetInputPort(port), name)
+        for stage in stages:
+            builder.ConnectInput(index, stage)
+    if config.hold_input:
+        index = builder.ExportInput(law_in.get_input_port(2), "controller.hold")
+        builder.ConnectInput(index, pos_in.get_input_port(2))
+    else:
+        never = builder.AddNamedSystem("never_held", ConstantVectorSource([0.0])).get_output_port()
+        builder.Connect(never, law_in.get_input_port(2))
+        builder.Connect(never, pos_in.get_input_port(2))
+    builder.Connect(op.GetOutputPort("force"), law_in.get_input_port(3))
+    builder.Connect(pos_state, law_in.get_input_port(4))
+    builder.Connect(law_port["dh_ctrl"], target_in.get_input_port(0))
+    builder.Connect(op.GetOutputPort("pose"), target_in.get_input_port(target_in.num_input_ports() - 1))
+    builder.Connect(target.get_output_port(), pos_in.get_input_port(0))
+    builder.Connect(law_port["fault"], pos_in.get_input_port(3))
+    builder.Connect(op.GetOutputPort("nuts"), pos_in.get_input_port(4))
+    builder.Connect(op.GetOutputPort("pose"), pos_in.get_input_port(5))
 
-    f_change = builder.AddNamedSystem("force_change", _select(FORCE_STATE["force_change"], n_force))
-    builder.Connect(force_in.get_output_port(0), f_change.get_input_port())
-    ftic = builder.AddNamedSystem("ftic", ftic_with_anti_windup(gains, T))
-    builder.Connect(error_and_shortfall.get_output_port(), ftic.get_input_port())
-    ftic_dh = builder.AddNamedSystem("ftic_position", _select([0, 1], 6))
-    builder.Connect(ftic.get_output_port(), ftic_dh.get_input_port())
-    u = ftic_dh.get_output_port()
-
-    if config.mode == "ftic+dob+smc":
-        smc = builder.AddNamedSystem("smc", sliding_mode_system(config.smc, gains, T))
-        builder.Connect(error_and_shortfall.get_output_port(), smc.get_input_port())
-        smc_out = {}
-        for name in ("position", "sliding"):
-            smc_out[name] = builder.AddNamedSystem(f"smc_{name}", _select(SMC_OUTPUTS[name], 4))
-            builder.Connect(smc.get_output_port(), smc_out[name].get_input_port())
-        total = builder.AddNamedSystem("ftic_plus_smc", Adder(2, 2))
-        builder.Connect(u, total.get_input_port(0))
-        builder.Connect(smc_out["position"].get_output_port(), total.get_input_port(1))
-        u = total.get_output_port()
-        builder.ExportOutput(smc_out["sliding"].get_output_port(), "smc.sliding")
-
-    if config.mode in ("ftic+dob", "ftic+dob+smc"):
-        Q, Q_pn_inv = dob_filters(config.dob, T)
-        Q = builder.AddNamedSystem("dob_Q", Q)
-        Q_pn_inv = builder.AddNamedSystem("dob_Q_Pn_inv", Q_pn_inv)
-        builder.Connect(f_change.get_output_port(), Q_pn_inv.get_input_port())
-        diff = builder.AddNamedSystem("dob_difference", Adder(2, 2))
-        neg_q = builder.AddNamedSystem("dob_minus_Q", Gain(-1.0, 2))
-        builder.Connect(Q_pn_inv.get_output_port(), diff.get_input_port(0))
-        builder.Connect(Q.get_output_port(), neg_q.get_input_port())
-        builder.Connect(neg_q.get_output_port(), diff.get_input_port(1))
+    if with_dob:   # the Q filter sees the plant input actually applied (anti-windup)
+        dob = builder.AddNamedSystem("dob_estimator", dob_estimator_system(config.dob, config.control_period))
+        dob_in = builder.AddNamedSystem("dob_estimator_input", Multiplexer([2, 2]))
+        builder.Connect(law_port["force"], dob_in.get_input_port(0))
+        builder.Connect(pos_port["applied_correction"], dob_in.get_input_port(1))
+        builder.Connect(dob_in.get_output_port(), dob.get_input_port())
+        builder.Connect(dob.get_output_port(), target_in.get_input_port(1))
         bound = config.dob.max_estimate
         d_hat = builder.AddNamedSystem("dob_estimate", Saturation(np.full(2, -bound), np.full(2, bound)))
-        builder.Connect(diff.get_output_port(), d_hat.get_input_port())
-        minus = builder.AddNamedSystem("dob_minus_estimate", Gain(-1.0, 2))
-        builder.Connect(d_hat.get_output_port(), minus.get_input_port())
-        u_t = builder.AddNamedSystem("dob_compensated", Adder(2, 2))
-        builder.Connect(u, u_t.get_input_port(0))
-        builder.Connect(minus.get_output_port(), u_t.get_input_port(1))
-        u = u_t.get_output_port()
+        builder.Connect(dob.get_output_port(), d_hat.get_input_port())
         builder.ExportOutput(d_hat.get_output_port(), "dob.estimate")
+    if config.mode == "ftic+dob+smc":   # s per side: state rows 1 and 6 of the SMC's
+        rows = np.zeros((2, n_law))
+        rows[0, 9 + 6 + 1] = rows[1, 9 + 6 + 6] = 1.0
+        sliding = builder.AddNamedSystem("smc_sliding", MatrixGain(rows))
+        builder.Connect(law_state, sliding.get_input_port())
+        builder.ExportOutput(sliding.get_output_port(), "smc.sliding")
 
-    builder.Connect(u, output.get_input_port(0))
-    builder.Connect(fault.get_output_port(), output.get_input_port(2))
-    builder.ExportInput(output.get_input_port(1), "ball_screw.position_measured")
-    if config.hold_input:
-        hold = builder.AddNamedSystem("hold", PassThrough(1))
-        builder.ExportInput(hold.get_input_port(), "controller.hold")
-        hold = hold.get_output_port()
-    else:
-        hold = builder.AddNamedSystem("never_held", ConstantVectorSource([0.0])).get_output_port()
-    builder.Connect(hold, force_in.GetInputPort("hold"))
-    builder.Connect(hold, output.GetInputPort("hold"))
-    picks = {}
-    for name in ("position_command", "status", "applied_correction"):
-        picks[name] = builder.AddNamedSystem(f"output_{name}", _select(POSITION_STATE[name], n_pos))
-        builder.Connect(output.get_output_port(0), picks[name].get_input_port())
-    if config.mode != "ftic":   # the DOB's Q sees the plant input actually applied (anti-windup)
-        builder.Connect(picks["applied_correction"].get_output_port(), Q.get_input_port())
-    builder.ExportOutput(picks["position_command"].get_output_port(), "ball_screw.position_command")
-    builder.ExportOutput(picks["status"].get_output_port(), "controller.status")
-    builder.ExportOutput(picks["applied_correction"].get_output_port(), "controller.applied_correction")
-    builder.ExportOutput(f_change.get_output_port(), "controller.force_change")
-
-    # Logs: E_f, x_dc and K(t).
-    builder.ExportOutput(error.get_output_port(), "impedance.force_error")
-    x_dc = builder.AddNamedSystem("x_dc", _select([2, 3], 6))
-    builder.Connect(ftic.get_output_port(), x_dc.get_input_port())
-    builder.ExportOutput(x_dc.get_output_port(), "impedance.x_dc")
-    rate = builder.AddNamedSystem("force_error_rate", _select(FORCE_STATE["error_rate"], n_force))
-    builder.Connect(force_in.get_output_port(0), rate.get_input_port())
-    integral = builder.AddNamedSystem("int_error", _select([4, 5], 6))
-    builder.Connect(ftic.get_output_port(), integral.get_input_port())
-    mux = builder.AddNamedSystem("stiffness_input", Multiplexer([2, 2, 2, 2]))
-    for i, port in enumerate((error.get_output_port(), rate.get_output_port(), integral.get_output_port(),
-                              x_dc.get_output_port())):
-        builder.Connect(port, mux.get_input_port(i))
-    stiffness = builder.AddNamedSystem("adaptive_stiffness", AdaptiveStiffness(gains))
-    builder.Connect(mux.get_output_port(), stiffness.get_input_port(0))
-    builder.ExportOutput(stiffness.get_output_port(0), "impedance.stiffness")
+    command = builder.AddNamedSystem("position_command", Adder(2, 2))
+    builder.Connect(op.GetOutputPort("nuts"), command.get_input_port(0))
+    builder.Connect(pos_port["position_command"], command.get_input_port(1))
+    builder.ExportOutput(command.get_output_port(), "ball_screw.position_command")
+    builder.ExportOutput(pos_port["status"], "controller.status")
+    builder.ExportOutput(pos_port["applied_correction"], "controller.applied_correction")
+    builder.ExportOutput(law_port["force"], "controller.force_change")
+    # Logs: E_f, x_dc and K(t) (evaluated only when read).
+    builder.ExportOutput(law_port["error"], "impedance.force_error")
+    builder.ExportOutput(law_port["x_dc"], "impedance.x_dc")
+    stiffness_in = builder.AddNamedSystem("stiffness_input", Multiplexer([2, 2, 2, 2]))
+    for i, name in enumerate(("error", "error_rate", "int_error", "x_dc")):
+        builder.Connect(law_port[name], stiffness_in.get_input_port(i))
+    stiffness = builder.AddNamedSystem("adaptive_stiffness", adaptive_stiffness_system(gains))
+    builder.Connect(stiffness_in.get_output_port(), stiffness.get_input_port())
+    builder.ExportOutput(stiffness.get_output_port(), "impedance.stiffness")
     diagram = builder.Build()
     diagram.set_name(f"controller_{config.mode}")
     return diagram

@@ -17,17 +17,18 @@ Anti-windup (``ftic_with_anti_windup``): conditional integration. When the strok
 limit held the last command short of the requested one (``shortfall`` = requested - applied, per
 side) and the force error pushes further the same way (C' has a positive DC gain, so E > 0 asks
 for more dh), the whole FTIC state (int E, x_dc, w) is held; it integrates again as soon as the
-error turns or the limit releases. The system is a C++ ``SymbolicVectorSystem``.
+error turns or the limit releases. ``ftic_law`` gives the symbolic update, which the controller's
+C++ ``control_law`` system evaluates with the force input and the SMC.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.signal
-from pydrake.systems.framework import BasicVector, LeafSystem
-from pydrake.symbolic import MakeVectorVariable, if_then_else
+from pydrake.symbolic import MakeVectorVariable, abs as sym_abs, if_then_else
 from pydrake.systems.primitives import LinearSystem, SymbolicVectorSystem
 
+from ..expressions import nan_unless
 from .gains import ImpedanceGains
 
 def impedance_state_space(gains: ImpedanceGains):
@@ -66,20 +67,32 @@ def windup_gate(error, shortfall):
     return if_then_else(error * shortfall > 0, 0.0, 1.0)
 
 
-def ftic_with_anti_windup(gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
-    """``ftic_system`` with conditional integration: input [E_f (2, N), shortfall (2, m)], the same
-    output rows. Equal to ``ftic_system`` while no limit holds (shortfall 0)."""
+FTIC_ROWS = {"dh": slice(0, 2), "x_dc": slice(2, 4), "int_error": slice(4, 6)}
+
+
+def ftic_law(x, error, shortfall, gains: ImpedanceGains, period: float):
+    """Symbolic FTIC with conditional integration: (next state, output) for state ``x`` (6), force
+    error ``error`` (2) and ``shortfall`` (2), expressions or variables. The output rows are those
+    of ``FTIC_ROWS``; the update is ``ftic_system``'s, held per side while a limit holds against the
+    error (``windup_gate``)."""
     linear = ftic_system(gains, period)
     Ad, Bd, Cd, Dd = linear.A(), linear.B(), linear.C(), linear.D()
-    x = MakeVectorVariable(Ad.shape[0], "x")
+    n = Ad.shape[0] // 2
+    e = np.asarray(error)
+    step = Ad.dot(x) + Bd.dot(e) - x
+    gate = [windup_gate(e[side], shortfall[side]) for side in range(2)]
+    update = np.array([x[i] + gate[i // n] * step[i] for i in range(2 * n)])
+    return update, Cd.dot(x) + Dd.dot(e)
+
+
+def ftic_with_anti_windup(gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
+    """``ftic_law`` as a system: input [E_f (2, N), shortfall (2, m)], the output rows of
+    ``FTIC_ROWS``. Equal to ``ftic_system`` while no limit holds (shortfall 0)."""
+    x = MakeVectorVariable(6, "x")
     e = MakeVectorVariable(2, "E")
     short = MakeVectorVariable(2, "shortfall")
-    n = Ad.shape[0] // 2
-    step = Ad.dot(x) + Bd.dot(e) - x
-    gate = [windup_gate(e[side], short[side]) for side in range(2)]
-    dynamics = np.array([x[i] + gate[i // n] * step[i] for i in range(2 * n)])
-    output = Cd.dot(x) + Dd.dot(e)
-    return SymbolicVectorSystem(state=x, input=np.concatenate([e, short]), dynamics=dynamics,
+    update, output = ftic_law(x, e, short, gains, period)
+    return SymbolicVectorSystem(state=x, input=np.concatenate([e, short]), dynamics=update,
                                 output=output, time_period=period)
 
 
@@ -93,15 +106,14 @@ def adaptive_stiffness(gains: ImpedanceGains, error, error_rate, int_error, x_dc
     return np.where(np.abs(x_dc) > 1e-9, k, np.nan)
 
 
-class AdaptiveStiffness(LeafSystem):
-    """K(t) (2, N/m) for logging, computed on demand from [E, Edot, int E, x_dc] (8)."""
-
-    def __init__(self, gains: ImpedanceGains):
-        super().__init__()
-        self._gains = gains
-        self.DeclareVectorInputPort("error_rate_int_xdc", 8)
-        self.DeclareVectorOutputPort("stiffness", 2, self.CalcStiffness)
-
-    def CalcStiffness(self, context, output: BasicVector):
-        v = self.get_input_port(0).Eval(context)
-        output.SetFromVector(adaptive_stiffness(self._gains, v[0:2], v[2:4], v[4:6], v[6:8]))
+def adaptive_stiffness_system(gains: ImpedanceGains) -> SymbolicVectorSystem:
+    """K(t) (2, N/m) of Eq. (4.4) for logging, computed on demand from [E, Edot, int E, x_dc] (8):
+    a stateless C++ system, NaN where |x_dc| <= 1e-9 (as ``adaptive_stiffness``)."""
+    v = MakeVectorVariable(8, "v")
+    g = gains
+    out = []
+    for side in range(2):
+        e, rate, integral, x_dc = v[side], v[2 + side], v[4 + side], v[6 + side]
+        safe = if_then_else(sym_abs(x_dc) > 1e-9, x_dc, 1.0)
+        out.append(nan_unless(sym_abs(x_dc) > 1e-9, (g.kp * e + g.kd * rate + g.ki * integral) / safe + g.k0))
+    return SymbolicVectorSystem(input=v, output=out)

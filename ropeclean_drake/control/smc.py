@@ -43,10 +43,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from pydrake.symbolic import MakeVectorVariable, if_then_else, max as sym_max, min as sym_min
+from pydrake.symbolic import MakeVectorVariable, if_then_else
 from pydrake.systems.primitives import SymbolicVectorSystem
 
 from ..config import ConfigError
+from ..expressions import clamp
 from .dob import dob_error_stats
 from .gains import ImpedanceGains
 from .impedance import windup_gate
@@ -94,31 +95,38 @@ def equivalent_control_coefficients(gains: ImpedanceGains, config: SmcConfig, pe
 SMC_OUTPUTS = {"position": slice(0, 2), "sliding": slice(2, 4)}
 
 
-def sliding_mode_system(config: SmcConfig, gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
-    """Both sides' SMC correction: input [E_f (2, N), shortfall (2, m)], output [dh (2, m), s (2, N)].
+def sliding_mode_law(x, error, shortfall, config: SmcConfig, gains: ImpedanceGains, period: float):
+    """Symbolic SMC: (next state, output [dh (2, m), s (2, N)]) for state ``x`` (10), force error
+    ``error`` (2) and ``shortfall`` (2), expressions or variables.
 
     State per side: S (sum of E), s (last sliding value), y_{k-1}, y_{k-2}, E_{k-1} (the
     equivalent-control recursion). dh = -(eta + 1) y_k + Ks sat(s_{k-1} / phi)."""
     k = equivalent_control_coefficients(gains, config, period)
-    x = MakeVectorVariable(10, "smc")
-    e = MakeVectorVariable(2, "E")
-    short = MakeVectorVariable(2, "shortfall")
     dynamics, position, sliding = [], [], []
     for side in range(2):
         S, s, y1, y2, e1 = x[5 * side:5 * side + 5]
-        E = e[side]
-        gate = windup_gate(E, short[side])
+        E = error[side]
+        gate = windup_gate(E, shortfall[side])
         y = (-k["Mbar"] * y2 - k["Bbar"] * y1 + E + k["unit_delayed"] * e1) / k["Kbar"]
         dynamics += [S + gate * E, config.c * E + k["K2"] * S,
                      y1 + gate * (y - y1), y2 + gate * (y1 - y2), e1 + gate * (E - e1)]
         if config.boundary_layer > 0:
-            switch = sym_max(-1.0, sym_min(1.0, s / config.boundary_layer))
+            switch = clamp(s / config.boundary_layer, -1.0, 1.0)
         else:
             switch = if_then_else(s > 0, 1.0, if_then_else(s < 0, -1.0, 0.0))
         position.append(-(gains.eta + 1) * y + config.switching_gain * switch)
         sliding.append(s)
-    return SymbolicVectorSystem(state=x, input=np.concatenate([e, short]), dynamics=np.array(dynamics),
-                                output=np.array(position + sliding), time_period=period)
+    return np.array(dynamics), np.array(position + sliding)
+
+
+def sliding_mode_system(config: SmcConfig, gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
+    """``sliding_mode_law`` as a system: input [E_f (2, N), shortfall (2, m)], output [dh (2, m), s (2, N)]."""
+    x = MakeVectorVariable(10, "smc")
+    e = MakeVectorVariable(2, "E")
+    short = MakeVectorVariable(2, "shortfall")
+    dynamics, output = sliding_mode_law(x, e, short, config, gains, period)
+    return SymbolicVectorSystem(state=x, input=np.concatenate([e, short]), dynamics=dynamics,
+                                output=output, time_period=period)
 
 
 def reaching_report(sliding, config: SmcConfig, dob_error=None) -> dict:

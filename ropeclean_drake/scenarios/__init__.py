@@ -14,7 +14,7 @@ from typing import Literal, Optional
 
 from ..config import ConfigError, load_dataclass
 from ..disturbances import Disturbance, DisturbanceComponent
-from .run import Result, run_scenario
+from .run import Result, run_scenario, run_scenarios
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 
@@ -88,4 +88,4 @@ def _resolve_paths(scenario: Scenario, base: Path):
             component.file = str(base / component.file)
 
 
-__all__ = ["Scenario", "Result", "list_scenarios", "load_scenario", "run_scenario"]
+__all__ = ["Scenario", "Result", "list_scenarios", "load_scenario", "run_scenario", "run_scenarios"]

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -21,6 +23,20 @@ class Result:
     metrics: dict
     extras: dict = dataclasses.field(default_factory=dict)
     wall_time: float = 0.0
+
+
+def run_scenarios(jobs, threads: int = 1, **options) -> list:
+    """``run_scenario`` for each job (a (scenario, mode, plant) tuple), in ``threads`` threads of this
+    process; results in the order of ``jobs``. A simulated closed loop has no Python system at run
+    time, so ``Simulator.AdvanceTo`` runs without the GIL and the threads run in parallel (building
+    each diagram does take the GIL). Results do not depend on ``threads``."""
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    jobs = [tuple(job) for job in jobs]
+    if threads == 1:
+        return [run_scenario(*job, **options) for job in jobs]
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        return list(pool.map(lambda job: run_scenario(*job, **options), jobs))
 
 
 def closed_loop(builder, station, controller, scenario, station_config, supervised: bool = False,
@@ -120,6 +136,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     station_config = load_dataclass(StationConfig, {"kind": plant, **(station_overrides or {})}, "station")
     station_config.brush = BrushConfig(preset=scenario.brush)
     station_config.initial_force = scenario.force_reference
+    station_config.noise_horizon = scenario.duration + 1.0
     controller_config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
                                                            "hold_input": supervised,
                                                            **(controller_overrides or {})}, "controller")
@@ -152,7 +169,8 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     if realtime:
         simulator.set_target_realtime_rate(1.0)
     start = time.perf_counter()
-    simulator.AdvanceTo(scenario.duration)
+    # Ctrl-C reaches only the main thread; elsewhere skip the per-step check, which takes the GIL
+    simulator.AdvanceTo(scenario.duration, interruptible=threading.current_thread() is threading.main_thread())
     wall_time = time.perf_counter() - start
     ctx = simulator.get_context()
     data = {name: log.FindLog(ctx) for name, log in logs.items()}

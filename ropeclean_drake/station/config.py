@@ -65,6 +65,8 @@ class StationConfig:
     ir: IrConfig = dataclasses.field(default_factory=IrConfig)
     brush: BrushConfig = dataclasses.field(default_factory=BrushConfig)
     linear: LinearPlantConfig = dataclasses.field(default_factory=LinearPlantConfig)
+    noise_seed: int = 0              # seed of the sensor-noise sequence (load cells and IR)
+    noise_horizon: float = 60.0      # s covered by that sequence (closed-loop runs set their duration); noiseless after
     wall_bandwidth_hz: float = 50.0  # multibody: bandwidth of the wall segments' position servo
     bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml)
     emulate: bool = False            # hardware: run against an emulated bench on a virtual bus
@@ -75,6 +77,10 @@ class StationConfig:
         if not (0 < self.time_step <= 0.01 and 0 < self.control_period <= 0.1 and self.monitor_period > 0):
             raise ConfigError(f"station: time_step must be in (0, 0.01] s and periods positive: "
                               f"time_step={self.time_step}, control_period={self.control_period}")
+        if not self.noise_horizon > 0 or isinstance(self.noise_seed, bool) or not isinstance(self.noise_seed, int) \
+                or self.noise_seed < 0:
+            raise ConfigError(f"station: noise_horizon must be positive and noise_seed a whole number >= 0: "
+                              f"noise_horizon={self.noise_horizon}, noise_seed={self.noise_seed!r}")
         if self.initial_force < 0:
             raise ConfigError(f"station.initial_force must be >= 0, got {self.initial_force}")
 

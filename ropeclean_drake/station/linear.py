@@ -8,7 +8,7 @@ be_i = b1_i / a0_i the command-to-force transfer is Pn_i of Eq. (4.23) exactly (
 thesis's N/mm x 1000); a wall push deflects the servo as it does on the multibody station
 (``drive.disturbance_to_force``). ``linear.servo_mass`` is m (default: the multibody unit's
 reflected mass per pad at mid-stroke). The servo is discretised exactly (zero-order hold) at ``time_step``
-and, with the kinematics map, the contact and the wall rate, forms one C++ ``AffineSystem``
+and, with the kinematics map, the contact, the wall rate and the load cells, forms one C++ ``AffineSystem``
 (Drake's simulator pays per subsystem and step, so fewer is faster); nut commands map to pad distances through the Jacobian at the
 initial pose (``linear.kinematics: linearised``) or the exact forward kinematics (``exact``).
 The contact is bilateral here: the force may go below zero, which the multibody station's
@@ -20,12 +20,13 @@ from __future__ import annotations
 import numpy as np
 import scipy.signal
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, MatrixGain, Multiplexer
+from pydrake.systems.primitives import AffineSystem, Demultiplexer, Multiplexer
 
 from .. import kinematics, thesis
 from ..drive import pid_for_loaded_servo
 from ..plant import PAD_RADIUS
-from .common import add_brush, export_sensor_ports, wall_map
+from ..sensors import load_cell_system
+from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading, wall_map
 
 
 def side_plants(config):
@@ -67,19 +68,20 @@ def force_rows(config) -> np.ndarray:
 
 
 def _plant_system(config, geom, exact: bool):
-    """One discrete AffineSystem holding the whole linear station.
+    """One discrete AffineSystem holding the whole linear station, its load cells included.
 
-    Input u = [c (2), wall_offset (2), brush (2)], where c is the nut command q_cmd
+    Input u = [c (2), wall_offset (2), brush (2), load-cell noise (2)], where c is the nut command q_cmd
     (linearised kinematics: dh_cmd = Jh (q_cmd - q0)) or the pad-distance command dh_cmd
-    relative to h0 (exact kinematics, computed upstream). State x = [dh1, hdot1, dh2, hdot2,
-    w1_prev, w2_prev]: the servo of each side, discretised exactly (ZOH), and the previous wall
-    displacement for its backward-difference rate. Output y = [q (2), qdot (2), F (2),
-    x1, x2, wall_face_1, wall_face_2].
+    relative to h0 (exact kinematics, computed upstream), and noise that of
+    ``sensors.sensor_noise_sources``. State x = [dh1, hdot1, z1, dh2, hdot2, z2, w1_prev, w2_prev,
+    s1, s2]: the servo of each side, discretised exactly (ZOH), the previous wall displacement
+    for its backward-difference rate, and the load cells' last samples (``sensors.load_cell_system``).
+    Output y = rows of ``OUTPUT_ROWS``: q (2), qdot (2), F (2), [x1, x2, wall_face_1,
+    wall_face_2], the measured F (2).
     """
     T = config.time_step
     x1, x2 = config.initial_pose
     q0 = np.array(kinematics.inverse(geom, x1, x2))
-    h0 = np.array(kinematics.ends_from_pose(geom, x1, x2))
     Jh = kinematics.ends_jacobian_q(geom, *q0, pose=(x1, x2))
     Jinv = np.linalg.inv(Jh)
     sides = side_plants(config)
@@ -90,30 +92,43 @@ def _plant_system(config, geom, exact: bool):
     Ac, Bc = servo_contact_model(config)
     Ad, Bd, *_ = scipy.signal.cont2discrete((Ac, Bc, np.eye(6), np.zeros((6, 6))), T, "zoh")
     cmd_map, cmd_offset = (np.eye(2), np.zeros(2)) if exact else (Jh, -Jh @ q0)
-    # u = [c, wall_offset, brush] -> [dh_cmd, w, wdot]: wdot by backward difference on w_prev.
-    Uw = np.hstack([np.zeros((2, 2)), W, np.eye(2)])
-    n = 8   # state: 6 servo states, then w_prev (2)
-    A = np.zeros((n, n)); B = np.zeros((n, 6)); f0 = np.zeros(n)
+    nu = 8
+    # u = [c, wall_offset, brush, noise] -> [dh_cmd, w, wdot]: wdot by backward difference on w_prev.
+    Uw = np.hstack([np.zeros((2, 2)), W, np.eye(2), np.zeros((2, 2))])
+    n = 10   # state: 6 servo states, w_prev (2), load-cell samples (2)
+    A = np.zeros((n, n)); B = np.zeros((n, nu)); f0 = np.zeros(n)
     A[:6, :6] = Ad
     B[:6, :2] = Bd[:, :2] @ cmd_map
     f0[:6] = Bd[:, :2] @ cmd_offset
     B[:6, :] += (Bd[:, 2:4] + Bd[:, 4:6] / T) @ Uw
-    A[:6, 6:] = -Bd[:, 4:6] / T
-    B[6:, :] = Uw
+    A[:6, 6:8] = -Bd[:, 4:6] / T
+    B[6:8, :] = Uw
 
     dh = np.zeros((2, n)); dh[0, 0] = dh[1, 3] = 1.0
     hdot = np.zeros((2, n)); hdot[0, 1] = hdot[1, 4] = 1.0
-    w_prev = np.zeros((2, n)); w_prev[:, 6:] = np.eye(2)
-    C = np.vstack([Jinv @ dh, Jinv @ hdot,
-                   np.diag(ke) @ dh + np.diag(be) @ hdot - np.diag(be / T) @ w_prev,
+    w_prev = np.zeros((2, n)); w_prev[:, 6:8] = np.eye(2)
+    force_C = np.diag(ke) @ dh + np.diag(be) @ hdot - np.diag(be / T) @ w_prev
+    force_D = np.diag(ke + be / T) @ Uw
+    measured = np.zeros((2, n)); measured[:, 8:] = np.eye(2)
+    C = np.vstack([Jinv @ dh, Jinv @ hdot, force_C,
                    np.array([[0.5, 0.5], [0.5, -0.5]]) / np.array([[1.0], [geom.d * np.cos(x2)]]) @ dh,
-                   np.zeros((2, n))])
-    D = np.zeros((10, 6))
-    D[4:6, :] = np.diag(ke + be / T) @ Uw
+                   np.zeros((2, n)), measured])
+    D = np.zeros((12, nu))
+    D[4:6, :] = force_D
     D[8:10, :] = -Uw
-    face0 = h0 + PAD_RADIUS - config.initial_force / ke
-    y0 = np.r_[q0, 0.0, 0.0, config.initial_force, config.initial_force, x1, x2, face0]
-    return AffineSystem(A, B, f0, C, D, y0, T)
+    face0 = _plant_system_faces(config, geom)
+    y0 = np.r_[q0, 0.0, 0.0, config.initial_force, config.initial_force, x1, x2, face0, 0.0, 0.0]
+    # load cells: s' = F + offset + noise_std n, sampled with the plant
+    cells = load_cell_system(config.load_cell, T)
+    A[8:, :] = force_C
+    B[8:, :] = force_D
+    B[8:, 6:] += cells.B()[:, 2:]
+    f0[8:] = config.initial_force + cells.f0()
+    system = AffineSystem(A, B, f0, C, D, y0, T)
+    x_default = np.zeros(n)
+    x_default[8:] = config.initial_force + cells.f0()
+    system.configure_default_state(x_default)
+    return system
 
 
 class ExactEnds(LeafSystem):
@@ -135,7 +150,7 @@ class ExactEnds(LeafSystem):
 
 
 OUTPUT_ROWS = {"nut_position": slice(0, 2), "nut_velocity": slice(2, 4), "true_force": slice(4, 6),
-               "pose_and_wall": slice(6, 10)}
+               "pose_and_wall": slice(6, 10), "force_measured": slice(10, 12)}
 
 
 def build_linear_station(config):
@@ -144,7 +159,7 @@ def build_linear_station(config):
     exact = config.linear.kinematics == "exact"
     builder = DiagramBuilder()
     plant = builder.AddNamedSystem("plant", _plant_system(config, geom, exact))
-    mux = builder.AddNamedSystem("plant_input", Multiplexer([2, 2, 2]))
+    mux = builder.AddNamedSystem("plant_input", Multiplexer([2, 2, 2, 2]))
     builder.Connect(mux.get_output_port(), plant.get_input_port())
     if exact:
         x1, x2 = config.initial_pose
@@ -154,20 +169,26 @@ def build_linear_station(config):
     else:
         builder.ExportInput(mux.get_input_port(0), "ball_screw.position_command")
     builder.ExportInput(mux.get_input_port(1), "sim.wall_offset")
-    brush_port = add_brush(builder, config, config.control_period)
-    if brush_port is None:
-        brush_port = builder.AddNamedSystem("no_brush", ConstantVectorSource(np.zeros(2))).get_output_port()
-    builder.Connect(brush_port, mux.get_input_port(2))
+    builder.Connect(add_brush(builder, config, config.control_period), mux.get_input_port(2))
+    noise = add_sensor_noise(builder, config)
+    builder.Connect(noise["load_cell"], mux.get_input_port(3))
 
-    ports = {}
-    for name, rows in OUTPUT_ROWS.items():
-        select = np.zeros((rows.stop - rows.start, 10))
-        select[:, rows] = np.eye(rows.stop - rows.start)
-        gain = builder.AddNamedSystem(name, MatrixGain(select))
-        builder.Connect(plant.get_output_port(), gain.get_input_port())
-        ports[name] = gain.get_output_port()
+    split = builder.AddNamedSystem("plant_output", Demultiplexer(
+        [rows.stop - rows.start for rows in OUTPUT_ROWS.values()]))
+    builder.Connect(plant.get_output_port(), split.get_input_port())
+    ports = {name: split.get_output_port(i) for i, name in enumerate(OUTPUT_ROWS)}
+    faces = _plant_system_faces(config, geom)
     export_sensor_ports(builder, config, geom, position=ports["nut_position"], velocity=ports["nut_velocity"],
-                        true_force=ports["true_force"], ir_input=ports["pose_and_wall"])
+                        true_force=ports["true_force"], ir_input=ports["pose_and_wall"],
+                        initial_ir=initial_ir_reading(config, geom, faces), noise=noise,
+                        measured=ports["force_measured"])
     diagram = builder.Build()
     diagram.set_name("linear_station")
     return diagram
+
+
+def _plant_system_faces(config, geom) -> np.ndarray:
+    """The wall faces at rest: where the pads at the initial pose press with the initial force."""
+    h0 = np.array(kinematics.ends_from_pose(geom, *config.initial_pose))
+    ke = np.array([p[2] for p in side_plants(config)])
+    return h0 + PAD_RADIUS - config.initial_force / ke

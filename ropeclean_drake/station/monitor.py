@@ -2,45 +2,37 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.symbolic import MakeVectorVariable, abs as sym_abs, if_then_else, logical_and, logical_not, logical_or
+from pydrake.systems.primitives import SymbolicVectorSystem
 
+from ..expressions import is_finite
 from .status import Status
 
+FLAGS = (Status.LIMIT, Status.OVERLOAD, Status.NONFINITE)
 
-class StationMonitor(LeafSystem):
-    """Status flags from the measured nut positions (2) and forces (2), sampled periodically.
+
+def station_monitor(q_range, force_capacity: float, period: float) -> SymbolicVectorSystem:
+    """Status flags from the measured nut positions (2) and forces (2), sampled every ``period``.
 
     LIMIT when a nut leaves its travel [q_min, q_max] (the workspace's nut range), OVERLOAD
     above the load-cell capacity, NONFINITE on a NaN or infinite value. Flags latch: once
-    raised they stay until the simulation is reset, as a drive fault does.
+    raised they stay until the simulation is reset, as a drive fault does. One discrete C++
+    system: a state per flag (0 or 1); the output is the ``Status`` code.
     """
-
-    def __init__(self, q_range, force_capacity: float, period: float):
-        super().__init__()
-        self._q_lo, self._q_hi = (np.asarray(v, float).tolist() for v in q_range)
-        self._capacity = force_capacity
-        self.DeclareVectorInputPort("position", 2)
-        self.DeclareVectorInputPort("force", 2)
-        self._state = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Check)
-        self.DeclareStateOutputPort("status", self._state)
-
-    def Check(self, context, discrete_state):
-        # Plain floats: numpy's reductions cost ~5 us each on 2-vectors.
-        q = self.get_input_port(0).Eval(context).tolist()
-        f = self.get_input_port(1).Eval(context).tolist()
-        code = int(context.get_discrete_state(self._state).GetAtIndex(0))
-        if not all(math.isfinite(v) for v in q + f):
-            code |= Status.NONFINITE
-        else:
-            if any(v < lo or v > hi for v, lo, hi in zip(q, self._q_lo, self._q_hi)):
-                code |= Status.LIMIT
-            if any(abs(v) > self._capacity for v in f):
-                code |= Status.OVERLOAD
-        discrete_state.get_mutable_vector(self._state).SetAtIndex(0, float(code))
+    lo, hi = (np.asarray(v, float).tolist() for v in q_range)
+    flag = MakeVectorVariable(len(FLAGS), "flag")
+    u = MakeVectorVariable(4, "u")      # [q (2), force (2)]
+    q, f = u[:2], u[2:]
+    finite = is_finite(*u)
+    raised = {
+        Status.LIMIT: logical_and(finite, logical_or(*[logical_or(v < a, v > b) for v, a, b in zip(q, lo, hi)])),
+        Status.OVERLOAD: logical_and(finite, logical_or(*[sym_abs(v) > force_capacity for v in f])),
+        Status.NONFINITE: logical_not(finite),
+    }
+    update = [if_then_else(logical_or(flag[i] > 0.5, raised[name]), 1.0, 0.0) for i, name in enumerate(FLAGS)]
+    code = sum(float(name) * flag[i] for i, name in enumerate(FLAGS))
+    return SymbolicVectorSystem(state=flag, input=u, dynamics=np.array(update), output=[code], time_period=period)
 
 
 def nut_travel(geom, margin: float = 0.002, n: int = 13):

@@ -1,8 +1,8 @@
 """The multibody station: Drake plant of the unit and the moving wall behind the port contract.
 
 Inside: the SAP plant (``plant``), the EPOS2 servo emulation on the nuts (``drive_servo``, a
-discrete C++ AffineSystem), the wall segments' stiff position servo (a stateless PD) following ``sim.wall_offset`` plus
-the brush eccentricity, and the sensors. The pad forces come straight from the plant's
+discrete C++ AffineSystem), the wall segments' stiff position servo (one more, ``wall_servo``)
+following ``sim.wall_offset`` plus the brush eccentricity, and the sensors: every system in C++. The pad forces come straight from the plant's
 generalized contact forces on the wall segments' joints (each segment touches one pad only),
 so no contact-results reader runs in the loop.
 """
@@ -13,36 +13,38 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (Adder, ConstantVectorSource, Gain, MatrixGain, Multiplexer,
-                                        StateInterpolatorWithDiscreteDerivative)
+from pydrake.systems.primitives import AffineSystem, MatrixGain, Multiplexer
 
 from .. import kinematics
 from ..drive import add_drive_servo, design_drive_gains
 from ..dynamics import actuator_forces
 from ..plant import add_unit_and_wall
-from .common import add_brush, export_sensor_ports, wall_map
+from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading, wall_map
 
 
-def _add_wall_servo(builder, handles, config, wall_target_port):
-    """Stiff PD servo (with velocity feed-forward) moving each wall segment to its target."""
-    plant = handles.plant
+def wall_servo_system(handles, config, geom) -> AffineSystem:
+    """The wall segments' stiff PD position servo (velocity feed-forward) as one discrete C++ system.
+
+    Input [wall_offset (2), brush displacement (2), wall state (q (2), v (2))]. The target is
+    face = face0 - W [u, phi] - brush; its velocity is the backward difference of the sampled
+    target, (x0 - x1) / T with x0, x1 the last two samples (as Drake's
+    ``StateInterpolatorWithDiscreteDerivative``; both start at face0, so the velocity starts at
+    zero). Output the segments' forces kp (target - q) + kd (velocity - v).
+    """
+    plant, T = handles.plant, config.time_step
     mass = plant.CalcTotalMass(plant.CreateDefaultContext(), [handles.wall]) / 2.0
     omega = 2 * math.pi * config.wall_bandwidth_hz
     kp, kd = mass * omega ** 2, 2 * 0.7 * mass * omega
-    interp = builder.AddNamedSystem("wall_target_state", StateInterpolatorWithDiscreteDerivative(
-        2, config.time_step, suppress_initial_transient=True))
-    builder.Connect(wall_target_port, interp.get_input_port())
-    # A stateless PD as one MatrixGain on [desired (q, v); measured (q, v)]: a PidController with
-    # ki = 0 would still carry two continuous states, and SymbolicVectorSystem (the controller's
-    # stages) cannot sit in a diagram with continuous state on Drake 1.51.
-    mux = builder.AddNamedSystem("wall_servo_input", Multiplexer([4, 4]))
-    gain = np.hstack([kp * np.eye(2), kd * np.eye(2), -kp * np.eye(2), -kd * np.eye(2)])
-    pd = builder.AddNamedSystem("wall_servo", MatrixGain(gain))
-    builder.Connect(interp.get_output_port(), mux.get_input_port(0))
-    builder.Connect(plant.get_state_output_port(handles.wall), mux.get_input_port(1))
-    builder.Connect(mux.get_output_port(), pd.get_input_port())
-    builder.Connect(pd.get_output_port(), plant.get_actuation_input_port(handles.wall))
-    return interp
+    I, Z = np.eye(2), np.zeros((2, 2))
+    target = np.hstack([-wall_map(geom), -I, Z, Z])      # face - face0 from the input
+    A = np.block([[Z, Z], [I, Z]])                       # x0' = target, x1' = x0
+    B = np.vstack([target, np.zeros((2, 8))])
+    f0 = np.r_[handles.wall_face0, np.zeros(2)]
+    C = np.hstack([kd / T * I, -kd / T * I])
+    D = kp * target + np.hstack([Z, Z, -kp * I, -kd * I])
+    system = AffineSystem(A, B, f0, C, D, kp * handles.wall_face0, T)
+    system.configure_default_state(np.r_[handles.wall_face0, handles.wall_face0])
+    return system
 
 
 def _state_selector(plant, rows):
@@ -70,22 +72,15 @@ def build_multibody_station(config, meshcat=None):
     command = add_drive_servo(builder, handles, gains, config.time_step, holding)
     builder.ExportInput(command, "ball_screw.position_command")
 
-    # Wall: face = face0 - W [u, phi] - brush eccentricity.
+    # Wall: face = face0 - W [u, phi] - brush eccentricity, held by its servo.
     brush_port = add_brush(builder, config, config.control_period)
-    wall_sum = builder.AddNamedSystem("wall_target", Adder(3, 2))
-    to_wall = builder.AddNamedSystem("wall_offset", MatrixGain(-wall_map(geom)))
-    builder.Connect(to_wall.get_output_port(), wall_sum.get_input_port(0))
-    builder.ExportInput(to_wall.get_input_port(), "sim.wall_offset")
-    face0 = builder.AddNamedSystem("wall_face0", ConstantVectorSource(handles.wall_face0))
-    builder.Connect(face0.get_output_port(), wall_sum.get_input_port(1))
-    if brush_port is not None:
-        neg = builder.AddNamedSystem("brush_to_wall", Gain(-1.0, 2))
-        builder.Connect(brush_port, neg.get_input_port())
-        builder.Connect(neg.get_output_port(), wall_sum.get_input_port(2))
-    else:
-        zero = builder.AddNamedSystem("no_brush", ConstantVectorSource(np.zeros(2)))
-        builder.Connect(zero.get_output_port(), wall_sum.get_input_port(2))
-    _add_wall_servo(builder, handles, config, wall_sum.get_output_port())
+    servo = builder.AddNamedSystem("wall_servo", wall_servo_system(handles, config, geom))
+    servo_in = builder.AddNamedSystem("wall_servo_input", Multiplexer([2, 2, 4]))
+    builder.ExportInput(servo_in.get_input_port(0), "sim.wall_offset")
+    builder.Connect(brush_port, servo_in.get_input_port(1))
+    builder.Connect(plant.get_state_output_port(handles.wall), servo_in.get_input_port(2))
+    builder.Connect(servo_in.get_output_port(), servo.get_input_port())
+    builder.Connect(servo.get_output_port(), plant.get_actuation_input_port(handles.wall))
 
     # Measurements from the plant state and the wall segments' generalized contact forces.
     q_idx = [j.position_start() for j in handles.nut_joints]
@@ -100,7 +95,9 @@ def build_multibody_station(config, meshcat=None):
         picks[name] = sel.get_output_port()
     export_sensor_ports(builder, config, geom, position=picks["nut_position"], velocity=picks["nut_velocity"],
                         true_force=plant.get_generalized_contact_forces_output_port(handles.wall),
-                        ir_input=picks["pose_and_wall"])
+                        ir_input=picks["pose_and_wall"],
+                        initial_ir=initial_ir_reading(config, geom, handles.wall_face0),
+                        noise=add_sensor_noise(builder, config))
     if meshcat is not None:
         from pydrake.visualization import AddDefaultVisualization
         AddDefaultVisualization(builder, meshcat)
