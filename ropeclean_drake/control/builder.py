@@ -7,9 +7,10 @@ Inputs ``force_reference`` (2, N), ``load_cell.force_measured`` (2, N),
 (K(t) of Eq. 4.4), and ``dob.estimate`` / ``smc.sliding`` in the modes that have them.
 
 Signal flow (positions toward the wall, relative to the pose where the controller started):
-ForceInput -> E -> FTIC -> u [+ SMC] -> u_t = u - d_hat -> PositionOutput (limits, IK) -> q_cmd,
-with d_hat = sat(Q Pn^-1 f - Q z^-n u_t) in the DOB modes. PositionOutput's shortfall (requested
-minus applied) holds FTIC's and the SMC's integrators while a limit holds (anti-windup).
+force input -> E -> FTIC -> u [+ SMC] (``control_law``) -> u_t = u - d_hat -> position stage
+(limits, IK: ``position_target``, ``position_output``) -> q_cmd, with d_hat = sat(Q Pn^-1 f -
+Q z^-n u_t) in the DOB modes (``dob_estimator``, ``dob_estimate``). The position stage's shortfall
+(requested minus applied) holds FTIC's and the SMC's integrators while a limit holds (anti-windup).
 
 Gains are checked before anything is built: Lambda(s) of (4.14) must be Hurwitz at
 ``check_stiffness`` *and* the loop closed around Pn must be stable (``loops.check_loop``);
@@ -33,13 +34,12 @@ from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplex
 from ..analysis.loops import check_gains, check_loop, robust_stability
 from ..config import ConfigError, load_dataclass
 from ..kinematics import Geometry
-from ..expressions import clamp
 from .dob import DobConfig, dob_estimator_system
 from .gains import PRESETS, ImpedanceGains
 from .impedance import FTIC_ROWS, adaptive_stiffness_system, ftic_law
 from .signals import (FORCE_STATE, POSITION_STATE, OperatingPoint, force_input_law, position_output_law,
                       position_target_law)
-from .smc import SMC_OUTPUTS, SmcConfig, sliding_mode_law
+from .smc import SMC_OUTPUTS, SMC_STATE, SmcConfig, sliding_mode_law
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
 
@@ -143,7 +143,8 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
     the SMC (``smc.sliding_mode_law``) as one stateless C++ system evaluated once a step, and the size
     of its state (``_add_discrete_law`` holds it). Input [force_reference (2), force_measured (2),
     hold (1), operating point force (4), position stage state (9), own state]; output [next state,
-    the rows of ``LAW_OUTPUTS`` (2 each)]. The state is [``FORCE_STATE`` rows, FTIC (6), SMC (10)]."""
+    the rows of ``LAW_OUTPUTS`` (2 each)]. Returns the system and the state's layout, {stage: slice}:
+    ``force`` (rows of ``FORCE_STATE``), ``ftic`` (6) and, with the SMC, ``smc`` (``SMC_STATE`` per side)."""
     T = config.control_period
     smc = config.mode == "ftic+dob+smc"
     u = MakeVectorVariable(2 + 2 + 1 + 4 + 9, "u")
@@ -160,20 +161,22 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
         dh = dh + smc_out[SMC_OUTPUTS["position"]]
         state, dynamics = state + list(xs), dynamics + list(smc_next)
     outputs = list(dh) + force["error"] + list(ftic[FTIC_ROWS["int_error"]]) + list(ftic[FTIC_ROWS["x_dc"]])
-    return SymbolicVectorSystem(input=list(u) + state, output=dynamics + outputs), len(state)
+    layout = {"force": slice(0, 9), "ftic": slice(9, 15)}
+    if smc:
+        layout["smc"] = slice(15, 15 + len(xs))
+    return SymbolicVectorSystem(input=list(u) + state, output=dynamics + outputs), layout
 
 
 def position_systems(config: "ControllerConfig", geom, with_dob: bool):
     """The position stage (``signals``) as two stateless C++ systems: the clamped pose and the inverse
-    kinematics, input [dh (2), (DOB estimate before its bound (2),) operating point pose (4)]; and
+    kinematics, input [dh (2), (DOB estimate d_hat (2),) operating point pose (4)]; and
     the next state (speed limit, fault hold, the supervisor's hold), input [``TARGET_ROWS`` (7),
     q_measured (2), hold (1), fault (1), q0 (2), operating point pose (4), own state (9)]."""
     dh = MakeVectorVariable(2, "dh")
-    raw = MakeVectorVariable(2, "d_raw") if with_dob else []
+    d_hat = MakeVectorVariable(2, "d_hat") if with_dob else []
     pose = MakeVectorVariable(4, "pose")
-    bound = config.dob.max_estimate
-    correction = [dh[i] - clamp(raw[i], -bound, bound) for i in range(2)] if with_dob else list(dh)
-    target = SymbolicVectorSystem(input=list(dh) + list(raw) + list(pose),
+    correction = [dh[i] - d_hat[i] for i in range(2)] if with_dob else list(dh)
+    target = SymbolicVectorSystem(input=list(dh) + list(d_hat) + list(pose),
                                   output=position_target_law(correction, pose[2:4], geom))
     u = MakeVectorVariable(7 + 2 + 1 + 1 + 2 + 4, "u")
     x = MakeVectorVariable(9, "position")
@@ -226,7 +229,8 @@ def make_controller(config: ControllerConfig | None = None):
 
     T = config.control_period
     op = builder.AddNamedSystem("operating_point", OperatingPoint(geom))
-    law, n_law = control_law_system(config, gains)
+    law, layout = control_law_system(config, gains)
+    n_law = max(rows.stop for rows in layout.values())
     law_in, law_state, law_y = _add_discrete_law(builder, "control_law", law, [2, 2, 1, 4, 9], n_law, T)
     law_port = _split(builder, "control_law_rows", law_y, {name: 2 for name in LAW_OUTPUTS})
     state_port = _split(builder, "control_law_state_rows", law_state, dict(
@@ -270,14 +274,15 @@ def make_controller(config: ControllerConfig | None = None):
         builder.Connect(law_port["force"], dob_in.get_input_port(0))
         builder.Connect(pos_port["applied_correction"], dob_in.get_input_port(1))
         builder.Connect(dob_in.get_output_port(), dob.get_input_port())
-        builder.Connect(dob.get_output_port(), target_in.get_input_port(1))
         bound = config.dob.max_estimate
         d_hat = builder.AddNamedSystem("dob_estimate", Saturation(np.full(2, -bound), np.full(2, bound)))
         builder.Connect(dob.get_output_port(), d_hat.get_input_port())
+        builder.Connect(d_hat.get_output_port(), target_in.get_input_port(1))
         builder.ExportOutput(d_hat.get_output_port(), "dob.estimate")
-    if config.mode == "ftic+dob+smc":   # s per side: state rows 1 and 6 of the SMC's
+    if "smc" in layout:   # the sliding value s of each side, from the SMC's state
         rows = np.zeros((2, n_law))
-        rows[0, 9 + 6 + 1] = rows[1, 9 + 6 + 6] = 1.0
+        for side in range(2):
+            rows[side, layout["smc"].start + len(SMC_STATE) * side + SMC_STATE.index("s")] = 1.0
         sliding = builder.AddNamedSystem("smc_sliding", MatrixGain(rows))
         builder.Connect(law_state, sliding.get_input_port())
         builder.ExportOutput(sliding.get_output_port(), "smc.sliding")

@@ -30,6 +30,7 @@ from typing import Literal
 
 import control
 import numpy as np
+import scipy.linalg
 import scipy.signal
 from pydrake.systems.primitives import AffineSystem, LinearSystem
 
@@ -86,20 +87,15 @@ def dob_filters(config: DobConfig, period: float):
 
 
 def dob_estimator_system(config: DobConfig, period: float) -> AffineSystem:
-    """The observer's linear part for both sides as one discrete C++ system: input [f (2, N),
-    u_t (2, m)], output Q_d Pn_d^-1 f - Q_d z^-n u_t (2, m), the estimate before its bound."""
-    q_delayed, q_pn_inv = (control.ss(tf) for tf in discrete_filters(config, period))
-    blocks = []
-    for ss, sign in ((q_pn_inv, 1.0), (q_delayed, -1.0)):
-        A, B, C, D = (np.kron(np.eye(2), np.asarray(m)) for m in (ss.A, ss.B, ss.C, ss.D))
-        blocks.append((A, B, sign * C, sign * D))
-    n1, n2 = blocks[0][0].shape[0], blocks[1][0].shape[0]
-    A = np.zeros((n1 + n2, n1 + n2)); B = np.zeros((n1 + n2, 4))
-    A[:n1, :n1], A[n1:, n1:] = blocks[0][0], blocks[1][0]
-    B[:n1, :2], B[n1:, 2:] = blocks[0][1], blocks[1][1]
-    C = np.hstack([blocks[0][2], blocks[1][2]])
-    D = np.hstack([blocks[0][3], blocks[1][3]])
-    return AffineSystem(A, B, np.zeros(n1 + n2), C, D, np.zeros(2), period)
+    """The observer's linear part for both sides as one discrete C++ system (``dob_filters`` side by
+    side): input [f (2, N), u_t (2, m)], output Q_d Pn_d^-1 f - Q_d z^-n u_t (2, m), the estimate
+    before its bound."""
+    q_delayed, q_pn_inv = dob_filters(config, period)
+    A = scipy.linalg.block_diag(q_pn_inv.A(), q_delayed.A())
+    B = scipy.linalg.block_diag(q_pn_inv.B(), q_delayed.B())
+    C = np.hstack([q_pn_inv.C(), -q_delayed.C()])
+    D = np.hstack([q_pn_inv.D(), -q_delayed.D()])
+    return AffineSystem(A, B, np.zeros(A.shape[0]), C, D, np.zeros(2), period)
 
 
 def lumped_disturbance(force_change, applied, period: float, delay_steps: int = 2) -> np.ndarray:

@@ -93,6 +93,7 @@ def equivalent_control_coefficients(gains: ImpedanceGains, config: SmcConfig, pe
 
 
 SMC_OUTPUTS = {"position": slice(0, 2), "sliding": slice(2, 4)}
+SMC_STATE = ("S", "s", "y1", "y2", "e1")   # per side, side 1 first (``sliding_mode_law``)
 
 
 def sliding_mode_law(x, error, shortfall, config: SmcConfig, gains: ImpedanceGains, period: float):
@@ -104,7 +105,7 @@ def sliding_mode_law(x, error, shortfall, config: SmcConfig, gains: ImpedanceGai
     k = equivalent_control_coefficients(gains, config, period)
     dynamics, position, sliding = [], [], []
     for side in range(2):
-        S, s, y1, y2, e1 = x[5 * side:5 * side + 5]
+        S, s, y1, y2, e1 = x[len(SMC_STATE) * side:len(SMC_STATE) * (side + 1)]
         E = error[side]
         gate = windup_gate(E, shortfall[side])
         y = (-k["Mbar"] * y2 - k["Bbar"] * y1 + E + k["unit_delayed"] * e1) / k["Kbar"]

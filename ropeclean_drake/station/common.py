@@ -65,7 +65,7 @@ def export_sensor_ports(builder, config, geom, *, position, velocity, true_force
     builder.ExportOutput(true_force, "sim.true_contact_force")
 
 
-def initial_ir_reading(config, geom, wall_faces) -> np.ndarray:
+def initial_ir_reading(config, wall_faces) -> np.ndarray:
     """Noiseless IR distances at the station's initial pose with the wall at ``wall_faces``."""
     return ir_distances(config.ir.mounts, *config.initial_pose, wall_faces)
 

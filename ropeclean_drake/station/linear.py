@@ -180,7 +180,7 @@ def build_linear_station(config):
     faces = _plant_system_faces(config, geom)
     export_sensor_ports(builder, config, geom, position=ports["nut_position"], velocity=ports["nut_velocity"],
                         true_force=ports["true_force"], ir_input=ports["pose_and_wall"],
-                        initial_ir=initial_ir_reading(config, geom, faces), noise=noise,
+                        initial_ir=initial_ir_reading(config, faces), noise=noise,
                         measured=ports["force_measured"])
     diagram = builder.Build()
     diagram.set_name("linear_station")

@@ -96,7 +96,7 @@ def build_multibody_station(config, meshcat=None):
     export_sensor_ports(builder, config, geom, position=picks["nut_position"], velocity=picks["nut_velocity"],
                         true_force=plant.get_generalized_contact_forces_output_port(handles.wall),
                         ir_input=picks["pose_and_wall"],
-                        initial_ir=initial_ir_reading(config, geom, handles.wall_face0),
+                        initial_ir=initial_ir_reading(config, handles.wall_face0),
                         noise=add_sensor_noise(builder, config))
     if meshcat is not None:
         from pydrake.visualization import AddDefaultVisualization
