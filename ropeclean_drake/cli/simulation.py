@@ -38,13 +38,14 @@ def cmd_compare(args) -> int:
                            file=sys.stderr, disable=args.quiet):
             key, result = future.result()
             results[key] = result
-    rows = report.comparison_rows(results, scenarios)
+        rows = report.comparison_rows(results, scenarios)
+        figures = [pool.submit(report.plot_scenario, {m: results[(name, m)] for m in MODES if (name, m) in results},
+                               scenarios[name], out / f"{name}.png") for name in names]
+        report.plot_comparison(rows, out / "comparison.png")
+        for figure in figures:
+            figure.result()
     print(report.format_table(rows))
     report.write_csv(rows, out / "compare.csv")
-    for name in names:
-        by_mode = {m: results[(name, m)] for m in MODES if (name, m) in results}
-        report.plot_scenario(by_mode, scenarios[name], out / f"{name}.png")
-    report.plot_comparison(rows, out / "comparison.png")
     print(f"\n{len(jobs)} runs on the {args.plant} station in {time.perf_counter() - start:.0f} s "
           f"({args.jobs} processes); table, CSV and figures in {out}/")
     return 0

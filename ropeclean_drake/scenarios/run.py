@@ -25,6 +25,28 @@ class Result:
     wall_time: float = 0.0
 
 
+class SignalLog:
+    """Several output ports logged every ``period`` by one Multiplexer and one C++ log sink (one
+    publish event a period, not one per signal). ``read(context)`` gives {name: (times, (N, size))}."""
+
+    def __init__(self, builder, ports: dict, period: float, name: str):
+        from pydrake.systems.primitives import LogVectorOutput, Multiplexer
+
+        sizes = [port.size() for port in ports.values()]
+        mux = builder.AddNamedSystem(f"{name}_signals", Multiplexer(sizes))
+        for i, port in enumerate(ports.values()):
+            builder.Connect(port, mux.get_input_port(i))
+        self._sink = LogVectorOutput(mux.get_output_port(), builder, period)
+        self._sink.set_name(name)
+        edges = np.cumsum([0] + sizes)
+        self._rows = {key: slice(a, b) for key, a, b in zip(ports, edges[:-1], edges[1:])}
+
+    def read(self, context) -> dict:
+        log = self._sink.FindLog(context)
+        times, values = log.sample_times(), log.data().T
+        return {key: (times, values[:, rows]) for key, rows in self._rows.items()}
+
+
 def run_scenarios(jobs, threads: int = 1, **options) -> list:
     """``run_scenario`` for each job (a (scenario, mode, plant) tuple), in ``threads`` threads of this
     process; results in the order of ``jobs``. A simulated closed loop has no Python system at run
@@ -123,7 +145,6 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     recording does not need it."""
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import LogVectorOutput
 
     from ..analysis.metrics import force_metrics
     from ..brush import BrushConfig
@@ -146,24 +167,22 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     supervisor = closed_loop(builder, station, controller, scenario, station_config, supervised=supervised,
                              operator_schedule=operator_schedule)
     dt = station_config.control_period
-    logs = {
-        "force": LogVectorOutput(station.GetOutputPort("sim.true_contact_force"), builder, dt),
-        "force_measured": LogVectorOutput(station.GetOutputPort("load_cell.force_measured"), builder, dt),
-        "command": LogVectorOutput(controller.GetOutputPort("ball_screw.position_command"), builder, dt),
-        "controller_status": LogVectorOutput(controller.GetOutputPort("controller.status"), builder, dt),
-        "station_status": LogVectorOutput(station.GetOutputPort("station.status"), builder, dt),
-        "x_dc": LogVectorOutput(controller.GetOutputPort("impedance.x_dc"), builder, 0.01),
-        "stiffness": LogVectorOutput(controller.GetOutputPort("impedance.stiffness"), builder, 0.01),
-    }
-    logs["applied_correction"] = LogVectorOutput(controller.GetOutputPort("controller.applied_correction"), builder, dt)
-    logs["force_change"] = LogVectorOutput(controller.GetOutputPort("controller.force_change"), builder, dt)
+    fast = {"force": station.GetOutputPort("sim.true_contact_force"),
+            "force_measured": station.GetOutputPort("load_cell.force_measured"),
+            "command": controller.GetOutputPort("ball_screw.position_command"),
+            "controller_status": controller.GetOutputPort("controller.status"),
+            "station_status": station.GetOutputPort("station.status"),
+            "applied_correction": controller.GetOutputPort("controller.applied_correction"),
+            "force_change": controller.GetOutputPort("controller.force_change")}
     if "dob" in mode:
-        logs["dob_estimate"] = LogVectorOutput(controller.GetOutputPort("dob.estimate"), builder, dt)
+        fast["dob_estimate"] = controller.GetOutputPort("dob.estimate")
     if supervisor is not None:
-        logs["safety_mode"] = LogVectorOutput(supervisor.mode_port, builder, dt)
-        logs["safety_reason"] = LogVectorOutput(supervisor.reason_port, builder, dt)
+        fast["safety_mode"], fast["safety_reason"] = supervisor.mode_port, supervisor.reason_port
     if "smc" in mode:
-        logs["smc_sliding"] = LogVectorOutput(controller.GetOutputPort("smc.sliding"), builder, dt)
+        fast["smc_sliding"] = controller.GetOutputPort("smc.sliding")
+    logs = [SignalLog(builder, fast, dt, "log"),
+            SignalLog(builder, {"x_dc": controller.GetOutputPort("impedance.x_dc"),
+                                "stiffness": controller.GetOutputPort("impedance.stiffness")}, 0.01, "log_slow")]
     diagram = builder.Build()
     simulator = Simulator(diagram)
     if realtime:
@@ -172,18 +191,18 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     # Ctrl-C reaches only the main thread; elsewhere skip the per-step check, which takes the GIL
     simulator.AdvanceTo(scenario.duration, interruptible=threading.current_thread() is threading.main_thread())
     wall_time = time.perf_counter() - start
-    ctx = simulator.get_context()
-    data = {name: log.FindLog(ctx) for name, log in logs.items()}
+    data = {}
+    for log in logs:
+        data.update(log.read(simulator.get_context()))
     # The plant's sampled contact-force output has no value before its first step: drop t = 0.
     first = 1 if plant == "multibody" else 0
-    t = data["force"].sample_times()[first:]
-    force = data["force"].data().T[first:]
+    t = data["force"][0][first:]
+    force = data["force"][1][first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
-    extras = {name: (d.sample_times(), d.data().T) for name, d in data.items()
-              if name in ("x_dc", "stiffness", "dob_estimate", "smc_sliding", "safety_mode", "safety_reason",
-                          "applied_correction", "force_change")}
+    extras = {name: data[name] for name in ("x_dc", "stiffness", "dob_estimate", "smc_sliding", "safety_mode",
+                                             "safety_reason", "applied_correction", "force_change") if name in data}
     if "dob" in mode:
         metrics.update(_dob_report(t, force, extras, controller_config, scenario, station_config))
-    status = data["controller_status"].data()[0].astype(int) | data["station_status"].data()[0].astype(int)
-    return Result(scenario.name, mode, plant, t, force, data["force_measured"].data().T[first:],
-                  data["command"].data().T[first:], status[first:], metrics, extras, wall_time)
+    status = data["controller_status"][1][:, 0].astype(int) | data["station_status"][1][:, 0].astype(int)
+    return Result(scenario.name, mode, plant, t, force, data["force_measured"][1][first:],
+                  data["command"][1][first:], status[first:], metrics, extras, wall_time)
