@@ -7,7 +7,7 @@ linear station; then the two-pole-one-zero fit of each and the thesis's band.
 
 import numpy as np
 
-from ropeclean_drake import thesis
+from ropeclean_drake.model import thesis
 from ropeclean_drake.analysis import sysid
 from ropeclean_drake.station import StationConfig
 

@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 
-from ropeclean_drake import kinematics as k, thesis
+from ropeclean_drake import kinematics as k
+from ropeclean_drake.model import thesis
 
 
 def main(n: int = 61):

@@ -28,10 +28,6 @@ BRUSH_PRESETS_M = {"none": 0.0, "general": 3.0e-3, "spiral": 3.0e-3 * 0.64 / 1.1
                    "v": 3.0e-3 * 0.91 / 1.13}
 
 
-def rpm_to_rad_s(rpm: float) -> float:
-    return rpm * 2.0 * math.pi / 60.0
-
-
 @dataclasses.dataclass
 class BrushConfig:
     """Brush disturbance: ``preset`` sets the amplitude unless ``amplitude`` (m) is given."""

@@ -170,3 +170,11 @@ def add_disturbance_source(builder, disturbance: Disturbance, duration: float, d
     """A C++ ``TrajectorySource`` playing ``disturbance``; returns its output port (size 2)."""
     source = builder.AddNamedSystem(name, TrajectorySource(disturbance.trajectory(duration, dt)))
     return source.get_output_port(0)
+
+
+def wall_map(geom) -> np.ndarray:
+    """Per-side wall displacement toward the unit from [offset (m), angle (rad)]: w_i = u +- d phi.
+
+    The wall angle is applied as a differential displacement of the two segments (small-angle:
+    d phi vs d sin phi differs by 0.06 % at the thesis's 3.5 deg)."""
+    return np.array([[1.0, geom.d], [1.0, -geom.d]])

@@ -22,7 +22,9 @@ import dataclasses
 import numpy as np
 from pydrake.systems.primitives import AffineSystem, Multiplexer
 
-from . import kinematics, thesis
+from . import kinematics
+from .model import thesis
+from .model.units import per_mm_to_per_m
 
 JOINT_ORDER = ("x1", "x2", "q1", "q2", "hinge_1", "hinge_2")
 
@@ -145,3 +147,14 @@ def add_drive_servo(builder, handles, gains: DriveGains, period: float, holding_
     builder.Connect(plant.get_state_output_port(handles.unit), mux.get_input_port(1))
     builder.Connect(servo.get_output_port(), plant.get_actuation_input_port(handles.unit))
     return mux.get_input_port(0)
+
+
+def side_plants(config):
+    """[(a1, a0, ke, be)] per side in SI from the thesis's Pn and the configured scales."""
+    out = []
+    for side in range(2):
+        a0 = thesis.PN_A0 * config.linear.a0_scale[side]
+        b1 = per_mm_to_per_m(thesis.PN_B1) * config.linear.b1_scale[side]
+        b0 = per_mm_to_per_m(thesis.PN_B0)
+        out.append((thesis.PN_A1, a0, b0 / a0, b1 / a0))
+    return out

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import brentq
 
-from .config import load_dataclass
+from .config import ConfigError, load_dataclass
 
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 if not MODELS_DIR.is_dir():  # installed as a wheel: models are shipped as package data
@@ -35,7 +35,7 @@ class Geometry:
 
     The defaults live in ``models/geometry.yaml``; ``Geometry.default()`` loads them. A geometry
     that cannot reach the whole workspace, or reaches it only near a singular link, is refused
-    at construction with a ``ValueError`` that says which corner fails.
+    at construction with a ``ConfigError`` (a ``ValueError``) that says which corner fails.
     """
 
     b: float = 0.15
@@ -50,15 +50,15 @@ class Geometry:
     def __post_init__(self):
         for name in ("b", "l", "d", "lead"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"Geometry.{name} must be positive, got {getattr(self, name)}")
+                raise ConfigError(f"Geometry.{name} must be positive, got {getattr(self, name)}")
         if not 0 < self.x1_min < self.x1_max:
-            raise ValueError(f"Geometry needs 0 < x1_min < x1_max, got {self.x1_min}, {self.x1_max}")
+            raise ConfigError(f"Geometry needs 0 < x1_min < x1_max, got {self.x1_min}, {self.x1_max}")
         if not 0 <= self.x2_max_deg < 45:
-            raise ValueError(f"Geometry.x2_max_deg must be in [0, 45), got {self.x2_max_deg}")
+            raise ConfigError(f"Geometry.x2_max_deg must be in [0, 45), got {self.x2_max_deg}")
         lo, hi = link_angle_range(self)
         margin = self.min_link_angle_deg
         if lo < margin or hi > 90 - margin:
-            raise ValueError(
+            raise ConfigError(
                 f"Geometry b={self.b}, l={self.l} cannot cover x1 in [{self.x1_min}, {self.x1_max}] m and "
                 f"|x2| <= {self.x2_max_deg} deg: link angles from the head normal span "
                 f"[{lo:.1f}, {hi:.1f}] deg, closer than {margin} deg to a singular link "
@@ -299,3 +299,11 @@ def nuts_from_ends(geom: Geometry, h1, h2, check: bool = True):
 def ends_from_nuts(geom: Geometry, q1, q2):
     """Pad distances for nut positions: forward then ends_from_pose."""
     return ends_from_pose(geom, *forward(geom, q1, q2))
+
+
+def nut_travel(geom, margin: float = 0.002, n: int = 13):
+    """(q_min, q_max) per nut over the workspace grid, widened by ``margin`` (m)."""
+    qs = np.array([inverse(geom, x1, x2)
+                   for x1 in np.linspace(geom.x1_min, geom.x1_max, n)
+                   for x2 in np.linspace(-geom.x2_max, geom.x2_max, n)])
+    return qs.min(axis=0) - margin, qs.max(axis=0) + margin

@@ -20,7 +20,10 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import BodyIndex
 
 from . import kinematics
+from .config import ConfigError
 from .kinematics import MODELS_DIR, Geometry
+from .model import thesis
+from .model.units import CONTACT_DAMPING, CONTACT_STIFFNESS
 
 PAD_RADIUS = 0.05  # m, radius of the spherical pad geometry in cleaning_unit.sdf
 
@@ -29,15 +32,15 @@ PAD_RADIUS = 0.05  # m, radius of the spherical pad geometry in cleaning_unit.sd
 class ContactConfig:
     """Brush-wall contact, the 'contact' factor of Pn(s) = servo * (ke + be s) (Eq. 4.23)."""
 
-    stiffness: float = 2290.0     # N/m, ke = 2.29 N/mm
-    damping: float = 62.0         # N s/m, be = 0.062 N s/mm, at the operating force below
-    operating_force: float = 30.0  # N, F0 where Hunt-Crossley's d F0 equals be
+    stiffness: float = CONTACT_STIFFNESS   # N/m, ke = 2.29 N/mm
+    damping: float = CONTACT_DAMPING       # N s/m, be = 0.062 N s/mm, at the operating force below
+    operating_force: float = thesis.FORCE_REFERENCE  # N, F0 where Hunt-Crossley's d F0 equals be
     friction: float = 0.0         # lateral Coulomb coefficient: ~0 for a spinning brush (README)
 
     def __post_init__(self):
         if not (self.stiffness > 0 and self.damping >= 0 and self.operating_force > 0
                 and self.friction >= 0):
-            raise ValueError(f"contact parameters must be positive: {self}")
+            raise ConfigError(f"contact parameters must be positive: {self}")
 
 
 @dataclasses.dataclass
@@ -70,10 +73,6 @@ class UnitPlant:
             joint.set_translation(context, value) if name in ("x1", "q1", "q2") \
                 else joint.set_angle(context, value)
         self.plant.SetVelocities(context, self.unit, np.zeros(self.plant.num_velocities(self.unit)))
-
-    def head_pose(self, context) -> tuple[float, float]:
-        return (self.unit_joints["x1"].get_translation(context),
-                self.unit_joints["x2"].get_angle(context))
 
     def closure_error(self, context) -> float:
         """Largest distance (m) between a link tip and its nut: how well the loops are closed."""
@@ -110,7 +109,7 @@ def _check_model_matches(plant, unit, geom: Geometry):
     checks = {"b": hinge[1], "l": float(np.linalg.norm(tip))}
     for name, value in checks.items():
         if abs(value - getattr(geom, name)) > 1e-9:
-            raise ValueError(f"models/cleaning_unit.sdf has {name}={value} but the geometry has "
+            raise ConfigError(f"models/cleaning_unit.sdf has {name}={value} but the geometry has "
                              f"{name}={getattr(geom, name)}; edit one so they agree")
 
 

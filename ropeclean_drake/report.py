@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
+from .control.builder import MODES
 
 
 def comparison_rows(results, scenarios):

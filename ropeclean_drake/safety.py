@@ -27,8 +27,9 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from . import kinematics
-from .station.monitor import nut_travel
-from .station.status import Status
+from .kinematics import nut_travel
+from .model import thesis
+from .status import Status
 
 RUN, RETRACT, RETURN = 0.0, 1.0, 2.0
 LATCHING = Status.DRIVE_FAULT | Status.COMMUNICATION
@@ -37,7 +38,7 @@ STATION_CAUSES = Status.DRIVE_FAULT | Status.COMMUNICATION | Status.STALE_SENSOR
 
 @dataclasses.dataclass
 class SafetyConfig:
-    force_reference: float = 30.0
+    force_reference: float = thesis.FORCE_REFERENCE
     force_factor: float = 2.0
     load_cell_capacity: float = 196.0
     ir_obstacle: float = 0.11
@@ -137,7 +138,8 @@ class SafetySupervisor(LeafSystem):
         state.get_mutable_vector(self._state).SetFromVector([mode, reason, timer, progress] + q_safe + q_hold)
 
 
-SUPERVISOR_STATE = {"mode": slice(0, 1), "reason": slice(1, 2), "position_command": slice(4, 6)}
+SUPERVISOR_STATE = {"mode": slice(0, 1), "reason": slice(1, 2), "clear_timer": slice(2, 3), "return_progress": slice(3, 4),
+                    "position_command": slice(4, 6), "held_position": slice(6, 8)}
 
 
 def add_supervisor(builder, station, controller, geom, config: SafetyConfig, period: float, initial_position,
@@ -156,10 +158,11 @@ def add_supervisor(builder, station, controller, geom, config: SafetyConfig, per
     if operator_port is None:
         operator_port = builder.AddNamedSystem("operator_on", ConstantVectorSource([1.0])).get_output_port()
     builder.Connect(operator_port, sup.GetInputPort("operator_on"))
-    demux = builder.AddNamedSystem("safety_outputs", Demultiplexer([1, 1, 1, 1, 2, 2]))
+    rows = list(SUPERVISOR_STATE.values())
+    demux = builder.AddNamedSystem("safety_outputs", Demultiplexer([r.stop - r.start for r in rows]))
     builder.Connect(sup.get_output_port(0), demux.get_input_port(0))
-    builder.Connect(demux.get_output_port(4), station.GetInputPort("ball_screw.position_command"))
-    builder.Connect(demux.get_output_port(0), controller.GetInputPort("controller.hold"))
-    sup.reason_port = demux.get_output_port(1)
-    sup.mode_port = demux.get_output_port(0)
+    port = {name: demux.get_output_port(i) for i, name in enumerate(SUPERVISOR_STATE)}
+    builder.Connect(port["position_command"], station.GetInputPort("ball_screw.position_command"))
+    builder.Connect(port["mode"], controller.GetInputPort("controller.hold"))
+    sup.mode_port, sup.reason_port, sup.command_port = port["mode"], port["reason"], port["position_command"]
     return sup

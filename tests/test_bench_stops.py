@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from ropeclean_drake.hardware import station as hardware_station
-from ropeclean_drake.hardware.runner import (EXIT_CODES, LOG_COLUMNS, BenchResult, log_comments, read_log,
+from ropeclean_drake.bench.runner import (EXIT_CODES, LOG_COLUMNS, BenchResult, log_comments, read_log,
                                              run_bench)
 
 REPO = Path(__file__).resolve().parents[1]

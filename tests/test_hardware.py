@@ -8,7 +8,7 @@ import pytest
 from ropeclean_drake.hardware.config import BenchConfig
 from ropeclean_drake.hardware.emulator import EmulatedBench
 from ropeclean_drake.hardware.epos2 import DriveError
-from ropeclean_drake.hardware.runner import read_log, run_bench
+from ropeclean_drake.bench.runner import read_log, run_bench
 from ropeclean_drake.scenarios import run_scenario
 from ropeclean_drake.station import Status, StationConfig, make_station, port_signature
 
@@ -140,7 +140,7 @@ def test_tare_zeroes_the_bias_when_the_unit_starts_off_the_wall(tmp_path):
 def test_fault_episode(kind, tmp_path):
     """One randomised episode of each kind (benchmarks/fault_injection.py runs 204); master loss on
     the real-time path, which it needs."""
-    from ropeclean_drake.hardware.faults import REALTIME_ONLY, run_episode
+    from ropeclean_drake.bench.episodes import REALTIME_ONLY, run_episode
     episode = run_episode(kind, seed=3, workdir=tmp_path, realtime=kind in REALTIME_ONLY)
     assert episode.passed, episode
 
@@ -148,7 +148,7 @@ def test_fault_episode(kind, tmp_path):
 @pytest.mark.parametrize("kind", ["emcy", "lost_frames", "drive_quick_stop", "interrupt"])
 def test_fault_episode_on_the_real_time_path(kind, tmp_path):
     """Paced at real time against the emulator's own clock and modelled bus, not lock-step."""
-    from ropeclean_drake.hardware.faults import run_episode
+    from ropeclean_drake.bench.episodes import run_episode
     episode = run_episode(kind, seed=5, workdir=tmp_path, realtime=True)
     assert episode.passed, episode
 

@@ -10,7 +10,8 @@ from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from ropeclean_drake import drive, dynamics, kinematics as k
 from ropeclean_drake.analysis import sysid
-from ropeclean_drake.brush import BrushConfig, rpm_to_rad_s
+from ropeclean_drake.brush import BrushConfig
+from ropeclean_drake.model.units import rpm_to_rad_s
 from ropeclean_drake.config import ConfigError
 from ropeclean_drake.drive import disturbance_to_force
 from ropeclean_drake.disturbances import Disturbance, add_disturbance_source

@@ -16,7 +16,8 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from .. import kinematics, thesis
+from .. import kinematics
+from ..model import thesis
 
 DEFAULT_FREQS_HZ = (0.1, 0.2, 0.4, 0.7, 1.0, 1.5)
 COEFFICIENTS = ("b1", "b0", "a1", "a0")

@@ -10,6 +10,8 @@ import argparse
 import os
 import sys
 
+from ..model.units import CONTACT_STIFFNESS
+from ..station_config import SIMULATED_KINDS
 from .analysis import cmd_analyse
 from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
@@ -27,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the thesis-style table (max-min, STD, STD reduction against FTIC) with the "
                                    "thesis's numbers beside ours, and writes compare.csv, one force-vs-time figure "
                                    "per scenario and comparison.png into --out.")
-    p.add_argument("--plant", choices=("multibody", "linear"), default="multibody",
+    p.add_argument("--plant", choices=SIMULATED_KINDS, default="multibody",
                    help="station to run on (default multibody; linear is the fast identified plant)")
     p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
     p.add_argument("--scenarios", nargs="+", help="scenario names (default: all with thesis numbers; "
@@ -42,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="run one scenario with one mode and draw it")
     p.add_argument("scenario", help="scenario name or YAML file")
     p.add_argument("--mode", choices=MODES, default="ftic+dob+smc")
-    p.add_argument("--plant", choices=("multibody", "linear"), default="multibody")
+    p.add_argument("--plant", choices=SIMULATED_KINDS, default="multibody")
     p.add_argument("--out", default="results")
     p.add_argument("--meshcat", action="store_true", help="watch it live in Drake's Meshcat (localhost), at real "
                    "time; the page keeps serving after the run until Ctrl-C (see --no-wait)")
@@ -66,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "robust_stability.png.")
     p.add_argument("--gains", default="thesis-sim", help="preset (thesis-sim, thesis-tuned, thesis-initial) or "
                    "YAML file giving all of M, B, k0, kp, kd, ki, eta (SI) or M, B, K, ... with 'units: thesis'")
-    p.add_argument("--ke", type=float, default=2290.0, help="contact stiffness, N/m (default 2290 = 2.29 N/mm)")
+    p.add_argument("--ke", type=float, default=CONTACT_STIFFNESS,
+                   help=f"contact stiffness, N/m (default {CONTACT_STIFFNESS:g} = 2.29 N/mm, Eq. 4.23)")
     p.add_argument("--cutoff", type=float, nargs="+", default=[0.5, 1.0, 2.0, 3.0, 5.0], help="Q-filter cut-offs, Hz")
     p.add_argument("--out", default="results/analysis")
     p.set_defaults(func=cmd_analyse)

@@ -1,6 +1,6 @@
 """``ropeclean bench``: the controller on the hardware station, real or emulated.
 
-Exit codes (``hardware.runner.EXIT_CODES``): 0 completed, 1 error during the run, 2 bad
+Exit codes (``bench.runner.EXIT_CODES``): 0 completed, 1 error during the run, 2 bad
 configuration, 3 interrupted (Ctrl-C / SIGTERM), 4 drive or bus fault, 5 completed but the safety
 supervisor took over, 6 the bench did not answer at bring-up.
 """
@@ -13,7 +13,7 @@ import sys
 def cmd_bench(args) -> int:
     import numpy as np
 
-    from ..hardware.runner import run_bench
+    from ..bench.runner import run_bench
     if args.reset_faults:
         return reset_faults(args.config)
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,

@@ -10,12 +10,12 @@ def cmd_sysid(args) -> int:
 
     from .. import report
     from ..analysis import sysid
-    from ..station import StationConfig
+    from ..station import SIMULATED_KINDS, StationConfig
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fixed = sysid.THESIS_FAMILY if args.thesis_family else None
-    if args.station in ("multibody", "linear"):
+    if args.station in SIMULATED_KINDS:
         config = StationConfig(kind=args.station)
         fr = sysid.frequency_response_experiment(config, args.freqs, amplitude=args.amplitude)
         delay = 2.5 * config.control_period if args.delay is None else args.delay
@@ -39,7 +39,7 @@ def cmd_sysid(args) -> int:
     for name, b in sysid.inside_thesis_band(fit).items():
         print(f"  {name}: {100 * b['deviation']:+.1f} % from Pn, band +-{100 * b['half_width']:g} %: "
               f"{'inside' if b['inside'] else 'OUTSIDE'}")
-    if args.spread and args.station in ("multibody", "linear"):
+    if args.spread and args.station in SIMULATED_KINDS:
         models = []
         for x1 in (0.21, 0.275, 0.34):
             cfg = StationConfig(kind=args.station, initial_pose=(x1, 0.0), servo_pose=(0.275, 0.0))

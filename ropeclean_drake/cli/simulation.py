@@ -7,7 +7,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
+from ..control.builder import MODES
 
 
 def _run_one(args):

@@ -2,7 +2,7 @@
 
 from .builder import MODES, ControllerConfig, RobustnessWarning, check_controller, make_controller
 from .dob import DobConfig
-from .gains import PRESETS, ImpedanceGains
+from ..model.gains import PRESETS, ImpedanceGains
 from .smc import SmcConfig
 
 __all__ = ["ControllerConfig", "make_controller", "check_controller", "RobustnessWarning", "MODES", "PRESETS", "ImpedanceGains", "DobConfig", "SmcConfig"]

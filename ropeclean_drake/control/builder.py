@@ -31,11 +31,12 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer,
                                         Saturation, SymbolicVectorSystem, ZeroOrderHold)
 
-from ..analysis.loops import check_gains, check_loop, robust_stability
+from ..model.gains import PRESETS, ImpedanceGains
+from ..model.loops import check_gains, check_loop, robust_stability
+from ..model.units import CONTACT_STIFFNESS
 from ..config import ConfigError, load_dataclass
 from ..kinematics import Geometry
 from .dob import DobConfig, dob_estimator_system
-from .gains import PRESETS, ImpedanceGains
 from .impedance import FTIC_ROWS, adaptive_stiffness_system, ftic_law
 from .signals import (FORCE_STATE, POSITION_STATE, OperatingPoint, force_input_law, position_output_law,
                       position_target_law)
@@ -80,7 +81,7 @@ class ControllerConfig:
     smc: SmcConfig = dataclasses.field(default_factory=SmcConfig)
     geometry: Optional[str] = None
     hold_input: bool = False           # export ``controller.hold`` (for the safety supervisor)
-    check_stiffness: float = 2290.0
+    check_stiffness: float = CONTACT_STIFFNESS
     allow_unstable_gains: bool = False
 
     def __post_init__(self):

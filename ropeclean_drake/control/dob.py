@@ -34,7 +34,7 @@ import scipy.linalg
 import scipy.signal
 from pydrake.systems.primitives import AffineSystem, LinearSystem
 
-from ..analysis.loops import Q_COEFFICIENTS, nominal_plant, q_filter
+from ..model.loops import Q_COEFFICIENTS, nominal_plant, q_filter
 from ..config import ConfigError
 
 

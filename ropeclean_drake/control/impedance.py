@@ -29,7 +29,7 @@ from pydrake.symbolic import MakeVectorVariable, abs as sym_abs, if_then_else
 from pydrake.systems.primitives import LinearSystem, SymbolicVectorSystem
 
 from ..expressions import nan_unless
-from .gains import ImpedanceGains
+from ..model.gains import ImpedanceGains
 
 def impedance_state_space(gains: ImpedanceGains):
     """Continuous (A, B, C, D) of one side: input E (N); outputs [dh (m), x_dc (m), int E (N s)]."""

@@ -33,7 +33,7 @@ from pydrake.systems.framework import LeafSystem
 
 from .. import kinematics
 from ..expressions import clamp, is_finite
-from ..station.status import Status
+from ..status import Status
 
 OPERATING_POINT = {"force": ("f0", "target0"), "nuts": ("q0",), "pose": ("x0", "h0")}
 

@@ -49,7 +49,7 @@ from pydrake.systems.primitives import SymbolicVectorSystem
 from ..config import ConfigError
 from ..expressions import clamp
 from .dob import dob_error_stats
-from .gains import ImpedanceGains
+from ..model.gains import ImpedanceGains
 from .impedance import windup_gate
 
 

@@ -9,7 +9,7 @@ import logging
 
 import numpy as np
 
-from ..station.monitor import nut_travel
+from ..kinematics import nut_travel
 from . import ds402
 from .epos2 import DriveError
 from .pdo import POSITION_MODE, describe_budget

@@ -17,8 +17,8 @@ class UnilateralPlant:
 
         from ..drive import pid_for_loaded_servo
         from ..plant import PAD_RADIUS
-        from ..station.common import wall_map
-        from ..station.linear import side_plants
+        from ..disturbances import wall_map
+        from ..drive import side_plants
         m = config.linear.servo_mass
         self.F0, self.h0 = config.initial_force, np.asarray(h0)
         self.W = wall_map(geom)

@@ -27,10 +27,11 @@ from .. import kinematics
 from ..brush import BrushConfig
 from ..disturbances import Disturbance
 from ..sensors import ir_distances
-from ..station.monitor import nut_travel
+from ..kinematics import nut_travel
+from ..model.units import rpm_to_rad_s
 from .calibration import ScrewEncoder, ir_volts
 from .emulated_drive import EmulatedDrive
-from .faults import Faults  # noqa: F401 - what inject() sets, named here too
+from .faults import Faults
 from .emulated_plant import UnilateralPlant
 from .pdo import POSITION_MODE, frame_bits
 
@@ -59,7 +60,7 @@ class EmulatedBench:
         import canopen
         import cantools
 
-        from ..station import StationConfig
+        from ..station_config import StationConfig
 
         if clock not in ("sync", "wall"):
             raise ValueError(f"clock must be 'sync' or 'wall', got {clock!r}")
@@ -298,7 +299,7 @@ class EmulatedBench:
             q_cmd = self.q.copy()
         q_cmd = np.clip(q_cmd, self._lo, self._hi)
         brush = self.drives[d.brush_node]
-        self.brush_angle += brush.velocity / d.brush_gear_ratio * 2 * math.pi / 60 * self.period
+        self.brush_angle += rpm_to_rad_s(brush.velocity / d.brush_gear_ratio) * self.period
         e = self.brush.amplitudes * math.sin(self.brush_angle)
         try:
             self._h = np.array(kinematics.ends_from_nuts(self.geom, *q_cmd))

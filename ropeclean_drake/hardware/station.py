@@ -27,7 +27,8 @@ from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
 from ..config import ConfigError
-from ..station.status import Status
+from ..model.units import rad_s_to_rpm
+from ..status import Status
 from . import ds402
 from .calibration import ScrewEncoder, ir_distance
 from .config import BenchConfig
@@ -270,7 +271,7 @@ class CanIo(LeafSystem):
         setpoints = [self.encoder.to_counts(v) if math.isfinite(v) else last
                      for v, last in zip(q_cmd, self.last_setpoint)]
         self.last_setpoint = setpoints
-        rpm = int(round(omega * 60 / (2 * math.pi) * self.bench.drives.brush_gear_ratio)) if math.isfinite(omega) else 0
+        rpm = int(round(rad_s_to_rpm(omega) * self.bench.drives.brush_gear_ratio)) if math.isfinite(omega) else 0
         for drive in self.drives:
             drive.hold_controlword()          # never walks a drive back to enabled
         if self.pipelined:
@@ -330,6 +331,13 @@ class BenchUnreachable(DriveError):
 
 CHECK = ("check that the drives are powered, the CAN cable is connected and terminated (120 ohm at both "
          "ends), the node ids (bench.yaml drives.screw_nodes, brush_node) and the bitrate")
+
+
+def make(config, meshcat=None):
+    """The hardware station Diagram (the station registry's entry point); it has no geometry to draw."""
+    if meshcat is not None:
+        raise ValueError("Meshcat shows the multibody station's geometry; the hardware station has none")
+    return build_hardware_station(config)
 
 
 def build_hardware_station(config):

@@ -62,20 +62,22 @@ def run_scenarios(jobs, threads: int = 1, **options) -> list:
 
 
 def closed_loop(builder, station, controller, scenario, station_config, supervised: bool = False,
-                operator_schedule=None):
-    """Wire station, controller (through the safety supervisor if ``supervised``) and the
-    scenario's sources into ``builder``. Returns the supervisor or None."""
+                operator_schedule=None, safety=None):
+    """Wire station, controller (through the safety supervisor if ``supervised`` or ``safety``, a
+    ``SafetyConfig``, is given) and the scenario's sources into ``builder``, by port name: the one
+    wiring of ``run_scenario`` and the bench runner. The wall's disturbance goes to a station that
+    has ``sim.wall_offset`` (a simulated one). Returns the supervisor or None."""
     from pydrake.systems.primitives import ConstantVectorSource
 
     from .. import kinematics
-    from ..brush import rpm_to_rad_s
+    from ..model.units import rpm_to_rad_s
     from ..disturbances import add_disturbance_source
     from ..safety import SafetyConfig, add_supervisor
 
     for name in ("load_cell.force_measured", "ball_screw.position_measured"):
         builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
     supervisor = None
-    if supervised:
+    if supervised or safety is not None:
         geom = station_config.load_geometry()
         operator = None
         if operator_schedule:
@@ -86,7 +88,7 @@ def closed_loop(builder, station, controller, scenario, station_config, supervis
             source = TrajectorySource(PiecewisePolynomial.ZeroOrderHold(times, np.array([values])))
             operator = builder.AddNamedSystem("operator_switch", source).get_output_port()
         supervisor = add_supervisor(builder, station, controller, geom,
-                                    SafetyConfig(force_reference=scenario.force_reference),
+                                    safety or SafetyConfig(force_reference=scenario.force_reference),
                                     station_config.control_period, kinematics.inverse(geom, *station_config.initial_pose),
                                     operator_port=operator)
     else:
@@ -94,8 +96,9 @@ def closed_loop(builder, station, controller, scenario, station_config, supervis
                         station.GetInputPort("ball_screw.position_command"))
     ref = builder.AddNamedSystem("force_reference", ConstantVectorSource(np.full(2, scenario.force_reference)))
     builder.Connect(ref.get_output_port(), controller.GetInputPort("force_reference"))
-    wall = add_disturbance_source(builder, scenario.disturbance, scenario.duration, station_config.control_period)
-    builder.Connect(wall, station.GetInputPort("sim.wall_offset"))
+    if station.HasInputPort("sim.wall_offset"):
+        wall = add_disturbance_source(builder, scenario.disturbance, scenario.duration, station_config.control_period)
+        builder.Connect(wall, station.GetInputPort("sim.wall_offset"))
     brush = builder.AddNamedSystem("brush_speed", ConstantVectorSource([rpm_to_rad_s(scenario.brush_rpm)]))
     builder.Connect(brush.get_output_port(), station.GetInputPort("brush.speed_command"))
     return supervisor
@@ -150,8 +153,8 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     from ..brush import BrushConfig
     from ..config import load_dataclass
     from ..control import ControllerConfig, make_controller
-    from ..station import StationConfig, make_station
-    from . import load_scenario
+    from ..station import STATION_KINDS, StationConfig, make_station
+    from .catalog import load_scenario
 
     scenario = load_scenario(scenario)
     station_config = load_dataclass(StationConfig, {"kind": plant, **(station_overrides or {})}, "station")
@@ -195,7 +198,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     for log in logs:
         data.update(log.read(simulator.get_context()))
     # The plant's sampled contact-force output has no value before its first step: drop t = 0.
-    first = 1 if plant == "multibody" else 0
+    first = STATION_KINDS[plant].first_sample
     t = data["force"][0][first:]
     force = data["force"][1][first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)

@@ -7,12 +7,14 @@ simulated unit for the real one swaps this one sub-diagram and nothing else.
 
 from __future__ import annotations
 
-from .config import LinearPlantConfig, StationConfig
-from .ports import CONTRACT_PORTS, HARDWARE_PORTS, port_signature
-from .status import Status
+import importlib
 
-__all__ = ["StationConfig", "LinearPlantConfig", "make_station", "CONTRACT_PORTS", "HARDWARE_PORTS",
-           "port_signature", "Status"]
+from ..station_config import SIMULATED_KINDS, STATION_KINDS, LinearPlantConfig, StationConfig
+from .ports import CONTRACT_PORTS, port_signature
+from ..status import Status
+
+__all__ = ["StationConfig", "LinearPlantConfig", "make_station", "CONTRACT_PORTS", "STATION_KINDS",
+           "SIMULATED_KINDS", "port_signature", "Status"]
 
 
 def make_station(config: StationConfig | None = None, meshcat=None):
@@ -23,15 +25,5 @@ def make_station(config: StationConfig | None = None, meshcat=None):
         config = StationConfig()
     elif not isinstance(config, StationConfig):
         config = StationConfig.from_yaml(config)
-    if meshcat is not None and config.kind != "multibody":
-        raise ValueError(f"Meshcat shows the multibody station's geometry; the {config.kind} station has none")
-    if config.kind == "multibody":
-        from .multibody import build_multibody_station
-        return build_multibody_station(config, meshcat)[0]
-    if config.kind == "linear":
-        from .linear import build_linear_station
-        return build_linear_station(config)
-    if config.kind == "hardware":
-        from .hardware import build_hardware_station
-        return build_hardware_station(config)
-    raise ValueError(f"unknown station kind {config.kind!r}")
+    kind = STATION_KINDS[config.kind]     # a known kind: StationConfig checked it
+    return importlib.import_module(kind.module).make(config, meshcat)

@@ -7,7 +7,8 @@ from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, PassTh
 
 from ..brush import brush_eccentricity
 from ..sensors import add_load_cells, ir_distances, ir_sensor_system, quantizer_system, sensor_noise_sources
-from .monitor import nut_travel, station_monitor
+from ..kinematics import nut_travel
+from .monitor import station_monitor
 
 
 def add_brush(builder, config, period: float):
@@ -68,11 +69,3 @@ def export_sensor_ports(builder, config, geom, *, position, velocity, true_force
 def initial_ir_reading(config, wall_faces) -> np.ndarray:
     """Noiseless IR distances at the station's initial pose with the wall at ``wall_faces``."""
     return ir_distances(config.ir.mounts, *config.initial_pose, wall_faces)
-
-
-def wall_map(geom) -> np.ndarray:
-    """Per-side wall displacement toward the unit from [offset (m), angle (rad)]: w_i = u +- d phi.
-
-    The wall angle is applied as a differential displacement of the two segments (small-angle:
-    d phi vs d sin phi differs by 0.06 % at the thesis's 3.5 deg)."""
-    return np.array([[1.0, geom.d], [1.0, -geom.d]])

@@ -22,22 +22,12 @@ import scipy.signal
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import AffineSystem, Demultiplexer, Multiplexer
 
-from .. import kinematics, thesis
-from ..drive import pid_for_loaded_servo
+from .. import kinematics
+from ..drive import pid_for_loaded_servo, side_plants
 from ..plant import PAD_RADIUS
 from ..sensors import load_cell_system
-from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading, wall_map
-
-
-def side_plants(config):
-    """[(a1, a0, ke, be)] per side in SI from the thesis's Pn and the configured scales."""
-    out = []
-    for side in range(2):
-        a0 = thesis.PN_A0 * config.linear.a0_scale[side]
-        b1 = thesis.PN_B1 * config.linear.b1_scale[side] * 1000.0
-        b0 = thesis.PN_B0 * 1000.0
-        out.append((thesis.PN_A1, a0, b0 / a0, b1 / a0))
-    return out
+from ..disturbances import wall_map
+from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading
 
 
 def servo_contact_model(config):
@@ -151,6 +141,13 @@ class ExactEnds(LeafSystem):
 
 OUTPUT_ROWS = {"nut_position": slice(0, 2), "nut_velocity": slice(2, 4), "true_force": slice(4, 6),
                "pose_and_wall": slice(6, 10), "force_measured": slice(10, 12)}
+
+
+def make(config, meshcat=None):
+    """The linear station Diagram (the station registry's entry point); it has no geometry to draw."""
+    if meshcat is not None:
+        raise ValueError("Meshcat shows the multibody station's geometry; the linear station has none")
+    return build_linear_station(config)
 
 
 def build_linear_station(config):

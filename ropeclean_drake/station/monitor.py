@@ -7,7 +7,7 @@ from pydrake.symbolic import MakeVectorVariable, abs as sym_abs, if_then_else, l
 from pydrake.systems.primitives import SymbolicVectorSystem
 
 from ..expressions import is_finite
-from .status import Status
+from ..status import Status
 
 FLAGS = (Status.LIMIT, Status.OVERLOAD, Status.NONFINITE)
 
@@ -33,12 +33,3 @@ def station_monitor(q_range, force_capacity: float, period: float) -> SymbolicVe
     update = [if_then_else(logical_or(flag[i] > 0.5, raised[name]), 1.0, 0.0) for i, name in enumerate(FLAGS)]
     code = sum(float(name) * flag[i] for i, name in enumerate(FLAGS))
     return SymbolicVectorSystem(state=flag, input=u, dynamics=np.array(update), output=[code], time_period=period)
-
-
-def nut_travel(geom, margin: float = 0.002, n: int = 13):
-    """(q_min, q_max) per nut over the workspace grid, widened by ``margin`` (m)."""
-    from .. import kinematics
-    qs = np.array([kinematics.inverse(geom, x1, x2)
-                   for x1 in np.linspace(geom.x1_min, geom.x1_max, n)
-                   for x2 in np.linspace(-geom.x2_max, geom.x2_max, n)])
-    return qs.min(axis=0) - margin, qs.max(axis=0) + margin

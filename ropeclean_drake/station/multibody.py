@@ -19,7 +19,8 @@ from .. import kinematics
 from ..drive import add_drive_servo, design_drive_gains
 from ..dynamics import actuator_forces
 from ..plant import add_unit_and_wall
-from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading, wall_map
+from ..disturbances import wall_map
+from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading
 
 
 def wall_servo_system(handles, config, geom) -> AffineSystem:
@@ -104,3 +105,8 @@ def build_multibody_station(config, meshcat=None):
     diagram = builder.Build()
     diagram.set_name("multibody_station")
     return diagram, handles
+
+
+def make(config, meshcat=None):
+    """The multibody station Diagram (the station registry's entry point)."""
+    return build_multibody_station(config, meshcat)[0]

@@ -12,8 +12,6 @@ CONTRACT_PORTS = {
     "sim.true_contact_force": ("out", 2, "N"),
 }
 
-HARDWARE_PORTS = {name: spec for name, spec in CONTRACT_PORTS.items() if not name.startswith("sim.")}
-
 
 def port_signature(system) -> dict:
     """{port name: (direction, size)} of a system's exported ports."""

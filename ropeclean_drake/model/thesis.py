@@ -1,6 +1,6 @@
 """The thesis's numbers, stated once, in the thesis's own units, with their equation numbers.
 
-Everything else converts from here (see ``units``). Units as printed: force in N, position
+Everything else converts from here (``model.units``). Units as printed: force in N, position
 in mm, time in s.
 """
 
@@ -31,8 +31,7 @@ SYSID_BAND_HZ = (0.1, 1.5)
 TAYLOR_FK_ERROR_MM = {"max": -8.78, "max_percent": -5.28, "mean": -0.52, "std": 1.22}
 
 
-def pn_contact_factors():
-    """Pn = servo x contact: 450/(s^2+35s+450) x (ke + be s) with ke, be in N/mm, N s/mm."""
-    ke = PN_B0 / PN_A0
-    be = PN_B1 / PN_A0
-    return ke, be
+# Pn = servo x contact: 450/(s^2 + 35 s + 450) x (ke + be s), Sec. 4.2.1.1; ke = b0/a0 = 2.289 and
+# be = b1/a0 = 0.0622, as rounded for the calibration of the simulated contact:
+CONTACT_STIFFNESS_N_PER_MM = 2.29
+CONTACT_DAMPING_NS_PER_MM = 0.062

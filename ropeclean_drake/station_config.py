@@ -5,11 +5,12 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal, Optional
 
-from ..brush import BrushConfig
-from ..config import ConfigError, load_dataclass
-from ..kinematics import Geometry
-from ..plant import ContactConfig
-from ..sensors import IrConfig, LoadCellConfig
+from .brush import BrushConfig
+from .config import ConfigError, load_dataclass
+from .kinematics import Geometry
+from .model import thesis
+from .plant import ContactConfig
+from .sensors import IrConfig, LoadCellConfig
 
 
 @dataclasses.dataclass
@@ -29,7 +30,6 @@ class LinearPlantConfig:
     allow_outside_band: bool = False
 
     def __post_init__(self):
-        from .. import thesis
         if not self.servo_mass > 0:
             raise ConfigError(f"linear.servo_mass must be positive, got {self.servo_mass}")
         if self.allow_outside_band:
@@ -43,6 +43,26 @@ class LinearPlantConfig:
                                   f"band 1 +- {thesis.PN_BAND['a0']} (set allow_outside_band: true to force)")
 
 
+@dataclasses.dataclass(frozen=True)
+class StationKind:
+    """A kind of station: the module whose ``make(config, meshcat=None)`` builds it, and whether it
+    is simulated (exports the ``sim.`` ports; its first logged contact-force sample is valid from
+    ``first_sample``)."""
+
+    module: str
+    simulated: bool
+    first_sample: int = 0
+
+
+# The station kinds. Adding one: a module with ``make(config, meshcat=None)`` and a line here.
+STATION_KINDS = {
+    "multibody": StationKind("ropeclean_drake.station.multibody", simulated=True, first_sample=1),
+    "linear": StationKind("ropeclean_drake.station.linear", simulated=True),
+    "hardware": StationKind("ropeclean_drake.hardware.station", simulated=False),
+}
+SIMULATED_KINDS = tuple(name for name, kind in STATION_KINDS.items() if kind.simulated)
+
+
 @dataclasses.dataclass
 class StationConfig:
     """Configuration of a station; ``make_station(config)`` builds it.
@@ -52,14 +72,14 @@ class StationConfig:
     configured by ``bench``).
     """
 
-    kind: Literal["multibody", "linear", "hardware"] = "multibody"
+    kind: str = "multibody"           # a key of STATION_KINDS
     time_step: float = 1e-3          # s, plant step (multibody) / discretisation (linear)
     control_period: float = 1e-3     # s, sampling of the drives' encoders and the load cells
     monitor_period: float = 0.01     # s, station.status update
     geometry: Optional[str] = None   # YAML file; default models/geometry.yaml
     contact: ContactConfig = dataclasses.field(default_factory=ContactConfig)
     initial_pose: tuple[float, float] = (0.275, 0.0)   # (x1 m, x2 rad) at t = 0
-    initial_force: float = 30.0      # N per pad at t = 0 (places the wall)
+    initial_force: float = thesis.FORCE_REFERENCE   # N per pad at t = 0 (places the wall)
     servo_pose: Optional[tuple[float, float]] = None   # where drive gains are designed; default initial_pose
     load_cell: LoadCellConfig = dataclasses.field(default_factory=LoadCellConfig)
     ir: IrConfig = dataclasses.field(default_factory=IrConfig)
@@ -68,12 +88,14 @@ class StationConfig:
     noise_seed: int = 0              # seed of the sensor-noise sequence (load cells and IR)
     noise_horizon: float = 60.0      # s covered by that sequence (closed-loop runs set their duration); noiseless after
     wall_bandwidth_hz: float = 50.0  # multibody: bandwidth of the wall segments' position servo
-    bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml)
+    bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml), or a BenchConfig from code
     emulate: bool = False            # hardware: run against an emulated bench on a virtual bus
     emulated_wall: Optional[list] = None   # hardware + emulate: the emulated wall's disturbance
     emulated_clock: str = "sync"     # hardware + emulate: "sync" (lock-step, fast) or "wall" (real time, bus modelled)
 
     def __post_init__(self):
+        if self.kind not in STATION_KINDS:
+            raise ConfigError(f"station.kind: must be one of {list(STATION_KINDS)}, got {self.kind!r}")
         if not (0 < self.time_step <= 0.01 and 0 < self.control_period <= 0.1 and self.monitor_period > 0):
             raise ConfigError(f"station: time_step must be in (0, 0.01] s and periods positive: "
                               f"time_step={self.time_step}, control_period={self.control_period}")

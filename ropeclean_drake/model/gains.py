@@ -10,7 +10,7 @@ import dataclasses
 
 from ..config import ConfigError, load_dataclass, yaml_problem
 
-MM_PER_M = 1000.0
+from .units import MM_PER_M
 
 
 @dataclasses.dataclass(frozen=True)

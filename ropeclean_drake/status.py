@@ -1,4 +1,5 @@
-"""Codes on ``station.status`` (0 = ok), shared by the simulated and hardware stations."""
+"""Codes on ``station.status`` and ``controller.status`` (0 = ok), shared by every station, the
+controller and the safety supervisor."""
 
 from __future__ import annotations
 

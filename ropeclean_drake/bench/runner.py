@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from ..station.status import Status
+from ..status import Status
 
 LOG_COLUMNS = ["time", "wall_time", "lateness", "q_cmd_1", "q_cmd_2", "q_1", "q_2", "force_1", "force_2",
                "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status", "safety_mode", "safety_reason",
@@ -200,7 +200,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code."""
     from ..config import to_dict
     from ..scenarios import load_scenario
-    from .config import BenchConfig
+    from ..hardware.config import BenchConfig
 
     bench = BenchConfig.load(bench_path)
     if control_rate is not None:
@@ -242,7 +242,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     except KeyboardInterrupt:
         stopped_by = "interrupt"
     except Exception as err:  # noqa: BLE001 - every error must still stop the unit and close the log
-        from .station import BenchUnreachable
+        from ..hardware.station import BenchUnreachable
         stopped_by = f"{'unreachable' if isinstance(err, BenchUnreachable) else 'error'}: {err}"
         import traceback
         for line in traceback.format_exc().rstrip().splitlines():
@@ -287,58 +287,40 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
 
     ``started`` receives ``io`` and ``geom`` as soon as the drives are up, so that an interrupt or
     an error later in start-up still stops them in order."""
-    import tempfile
-
-    import yaml
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource
 
-    from .. import kinematics
-    from ..brush import rpm_to_rad_s
-    from .pdo import describe_budget
+    from ..hardware.pdo import describe_budget
+    from ..scenarios.run import closed_loop
     from ..control import ControllerConfig, make_controller
-    from ..safety import SafetyConfig, add_supervisor
+    from ..safety import SafetyConfig
     from ..station import StationConfig, make_station
 
     period = bench.period
     if realtime:      # a full collection of a big heap stalls every thread (the master's heartbeat too)
         gc.collect()
         gc.freeze()
-    bench_file = Path(tempfile.mkstemp(suffix=".yaml")[1])
-    try:
-        bench_file.write_text(yaml.safe_dump(to_dict(bench)))
-        station_config = StationConfig(kind="hardware", bench=str(bench_file), emulate=emulate,
-                                       emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
-                                       emulated_clock="wall" if realtime else "sync",
-                                       initial_force=scen.force_reference)
-        station_config.brush.preset = scen.brush
-        builder = DiagramBuilder()
-        # the controller first: once the drives are up, they watch the master's heartbeat
-        controller = builder.AddNamedSystem("controller", make_controller(
-            ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
-                             max_nut_speed=bench.limits.max_nut_speed)))
-        station = builder.AddNamedSystem("station", make_station(station_config))
-    finally:
-        bench_file.unlink(missing_ok=True)
+    station_config = StationConfig(kind="hardware", bench=bench, emulate=emulate,
+                                   emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
+                                   emulated_clock="wall" if realtime else "sync",
+                                   initial_force=scen.force_reference)
+    station_config.brush.preset = scen.brush
+    builder = DiagramBuilder()
+    # the controller first: once the drives are up, they watch the master's heartbeat
+    controller = builder.AddNamedSystem("controller", make_controller(
+        ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
+                         max_nut_speed=bench.limits.max_nut_speed)))
+    station = builder.AddNamedSystem("station", make_station(station_config))
     io = station.GetSubsystemByName("can_io")
     log.note(describe_budget(io.budget))
     started["io"], started["geom"] = io, station_config.load_geometry()   # from here on, stop in order
-    for name in ("load_cell.force_measured", "ball_screw.position_measured"):
-        builder.Connect(station.GetOutputPort(name), controller.GetInputPort(name))
-    geom = started["geom"]
     safety = SafetyConfig(force_reference=scen.force_reference, force_factor=bench.limits.force_factor,
                           load_cell_capacity=bench.load_cells.capacity, ir_obstacle=bench.limits.ir_obstacle,
                           max_nut_speed=bench.limits.max_nut_speed)
-    supervisor = add_supervisor(builder, station, controller, geom, safety, period,
-                                kinematics.inverse(geom, *station_config.initial_pose))
-    ref = builder.AddNamedSystem("force_reference", ConstantVectorSource(np.full(2, scen.force_reference)))
-    builder.Connect(ref.get_output_port(), controller.GetInputPort("force_reference"))
-    brush = builder.AddNamedSystem("brush_speed", ConstantVectorSource([rpm_to_rad_s(scen.brush_rpm)]))
-    builder.Connect(brush.get_output_port(), station.GetInputPort("brush.speed_command"))
+    supervisor = closed_loop(builder, station, controller, scen, station_config, safety=safety)
     builder.AddNamedSystem("log", log)
     # the command the drives get: the supervisor's output
-    builder.Connect(builder.GetSubsystemByName("safety_outputs").get_output_port(4), log.GetInputPort("q_cmd"))
+    builder.Connect(supervisor.command_port, log.GetInputPort("q_cmd"))
     builder.Connect(supervisor.mode_port, log.GetInputPort("safety_mode"))
     builder.Connect(supervisor.reason_port, log.GetInputPort("safety_reason"))
     for port, name in (("ball_screw.position_measured", "q"), ("load_cell.force_measured", "force"),
