@@ -10,14 +10,15 @@ import numpy as np
 from ropeclean_drake.model import thesis
 from ropeclean_drake.analysis import sysid
 from ropeclean_drake.station import StationConfig
+from ropeclean_drake.station_config import MultibodyStationConfig
 
 
 def main():
     pn = sysid.thesis_nominal_plant()
     cases = [
         ("multibody x1 = 0.275 m", StationConfig(kind="multibody")),
-        ("multibody x1 = 0.21 m, gains of 0.275", StationConfig(kind="multibody", initial_pose=(0.21, 0.0), servo_pose=(0.275, 0.0))),
-        ("multibody x1 = 0.34 m, gains of 0.275", StationConfig(kind="multibody", initial_pose=(0.34, 0.0), servo_pose=(0.275, 0.0))),
+        ("multibody x1 = 0.21 m, gains of 0.275", StationConfig(kind="multibody", initial_pose=(0.21, 0.0), multibody=MultibodyStationConfig(servo_pose=(0.275, 0.0)))),
+        ("multibody x1 = 0.34 m, gains of 0.275", StationConfig(kind="multibody", initial_pose=(0.34, 0.0), multibody=MultibodyStationConfig(servo_pose=(0.275, 0.0)))),
         ("linear", StationConfig(kind="linear")),
     ]
     freqs = sysid.DEFAULT_FREQS_HZ

@@ -11,14 +11,14 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
-from ropeclean_drake.analysis.sysid import _command_trajectory
+from ropeclean_drake.analysis.sysid import command_trajectory
 from ropeclean_drake.station import StationConfig, make_station
 from speed_common import affine_reference, plant_reference, realtime_factor
 
 
 def station_diagram(config, duration):
     geom = config.load_geometry()
-    _, _, traj = _command_trajectory(geom, config.initial_pose, 0, 0.008, 0.5, duration, 1e-3)
+    _, _, traj = command_trajectory(geom, config.initial_pose, 0, 0.008, 0.5, duration, 1e-3)
     builder = DiagramBuilder()
     st = builder.AddSystem(make_station(config))
     src = builder.AddSystem(TrajectorySource(traj))   # sampled by the station's drives, as a ZOH would

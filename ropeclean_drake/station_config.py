@@ -64,12 +64,43 @@ SIMULATED_KINDS = tuple(name for name, kind in STATION_KINDS.items() if kind.sim
 
 
 @dataclasses.dataclass
+class MultibodyStationConfig:
+    """What only the multibody station uses: the contact, where the drives' gains are designed
+    (default: the initial pose) and the wall segments' servo bandwidth."""
+
+    contact: ContactConfig = dataclasses.field(default_factory=ContactConfig)
+    servo_pose: Optional[tuple[float, float]] = None
+    wall_bandwidth_hz: float = 50.0
+
+    def __post_init__(self):
+        if not self.wall_bandwidth_hz > 0:
+            raise ConfigError(f"multibody.wall_bandwidth_hz must be positive, got {self.wall_bandwidth_hz}")
+
+
+@dataclasses.dataclass
+class HardwareStationConfig:
+    """What only the hardware station uses: the bench YAML (or a ``BenchConfig`` from code), and
+    whether to run against an emulated bench (its wall's disturbance and its clock: ``sync``,
+    lock-step and fast, or ``wall``, real time with the bus modelled)."""
+
+    bench: Optional[str] = None
+    emulate: bool = False
+    emulated_wall: Optional[list] = None
+    emulated_clock: str = "sync"
+
+    def __post_init__(self):
+        if self.emulated_clock not in ("sync", "wall"):
+            raise ConfigError(f"hardware.emulated_clock must be 'sync' or 'wall', got {self.emulated_clock!r}")
+
+
+@dataclasses.dataclass
 class StationConfig:
     """Configuration of a station; ``make_station(config)`` builds it.
 
     kind: ``multibody`` (Drake MultibodyPlant of the unit and the wall), ``linear`` (the
-    identified plant per side, fast) or ``hardware`` (EPOS2 drives and sensors on CAN,
-    configured by ``bench``).
+    identified plant per side, fast) or ``hardware`` (EPOS2 drives and sensors on CAN). The fields
+    of one kind only are in its sub-config: ``multibody``, ``linear``, ``hardware``; the rest are
+    shared.
     """
 
     kind: str = "multibody"           # a key of STATION_KINDS
@@ -77,21 +108,16 @@ class StationConfig:
     control_period: float = 1e-3     # s, sampling of the drives' encoders and the load cells
     monitor_period: float = 0.01     # s, station.status update
     geometry: Optional[str] = None   # YAML file; default models/geometry.yaml
-    contact: ContactConfig = dataclasses.field(default_factory=ContactConfig)
     initial_pose: tuple[float, float] = (0.275, 0.0)   # (x1 m, x2 rad) at t = 0
     initial_force: float = thesis.FORCE_REFERENCE   # N per pad at t = 0 (places the wall)
-    servo_pose: Optional[tuple[float, float]] = None   # where drive gains are designed; default initial_pose
     load_cell: LoadCellConfig = dataclasses.field(default_factory=LoadCellConfig)
     ir: IrConfig = dataclasses.field(default_factory=IrConfig)
     brush: BrushConfig = dataclasses.field(default_factory=BrushConfig)
-    linear: LinearPlantConfig = dataclasses.field(default_factory=LinearPlantConfig)
     noise_seed: int = 0              # seed of the sensor-noise sequence (load cells and IR)
     noise_horizon: float = 60.0      # s covered by that sequence (closed-loop runs set their duration); noiseless after
-    wall_bandwidth_hz: float = 50.0  # multibody: bandwidth of the wall segments' position servo
-    bench: Optional[str] = None      # hardware: bench YAML (hardware/bench.yaml), or a BenchConfig from code
-    emulate: bool = False            # hardware: run against an emulated bench on a virtual bus
-    emulated_wall: Optional[list] = None   # hardware + emulate: the emulated wall's disturbance
-    emulated_clock: str = "sync"     # hardware + emulate: "sync" (lock-step, fast) or "wall" (real time, bus modelled)
+    multibody: MultibodyStationConfig = dataclasses.field(default_factory=MultibodyStationConfig)
+    linear: LinearPlantConfig = dataclasses.field(default_factory=LinearPlantConfig)
+    hardware: HardwareStationConfig = dataclasses.field(default_factory=HardwareStationConfig)
 
     def __post_init__(self):
         if self.kind not in STATION_KINDS:

@@ -107,7 +107,7 @@ def report() -> dict:
     package_edges = {(subpackage(a), subpackage(b)) for a, b in module_edges
                      if subpackage(a) != subpackage(b)}
     private = sorted({(a, b, n) for a, b, names in found for n in names
-                      if n.startswith("_") and not n.startswith("__") and subpackage(a) != b})
+                      if n.startswith("_") and not n.startswith("__") and a != b})
     private += sorted({(a, b, "") for a, b, _ in found if b.rsplit(".", 1)[-1].startswith("_")
                        and not b.endswith("__main__")})
     control_analysis = sorted({(a, b) for a, b in module_edges

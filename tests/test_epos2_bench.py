@@ -17,6 +17,7 @@ from ropeclean_drake.hardware.epos2 import DriveError
 from ropeclean_drake.hardware.pdo import RPDO_BASE, bus_budget, frame_bits, legacy_budget_bits
 from ropeclean_drake.bench.runner import read_log, run_bench
 from ropeclean_drake.station import Status, StationConfig, make_station
+from ropeclean_drake.station_config import HardwareStationConfig
 
 REPO = Path(__file__).resolve().parent.parent
 VENDOR_EDS = REPO.parent / "shared" / "reference" / "epos2_70_10_vendor.eds"
@@ -44,8 +45,8 @@ def bring_up(clock="sync", bench=None, before=None):
             from ropeclean_drake.config import to_dict
             path = Path(tempfile.mkstemp(suffix=".yaml")[1])
             path.write_text(yaml.safe_dump(to_dict(bench)))
-        station = make_station(StationConfig(kind="hardware", emulate=True, emulated_clock=clock,
-                                             bench=str(path) if path else None))
+        station = make_station(StationConfig(kind="hardware", hardware=HardwareStationConfig(
+            emulate=True, emulated_clock=clock, bench=str(path) if path else None)))
     finally:
         emulator_module.EmulatedBench.__init__ = original
     io = station.GetSubsystemByName("can_io")

@@ -11,13 +11,14 @@ from ropeclean_drake.hardware.epos2 import DriveError
 from ropeclean_drake.bench.runner import read_log, run_bench
 from ropeclean_drake.scenarios import run_scenario
 from ropeclean_drake.station import Status, StationConfig, make_station, port_signature
+from ropeclean_drake.station_config import HardwareStationConfig
 
 REPO = Path(__file__).resolve().parent.parent
 VENDOR_EDS = REPO.parent / "shared" / "reference" / "epos2_70_10_vendor.eds"
 
 
 def test_hardware_ports_are_a_subset_of_the_simulated_ones():
-    hardware = port_signature(make_station(StationConfig(kind="hardware", emulate=True)))
+    hardware = port_signature(make_station(StationConfig(kind="hardware", hardware=HardwareStationConfig(emulate=True))))
     simulated = port_signature(make_station(StationConfig(kind="multibody")))
     assert set(hardware) == {n for n in simulated if not n.startswith("sim.")}
     assert all(simulated[n] == hardware[n] for n in hardware)
@@ -127,7 +128,8 @@ def test_tare_zeroes_the_bias_when_the_unit_starts_off_the_wall(tmp_path):
     bench = dataclasses.replace(bench, load_cells=dataclasses.replace(bench.load_cells, tare=True))
     path = tmp_path / "bench.yaml"
     path.write_text(yaml.safe_dump(to_dict(bench)))
-    station = make_station(StationConfig(kind="hardware", bench=str(path), emulate=True, initial_force=0.0))
+    station = make_station(StationConfig(kind="hardware", initial_force=0.0,
+                                          hardware=HardwareStationConfig(bench=str(path), emulate=True)))
     context = station.CreateDefaultContext()
     force = station.GetOutputPort("load_cell.force_measured").Eval(context)
     assert np.allclose(force, 0.0, atol=0.1)        # bias (35, -20 mV) removed

@@ -100,7 +100,9 @@ def lock_in(t, y, freq_hz) -> complex:
     return 2.0 * np.mean((y - y.mean()) * phasor)
 
 
-def _command_trajectory(geom, pose, side, amplitude, freq, duration, dt):
+def command_trajectory(geom, pose, side, amplitude, freq, duration, dt):
+    """(times, pad-distance commands, nut-command trajectory) of the 8 mm sine experiment: side
+    ``side`` (0 or 1) of the unit at ``pose`` moved by ``amplitude`` m at ``freq`` Hz, sampled at ``dt``."""
     from pydrake.trajectories import PiecewisePolynomial
     t = np.arange(0.0, duration + dt, dt)
     h1, h2 = kinematics.ends_from_pose(geom, *pose)
@@ -125,7 +127,7 @@ def measure_at(station_config, freq_hz: float, amplitude: float = thesis.SYSID_A
     settle = math.ceil(settle_time / period) * period
     duration = settle + measure_periods * period
     dt = station_config.control_period
-    t_cmd, h_cmd, traj = _command_trajectory(geom, station_config.initial_pose, side, amplitude,
+    t_cmd, h_cmd, traj = command_trajectory(geom, station_config.initial_pose, side, amplitude,
                                              freq_hz, duration, dt)
     builder = DiagramBuilder()
     station = builder.AddSystem(make_station(station_config))

@@ -295,15 +295,15 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     from ..control import ControllerConfig, make_controller
     from ..safety import SafetyConfig
     from ..station import StationConfig, make_station
+    from ..station_config import HardwareStationConfig
 
     period = bench.period
     if realtime:      # a full collection of a big heap stalls every thread (the master's heartbeat too)
         gc.collect()
         gc.freeze()
-    station_config = StationConfig(kind="hardware", bench=bench, emulate=emulate,
-                                   emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
-                                   emulated_clock="wall" if realtime else "sync",
-                                   initial_force=scen.force_reference)
+    station_config = StationConfig(kind="hardware", initial_force=scen.force_reference, hardware=HardwareStationConfig(
+        bench=bench, emulate=emulate, emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
+        emulated_clock="wall" if realtime else "sync"))
     station_config.brush.preset = scen.brush
     builder = DiagramBuilder()
     # the controller first: once the drives are up, they watch the master's heartbeat

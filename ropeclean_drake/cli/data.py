@@ -11,6 +11,7 @@ def cmd_sysid(args) -> int:
     from .. import report
     from ..analysis import sysid
     from ..station import SIMULATED_KINDS, StationConfig
+    from ..station_config import MultibodyStationConfig
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -42,7 +43,7 @@ def cmd_sysid(args) -> int:
     if args.spread and args.station in SIMULATED_KINDS:
         models = []
         for x1 in (0.21, 0.275, 0.34):
-            cfg = StationConfig(kind=args.station, initial_pose=(x1, 0.0), servo_pose=(0.275, 0.0))
+            cfg = StationConfig(kind=args.station, initial_pose=(x1, 0.0), multibody=MultibodyStationConfig(servo_pose=(0.275, 0.0)))
             r = sysid.frequency_response_experiment(cfg, args.freqs, amplitude=args.amplitude)
             models.append(sysid.fit_two_pole_one_zero(r.freqs_hz, r.response, delay=delay, fixed=fixed))
         bands = sysid.coefficient_bands(models)

@@ -13,7 +13,7 @@ budget, enable, home the screws (Homing Mode), enter Position Mode with the set-
 0x6064, write the software position limits, move to the start pose, tare. The stop (``stop``):
 retract, quick stop with SYNC until every statusword shows it, disable voltage likewise, the drives'
 watch on the master switched off, NMT pre-operational.
-With ``StationConfig.emulate`` it builds an ``EmulatedBench`` behind the bus as well.
+With ``StationConfig.hardware.emulate`` it builds an ``EmulatedBench`` behind the bus as well.
 """
 
 from __future__ import annotations
@@ -348,14 +348,15 @@ def build_hardware_station(config):
     released."""
     from .. import kinematics
 
-    bench = BenchConfig.load(config.bench or "hardware/bench.yaml")
+    hw = config.hardware
+    bench = BenchConfig.load(hw.bench or "hardware/bench.yaml")
     emulator = None
     where = f"interface {bench.interface!r}, channel {bench.channel!r}, {bench.bitrate} bit/s"
-    if config.emulate:
+    if hw.emulate:
         from ..disturbances import Disturbance
         from .emulator import EmulatedBench
-        emulator = EmulatedBench(bench, config, Disturbance.from_data(config.emulated_wall or []),
-                                 clock=config.emulated_clock)
+        emulator = EmulatedBench(bench, config, Disturbance.from_data(hw.emulated_wall or []),
+                                 clock=hw.emulated_clock)
         network = emulator.connect_master()
     else:
         import canopen

@@ -34,7 +34,7 @@ def wall_servo_system(handles, config, geom) -> AffineSystem:
     """
     plant, T = handles.plant, config.time_step
     mass = plant.CalcTotalMass(plant.CreateDefaultContext(), [handles.wall]) / 2.0
-    omega = 2 * math.pi * config.wall_bandwidth_hz
+    omega = 2 * math.pi * config.multibody.wall_bandwidth_hz
     kp, kd = mass * omega ** 2, 2 * 0.7 * mass * omega
     I, Z = np.eye(2), np.zeros((2, 2))
     target = np.hstack([-wall_map(geom), -I, Z, Z])      # face - face0 from the input
@@ -61,13 +61,13 @@ def build_multibody_station(config, meshcat=None):
     """(Diagram, UnitPlant handles) of the multibody station (drawn in ``meshcat`` if given)."""
     geom = config.load_geometry()
     builder = DiagramBuilder()
-    handles = add_unit_and_wall(builder, geom, config.contact, config.time_step,
+    handles = add_unit_and_wall(builder, geom, config.multibody.contact, config.time_step,
                                 config.initial_pose, config.initial_force)
     plant = handles.plant
     nq = plant.num_positions()
 
     # Drives: the EPOS2 position loops, holding the initial contact force from t = 0.
-    gains = design_drive_gains(handles, config.servo_pose or config.initial_pose)
+    gains = design_drive_gains(handles, config.multibody.servo_pose or config.initial_pose)
     x1, x2 = config.initial_pose
     holding = actuator_forces(geom, kinematics.inverse(geom, x1, x2), np.full(2, config.initial_force))
     command = add_drive_servo(builder, handles, gains, config.time_step, holding)
