@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 from ..config import ConfigError, load_dataclass
+from ..safety import SafetyConfig
 
 REPO_DIR = Path(__file__).resolve().parent.parent.parent
 
@@ -103,10 +104,12 @@ class IrBenchConfig:
 
 @dataclasses.dataclass
 class LimitsConfig:
-    force_factor: float = 2.0
-    ir_obstacle: float = 0.11
+    """The bench's limits: the supervisor's (defaults: ``safety.SafetyConfig``'s) and the bus's."""
+
+    force_factor: float = SafetyConfig.force_factor
+    ir_obstacle: float = SafetyConfig.ir_obstacle
     stale_timeout: float = 0.02
-    max_nut_speed: float = 0.1
+    max_nut_speed: float = SafetyConfig.max_nut_speed
     max_error_frames: int = 5     # error frames within error_window -> communication fault
     error_window: float = 1.0     # s
     max_bus_load: float = 0.85    # worst-case share of the bus the cyclic traffic may take
