@@ -10,6 +10,12 @@ import argparse
 import os
 import sys
 
+# The simulations multiply matrices of a few rows: OpenBLAS's worker threads only spin, and on a
+# 2-core machine they take CPU from the parallel runs (6 % of a `compare` worker's samples were in
+# `blas_thread_server`). Set before numpy is first imported; an explicit setting wins.
+for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    os.environ.setdefault(_variable, "1")
+
 from ..model.units import CONTACT_STIFFNESS
 from ..station_config import SIMULATED_KINDS
 from .analysis import cmd_analyse

@@ -32,15 +32,22 @@ def cmd_compare(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     results = {}
+    remaining = {name: sum(1 for job in jobs if job[0] == name) for name in names}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = [pool.submit(_run_one, job) for job in jobs]
+        # longest runs first, so that no process idles at the end; each scenario's figure is drawn
+        # as soon as its last mode is in, while the other runs go on
+        futures = [pool.submit(_run_one, job) for job in sorted(jobs, key=lambda j: -scenarios[j[0]].duration)]
+        figures = []
         for future in tqdm(as_completed(futures), total=len(futures), desc=f"{args.plant} runs",
                            file=sys.stderr, disable=args.quiet):
-            key, result = future.result()
-            results[key] = result
+            (name, mode), result = future.result()
+            results[(name, mode)] = result
+            remaining[name] -= 1
+            if not remaining[name]:
+                figures.append(pool.submit(report.plot_scenario, {m: results[(name, m)] for m in MODES
+                                                                  if (name, m) in results},
+                                           scenarios[name], out / f"{name}.png"))
         rows = report.comparison_rows(results, scenarios)
-        figures = [pool.submit(report.plot_scenario, {m: results[(name, m)] for m in MODES if (name, m) in results},
-                               scenarios[name], out / f"{name}.png") for name in names]
         report.plot_comparison(rows, out / "comparison.png")
         for figure in figures:
             figure.result()

@@ -174,11 +174,11 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
             "force_measured": station.GetOutputPort("load_cell.force_measured"),
             "command": controller.GetOutputPort("ball_screw.position_command"),
             "controller_status": controller.GetOutputPort("controller.status"),
-            "station_status": station.GetOutputPort("station.status"),
-            "applied_correction": controller.GetOutputPort("controller.applied_correction"),
-            "force_change": controller.GetOutputPort("controller.force_change")}
-    if "dob" in mode:
-        fast["dob_estimate"] = controller.GetOutputPort("dob.estimate")
+            "station_status": station.GetOutputPort("station.status")}
+    if "dob" in mode:   # what the DOB report (``_dob_report``) reads
+        fast.update({"dob_estimate": controller.GetOutputPort("dob.estimate"),
+                     "applied_correction": controller.GetOutputPort("controller.applied_correction"),
+                     "force_change": controller.GetOutputPort("controller.force_change")})
     if supervisor is not None:
         fast["safety_mode"], fast["safety_reason"] = supervisor.mode_port, supervisor.reason_port
     if "smc" in mode:
