@@ -98,6 +98,12 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
     return value
 
 
+def load_typed(value: Any, tp: Any, path: str) -> Any:
+    """``value`` checked and converted to the type ``tp`` (for example ``dict[str, SomeConfig]``),
+    with the same errors as ``load_dataclass``, naming ``path``."""
+    return _coerce(value, tp, path)
+
+
 def load_dataclass(schema: type, data: Any, path: str | None = None):
     """Build ``schema`` (a dataclass type) from ``data``.
 

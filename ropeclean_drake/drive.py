@@ -150,11 +150,12 @@ def add_drive_servo(builder, handles, gains: DriveGains, period: float, holding_
 
 
 def side_plants(config):
-    """[(a1, a0, ke, be)] per side in SI from the thesis's Pn and the configured scales."""
+    """[(a1, a0, ke, be)] per side in SI from the thesis's Pn and the configured scales
+    (``model.loops.plant_in_band`` for the same scales)."""
     out = []
     for side in range(2):
         a0 = thesis.PN_A0 * config.linear.a0_scale[side]
         b1 = per_mm_to_per_m(thesis.PN_B1) * config.linear.b1_scale[side]
-        b0 = per_mm_to_per_m(thesis.PN_B0)
+        b0 = per_mm_to_per_m(thesis.PN_B0) * config.linear.ke_scale[side]
         out.append((thesis.PN_A1, a0, b0 / a0, b1 / a0))
     return out

@@ -310,3 +310,41 @@ def plot_taguchi(result, path: Path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_montecarlo(rows, scenario, path: Path) -> dict:
+    """STD over the draws per mode (box and points), the thesis's nominal value marked; draws the
+    supervisor took over and draws with an unstable loop in red. Returns the medians drawn."""
+    plt = _pyplot()
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    medians = {}
+    for k, mode in enumerate(modes):
+        mine = [r for r in rows if r["mode"] == mode and np.isfinite(r["std"])]
+        std = np.array([r["std"] for r in mine])
+        if std.size:
+            ax.boxplot([std], positions=[k], widths=0.5, whis=(5, 95), showfliers=False)
+            jitter = np.random.default_rng(k).uniform(-0.18, 0.18, std.size)
+            bad = np.array([r["took_over"] is True or r["stable"] is False for r in mine])
+            ax.scatter(k + jitter[~bad], std[~bad], s=6, alpha=0.4, color="tab:blue")
+            ax.scatter(k + jitter[bad], std[bad], s=8, alpha=0.8, color="tab:red")
+            medians[mode] = float(np.median(std))
+        thesis = scenario.thesis.get(mode, {}).get("std")
+        if thesis is not None:
+            ax.plot([k - 0.3, k + 0.3], [thesis, thesis], color="k", lw=2)
+            ax.annotate(f"thesis {thesis:.2f} N", (k + 0.32, thesis), fontsize=7, va="center")
+    ax.set_xticks(range(len(modes)), modes)
+    ax.set_yscale("log")
+    from matplotlib.ticker import FormatStrFormatter
+    for axis in (ax.yaxis,):
+        axis.set_major_formatter(FormatStrFormatter("%g"))
+        axis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.tick_params(axis="y", which="minor", labelsize=7)
+    ax.set_ylabel("force STD over the window (N)")
+    ax.set_title(f"{scenario.name}: {len(rows) // max(len(modes), 1)} draws per mode\n(box 25-75 %, whiskers "
+                 "5-95 %; red: supervisor took over or loop unstable; black bar: the thesis's value)", fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return medians

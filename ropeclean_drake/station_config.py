@@ -18,13 +18,15 @@ class LinearPlantConfig:
     """The identified plant per side, Pn of Eq. (4.23), optionally moved inside its band.
 
     ``b1_scale`` and ``a0_scale`` multiply the nominal b1 = 28 N s/mm and a0 = 450 s^-2 per
-    side; the thesis's band is b1 +-100 % and a0 +-2 %. ``kinematics``: ``linearised`` maps
+    side; the thesis's band is b1 +-100 % and a0 +-2 %. ``ke_scale`` multiplies b0 = ke a0, the
+    contact stiffness (a wall or brush other than the identified one; not part of the band). ``kinematics``: ``linearised`` maps
     nut commands to pad distances with the Jacobian at the initial pose (all C++, fast);
     ``exact`` uses the full forward kinematics (a Python system, slower).
     """
 
     b1_scale: tuple[float, float] = (1.0, 1.0)
     a0_scale: tuple[float, float] = (1.0, 1.0)
+    ke_scale: tuple[float, float] = (1.0, 1.0)
     kinematics: Literal["linearised", "exact"] = "linearised"
     servo_mass: float = 5.2   # kg, reflected mass per pad (multibody unit at mid-stroke)
     allow_outside_band: bool = False
@@ -32,6 +34,8 @@ class LinearPlantConfig:
     def __post_init__(self):
         if not self.servo_mass > 0:
             raise ConfigError(f"linear.servo_mass must be positive, got {self.servo_mass}")
+        if not all(scale > 0 for scale in self.ke_scale):
+            raise ConfigError(f"linear.ke_scale must be positive, got {self.ke_scale}")
         if self.allow_outside_band:
             return
         for side in range(2):

@@ -21,6 +21,7 @@ from ..station_config import SIMULATED_KINDS
 from .analysis import cmd_analyse
 from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
+from .robust import add_montecarlo_parser
 from .simulation import MODES, cmd_compare, cmd_scenarios, cmd_simulate
 
 
@@ -46,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip modes the thesis did not report for a scenario (Tables 5.11-5.12)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_compare)
+
+    add_montecarlo_parser(sub, MODES, SIMULATED_KINDS)
 
     p = sub.add_parser("simulate", help="run one scenario with one mode and draw it")
     p.add_argument("scenario", help="scenario name or YAML file")

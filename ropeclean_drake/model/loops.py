@@ -327,3 +327,37 @@ def closed_loop_poles(gains: "ImpedanceGains", plant=None) -> np.ndarray:
     L = open_loop(gains, plant)
     num, den = L.num[0][0], L.den[0][0]
     return np.roots(np.polyadd(den, num))
+
+
+def plant_in_band(a0_scale: float = 1.0, b1_scale: float = 1.0, ke_scale: float = 1.0) -> control.TransferFunction:
+    """Pn of Eq. (4.23) moved inside its band: a0 and b1 scaled (+-2 %, +-100 %), and b0 scaled by
+    ``ke_scale`` (b0 = ke a0: the contact stiffness of a wall or brush the identification did not
+    see). The linear station's plant for the same scales (``drive.side_plants``)."""
+    return control.tf([thesis.PN_B1 * 1000 * b1_scale, thesis.PN_B0 * 1000 * ke_scale],
+                      [1.0, thesis.PN_A1, thesis.PN_A0 * a0_scale])
+
+
+def loop_polynomial(gains: "ImpedanceGains", plant=None, fc: float | None = None,
+                    kind: str = "butterworth") -> np.ndarray:
+    """Characteristic polynomial of the FTIC loop closed around the plant P = Np/Dp (Pn unless
+    given), with a DOB of cut-off ``fc`` designed on Pn = Nn/Dn when ``fc`` is given (delay-free).
+
+    Without the DOB: Dc Dp + Nc Np (C' = Nc/Dc). With it the loop from u to F is
+    P / (1 - Q + Q P Pn^-1) (``closed_loop_from_reference``), so with Q = Nq/Dq:
+    Dc [(Dq - Nq) Dp Nn + Nq Np Dn] + Nc Np Dq Nn, with no cancellation (Pn's zero is stable)."""
+    P = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
+    Cp = -impedance_controller(gains)
+    Nc, Dc = Cp.num[0][0], Cp.den[0][0]
+    Np, Dp = P.num[0][0], P.den[0][0]
+    if fc is None:
+        return np.polyadd(np.polymul(Dc, Dp), np.polymul(Nc, Np))
+    Pn, Q = nominal_plant(), q_filter(fc, kind)
+    Nn, Dn = Pn.num[0][0], Pn.den[0][0]
+    Nq, Dq = Q.num[0][0], Q.den[0][0]
+    inner = np.polyadd(np.polymul(np.polymul(np.polysub(Dq, Nq), Dp), Nn), np.polymul(np.polymul(Nq, Np), Dn))
+    return np.polyadd(np.polymul(Dc, inner), np.polymul(np.polymul(Nc, Np), np.polymul(Dq, Nn)))
+
+
+def loop_stable(gains: "ImpedanceGains", plant=None, fc: float | None = None, kind: str = "butterworth") -> bool:
+    """Routh-Hurwitz verdict on ``loop_polynomial``: the loop with that plant (and DOB) is stable."""
+    return bool(routh_hurwitz(loop_polynomial(gains, plant, fc, kind))["stable"])

@@ -158,7 +158,8 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
 
     scenario = load_scenario(scenario)
     station_config = load_dataclass(StationConfig, {"kind": plant, **(station_overrides or {})}, "station")
-    station_config.brush = BrushConfig(preset=scenario.brush)
+    if "brush" not in (station_overrides or {}):   # the scenario's brush unless one is given
+        station_config.brush = BrushConfig(preset=scenario.brush)
     station_config.initial_force = scenario.force_reference
     station_config.noise_horizon = scenario.duration + 1.0
     controller_config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,

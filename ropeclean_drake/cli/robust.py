@@ -1,0 +1,74 @@
+"""``ropeclean montecarlo``: the closed loop over what varies on a facade, on Dask (issue 14)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+
+def add_montecarlo_parser(sub, modes, plants):
+    p = sub.add_parser("montecarlo", help="Monte-Carlo of a scenario over the plant band, contact, brush, noise, "
+                       "stroke (and wall) on Dask",
+                       description="Draws --samples parameter sets from --distributions (reproducibly from --seed: "
+                                   "the results never depend on --workers or scheduling), runs the closed loop "
+                                   "under the safety supervisor for each draw in each --mode, and writes "
+                                   "DIR/montecarlo.csv (one row per draw and mode: every drawn parameter, std, "
+                                   "max_min, whether the loop with that plant is stable, whether the supervisor "
+                                   "took over) and DIR/montecarlo.png (STD per mode, the thesis's value marked). "
+                                   "Prints p50/p95/worst STD per mode. Runs on a LocalCluster of --workers "
+                                   "processes, or on an existing cluster with --scheduler.")
+    p.add_argument("--scenario", required=True, help="scenario name (see `ropeclean scenarios`) or YAML file")
+    p.add_argument("--mode", nargs="+", choices=modes, default=list(modes), dest="modes",
+                   help="controller mode(s) (default: all three)")
+    p.add_argument("--samples", type=int, default=100, help="draws per mode (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    p.add_argument("--distributions", default="default",
+                   help="packaged set (default, climbing) or a YAML file; keys it leaves out are default's")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler (e.g. tcp://host:8786) "
+                   "instead of a LocalCluster; its workers need this package installed")
+    p.add_argument("--plant", choices=plants, default="linear", help="station (default linear)")
+    p.add_argument("--gains", help="controller gains: a preset or a gains/controller YAML (default: the scenario's)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_montecarlo)
+
+
+def cmd_montecarlo(args) -> int:
+    from .. import report
+    from ..config import ConfigError
+    from ..montecarlo import load_distributions, run_montecarlo, summarise, write_csv
+    from ..scenarios import load_scenario
+
+    if args.samples < 1:
+        raise ConfigError(f"--samples must be >= 1, got {args.samples}")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    distributions = load_distributions(args.distributions)
+    scenario = load_scenario(args.scenario)
+    overrides = {"gains": args.gains} if args.gains else None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    rows = run_montecarlo(args.scenario, args.modes, args.samples, args.seed, distributions, args.plant,
+                          workers=args.workers, scheduler=args.scheduler, controller_overrides=overrides,
+                          progress=not args.quiet)
+    elapsed = time.perf_counter() - start
+    write_csv(rows, out / "montecarlo.csv")
+    summary = summarise(rows)
+    report.plot_montecarlo(rows, scenario, out / "montecarlo.png")
+    print(f"{scenario.name} on the {args.plant} station, {args.samples} draws per mode (seed {args.seed}, "
+          f"distributions {args.distributions}):")
+    print(f"{'mode':14s} {'p50 STD':>9s} {'p95 STD':>9s} {'worst':>9s} {'thesis':>8s}  unstable  took over  failed")
+    for mode, s in summary.items():
+        thesis = scenario.thesis.get(mode, {}).get("std")
+        print(f"{mode:14s} {s['p50']:9.3f} {s['p95']:9.3f} {s['worst']:9.3f} "
+              f"{(f'{thesis:8.2f}' if thesis is not None else '       -')}  {s['unstable']:8d}  {s['took_over']:9d}  "
+              f"{s['failed']:6d}")
+    per_draw = sum(r["wall_time"] for r in rows) / len(rows)
+    print(f"{len(rows)} runs in {elapsed:.1f} s ({per_draw:.2f} s of a worker per run); "
+          f"{out / 'montecarlo.csv'}, {out / 'montecarlo.png'}")
+    failed = [r for r in rows if r["error"]]
+    if failed:
+        print(f"{len(failed)} run(s) failed, e.g. draw {failed[0]['index']} ({failed[0]['mode']}): {failed[0]['error']}")
+    return 0

@@ -1,0 +1,8 @@
+"""Monte-Carlo over what varies on a facade (issue 14): ``distributions`` (what is drawn, by seed)
+and ``run`` (the closed loop per draw, on Dask)."""
+
+from .distributions import Distributions, draw, load_distributions
+from .run import dask_client, run_draw, run_montecarlo, summarise, write_csv
+
+__all__ = ["Distributions", "draw", "load_distributions", "dask_client", "run_draw", "run_montecarlo",
+           "summarise", "write_csv"]

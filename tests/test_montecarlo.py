@@ -1,0 +1,125 @@
+"""Monte-Carlo over the plant band, contact, brush, noise, stroke and wall (issue 14)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ropeclean_drake.config import ConfigError
+from ropeclean_drake.model import loops
+from ropeclean_drake.model.gains import ImpedanceGains
+from ropeclean_drake.montecarlo import draw, load_distributions, run_montecarlo, summarise, write_csv
+from ropeclean_drake.montecarlo.run import run_arguments, wall_from_draw
+from ropeclean_drake.scenarios import load_scenario
+
+SHORT = """
+name: mc_short
+duration: 3.0
+window: [1.0, 3.0]
+wall:
+  - {kind: sine, amplitude: 0.02, frequency: 0.4, start: 1.0}
+thesis:
+  ftic+dob: {max_min: 6.80, std: 3.66}
+"""
+
+
+def test_a_draw_depends_only_on_seed_and_index_and_stays_in_its_ranges():
+    d = load_distributions("climbing")
+    forward = [draw(d, 7, i) for i in range(200)]
+    assert draw(d, 7, 150) == forward[150]            # alone, out of order: the same draw
+    assert draw(d, 8, 150) != forward[150]
+    for p in forward:
+        contact = d.contact[p["material"]][p["brush"]]
+        assert contact.ke_scale[0] <= p["ke_scale"] <= contact.ke_scale[1]
+        assert contact.be_scale[0] <= p["be_scale"] <= contact.be_scale[1]
+        assert 0.98 <= p["a0_scale_left"] <= 1.02 and 0.98 <= p["a0_scale_right"] <= 1.02
+        assert 0.26 <= p["stroke_x1"] <= 0.29 and 100 <= p["brush_rpm"] <= 300
+        assert 10 <= p["wall_peak_to_peak_mm"] <= 100
+        assert all(0 < p[f"wall_f{k}_hz"] <= 2.0 for k in range(1, 6))
+    assert {p["material"] for p in forward} == {"glass", "stone"}
+    assert {p["brush"] for p in forward} == {"general", "spiral", "v"}
+    # a scenario that names its brush keeps it, and the rest of the draw is unchanged
+    fixed = draw(d, 7, 3, brush="spiral")
+    assert fixed["brush"] == "spiral" and fixed["a0_scale_left"] == forward[3]["a0_scale_left"]
+
+
+def test_the_drawn_wall_has_the_drawn_peak_to_peak():
+    params = draw(load_distributions("climbing"), 1, 4)
+    comps = wall_from_draw(params, 21.0)
+    t = np.arange(1.0, 21.0, 1e-3)
+    total = sum(c.evaluate(t) for c in comps)
+    assert np.ptp(total) * 1e3 == pytest.approx(params["wall_peak_to_peak_mm"], rel=1e-9)
+
+
+@pytest.mark.parametrize("bad, where", [
+    ({"a0_scale": [0.9, 1.1]}, "a0_scale"),                        # wider than the band of (4.23)
+    ({"wall": {"peak_to_peak_mm": [10, 150]}}, "peak_to_peak_mm"),   # beyond the 100 mm adjusting range
+    ({"contact": {"glass": {"general": {"ke_scale": [2, 1]}}}}, "contact.glass.general.ke_scale"),
+    ({"contact": {"glass": {"general": {"be_scale": [0.5, 3]}}}}, "be_scale"),   # b1 beyond +-100 %
+    ({"contact": {}}, "contact"),
+    ({"stroke_x1": [0.1, 0.3]}, "stroke_x1"),
+    ({"sigma": 1}, "unknown key"),
+    ("a0_scale: [1\n", "malformed YAML"),
+    ("no_such_set", "unknown distributions"),
+])
+def test_bad_distributions_are_refused_with_the_key_named(bad, where):
+    with pytest.raises(ConfigError, match=where):
+        load_distributions(bad)
+
+
+def test_the_dob_loop_polynomial_with_the_nominal_plant_factors_into_the_ftic_loop_q_and_pn():
+    """With P = Pn the DOB leaves the loop's poles alone and adds Q's poles and Pn's zero:
+    Dc[(Dq - Nq) Dn Nn + Nq Nn Dn] + Nc Nn Dq Nn = Dq Nn (Dc Dn + Nc Nn)."""
+    gains = ImpedanceGains.load("thesis-sim")
+    fc = 1.0
+    roots = np.sort_complex(np.roots(loops.loop_polynomial(gains, None, fc)))
+    Q, Pn = loops.q_filter(fc), loops.nominal_plant()
+    expected = np.concatenate([np.roots(loops.loop_polynomial(gains)), np.roots(Q.den[0][0]),
+                               np.roots(Pn.num[0][0])])
+    assert np.allclose(roots, np.sort_complex(expected), rtol=1e-6, atol=1e-6)
+    assert loops.loop_stable(gains, None, fc) and loops.loop_stable(gains)
+
+
+def test_the_band_plant_is_the_linear_station_plant():
+    """plant_in_band and the linear station's side plants agree, scale for scale."""
+    from ropeclean_drake.drive import side_plants
+    from ropeclean_drake.station import StationConfig
+    params = draw(load_distributions(), 2, 0)
+    _, station = run_arguments(load_scenario("sim_sine_0.4hz_30mm"), params, "linear")
+    from ropeclean_drake.config import load_dataclass
+    config = load_dataclass(StationConfig, {"kind": "linear", "linear": station["linear"]})
+    for side, (a1, a0, ke, be) in zip(("left", "right"), side_plants(config)):
+        P = loops.plant_in_band(params[f"a0_scale_{side}"], params["be_scale"], params["ke_scale"])
+        num, den = P.num[0][0], P.den[0][0]
+        assert np.allclose(den, [1.0, a1, a0]) and np.allclose(num, [be * a0, ke * a0])
+
+
+def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path):
+    scenario = tmp_path / "mc_short.yaml"
+    scenario.write_text(SHORT)
+    files = {}
+    for workers in (1, 2):
+        rows = run_montecarlo(str(scenario), ["ftic+dob"], 3, seed=5, plant="linear", workers=workers,
+                              progress=False)
+        assert [r["index"] for r in rows] == [0, 1, 2] and not any(r["error"] for r in rows)
+        files[workers] = tmp_path / f"w{workers}.csv"
+        write_csv(rows, files[workers])
+    assert files[1].read_bytes() == files[2].read_bytes()
+    # the draws differ, so do the results; every loop of the default band is stable
+    std = [r["std"] for r in rows]
+    assert len(set(std)) == 3 and all(0 < s < 20 for s in std)
+    assert all(r["stable"] is True for r in rows)
+    s = summarise(rows)["ftic+dob"]
+    assert s["n"] == 3 and s["p50"] <= s["p95"] <= s["worst"] == max(std) and s["failed"] == 0
+    assert math.isfinite(s["p95"])
+
+
+def test_the_cli_refuses_bad_samples_and_distributions(tmp_path, capsys):
+    from ropeclean_drake.cli import main
+    assert main(["montecarlo", "--scenario", "sim_sine_0.4hz_30mm", "--samples", "0", "--out", str(tmp_path)]) == 2
+    assert "--samples must be >= 1" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a0_scale: [0.5, 1.5]\n")
+    assert main(["montecarlo", "--scenario", "sim_sine_0.4hz_30mm", "--distributions", str(bad),
+                 "--out", str(tmp_path)]) == 2
+    assert "a0_scale" in capsys.readouterr().err
