@@ -10,9 +10,11 @@ import numpy as np
 from .control.builder import MODES
 
 
-def comparison_rows(results, scenarios):
-    """One row per (scenario, mode): ours and the thesis's max-min and STD."""
+def comparison_rows(results, scenarios, robust=None):
+    """One row per (scenario, mode): ours and the thesis's max-min and STD; with ``robust``
+    ({(scenario, mode): Result} of another design) also that design's, as ``robust_*``."""
     rows = []
+    robust = robust or {}
     for (name, mode), r in sorted(results.items(), key=lambda kv: (kv[0][0], MODES.index(kv[0][1]))):
         thesis = scenarios[name].thesis.get(mode, {})
         rows.append({"scenario": name, "source": scenarios[name].source, "mode": mode, "plant": r.plant,
@@ -25,6 +27,10 @@ def comparison_rows(results, scenarios):
                      "smc_inside_layer": r.metrics.get("smc_inside_layer", float("nan")),
                      "smc_premise_held": r.metrics.get("smc_premise_held", float("nan")),
                      "wall_time": r.wall_time})
+        if robust:
+            other = robust.get((name, mode))
+            rows[-1]["robust_max_min"] = other.metrics["max_min"] if other else float("nan")
+            rows[-1]["robust_std"] = other.metrics["std"] if other else float("nan")
     return rows
 
 
@@ -33,8 +39,9 @@ def reduction(base, value):
 
 
 def format_table(rows) -> str:
+    with_robust = bool(rows) and "robust_std" in rows[0]
     lines = [f"{'scenario':28s} {'mode':13s} {'max-min ours':>12s} {'thesis':>8s} {'STD ours':>9s} {'thesis':>8s}"
-             f" {'STD cut ours':>12s} {'thesis':>7s}"]
+             f" {'STD cut ours':>12s} {'thesis':>7s}" + (f" {'STD robust':>10s} {'max-min':>8s}" if with_robust else "")]
     base = {}
     for row in rows:
         if row["mode"] == "ftic":
@@ -43,8 +50,11 @@ def format_table(rows) -> str:
         ours_cut = reduction(b["std"], row["std"]) if b and row["mode"] != "ftic" else float("nan")
         thesis_cut = reduction(b["thesis_std"], row["thesis_std"]) if b and row["mode"] != "ftic" else float("nan")
         cut = "" if row["mode"] == "ftic" else f"{ours_cut:11.0f}% {thesis_cut:6.0f}%"
+        extra = ""
+        if with_robust and row["mode"] != "ftic":
+            extra = " " * max(0, 21 - len(cut)) + f" {row['robust_std']:10.2f} {row['robust_max_min']:8.2f}"
         lines.append(f"{row['scenario']:28s} {row['mode']:13s} {row['max_min']:12.2f} {row['thesis_max_min']:8.2f} "
-                     f"{row['std']:9.2f} {row['thesis_std']:8.2f} {cut}")
+                     f"{row['std']:9.2f} {row['thesis_std']:8.2f} {cut}{extra}")
     return "\n".join(lines).replace("nan", "  -")
 
 

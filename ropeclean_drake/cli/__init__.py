@@ -21,7 +21,7 @@ from ..station_config import SIMULATED_KINDS
 from .analysis import cmd_analyse
 from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
-from .robust import add_montecarlo_parser
+from .robust import add_montecarlo_parser, add_tune_parser
 from .simulation import MODES, cmd_compare, cmd_scenarios, cmd_simulate
 
 
@@ -45,10 +45,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument("--thesis-modes-only", action="store_true",
                    help="skip modes the thesis did not report for a scenario (Tables 5.11-5.12)")
+    p.add_argument("--robust", nargs="?", const="robust", default=None, metavar="DESIGN",
+                   help="also run the DOB modes with a controller design (default: the packaged robust design of "
+                        "`ropeclean tune`, control/presets/robust.yaml): columns 'STD robust' and 'max-min'")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_compare)
 
     add_montecarlo_parser(sub, MODES, SIMULATED_KINDS)
+    add_tune_parser(sub, SIMULATED_KINDS)
 
     p = sub.add_parser("simulate", help="run one scenario with one mode and draw it")
     p.add_argument("scenario", help="scenario name or YAML file")
@@ -75,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "stability of the DOB against the Q-filter cut-off, and a Drake "
                                    "linearisation cross-check; writes root_locus.png, bode.png and "
                                    "robust_stability.png.")
-    p.add_argument("--gains", default="thesis-sim", help="preset (thesis-sim, thesis-tuned, thesis-initial) or "
+    p.add_argument("--gains", default="thesis-sim", help="preset (thesis-sim, thesis-tuned, thesis-initial), a "
+                   "controller design (robust, or a controller YAML with gains and dob: its Q is certified), or a "
                    "YAML file giving all of M, B, k0, kp, kd, ki, eta (SI) or M, B, K, ... with 'units: thesis'")
     p.add_argument("--ke", type=float, default=CONTACT_STIFFNESS,
                    help=f"contact stiffness, N/m (default {CONTACT_STIFFNESS:g} = 2.29 N/mm, Eq. 4.23)")

@@ -39,6 +39,23 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth") -> li
     return lines
 
 
+def print_certificates(gains, dob) -> bool:
+    """The robust-design certificates over the band (``analysis.robust_design``) at the design's Q."""
+    from ..analysis.robust_design import Requirements, certificates
+    req = Requirements()
+    c = certificates(gains, dob.cutoff_hz, dob.kind, req=req)
+    print(f"\nCertificates over the band (issue 14), DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
+          f"b1 x {req.b1_scale}, ke x {req.ke_scale}")
+    print(f"  Lambda(s) Hurwitz over the ke range: {'yes' if c['lambda_hurwitz'] else 'NO'}")
+    print(f"  loop stable with every plant of the band: {c['band_plants'] - c['band_unstable']} of {c['band_plants']}")
+    print(f"  min gain margin {c['min_gain_margin_db']:.1f} dB (>= {req.gain_margin_db:g}), min phase margin "
+          f"{c['min_phase_margin_deg']:.1f} deg (>= {req.phase_margin_deg:g}), through the DOB")
+    print(f"  ||W2 T'||_inf away from DC {c['wt_inf']:.3f} (< {req.wt_max:g}); nut speed on the 30 mm sines "
+          f"{c['nut_speed']:.3f} m/s (<= {req.max_nut_speed:g})")
+    print(f"  certified: {'yes' if c['ok'] else 'no'}")
+    return c["ok"]
+
+
 def cmd_analyse(args) -> int:
     import numpy as np
 
@@ -46,7 +63,12 @@ def cmd_analyse(args) -> int:
     from ..analysis import crosscheck, loops, rootlocus
     from ..control import PRESETS, ImpedanceGains
 
-    gains = ImpedanceGains.load(args.gains)
+    from ..config import load_dataclass
+    from ..control import ControllerConfig
+    from ..control.presets import controller_overrides
+    design = load_dataclass(ControllerConfig, {**controller_overrides(args.gains), "allow_unstable_gains": True},
+                            "controller")
+    gains = ImpedanceGains.load(design.gains)
     tuned = PRESETS["thesis-tuned"]
     ke = args.ke
     out = Path(args.out)
@@ -93,6 +115,7 @@ def cmd_analyse(args) -> int:
                               / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
               for fc in (None, args.cutoff[0]))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
+    print_certificates(gains, design.dob)
     for line in verdict_lines(gains, ke, args.cutoff):
         print(line)
     report.plot_root_loci(gains, ke, out / "root_locus.png")

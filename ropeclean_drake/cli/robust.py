@@ -28,7 +28,8 @@ def add_montecarlo_parser(sub, modes, plants):
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler (e.g. tcp://host:8786) "
                    "instead of a LocalCluster; its workers need this package installed")
     p.add_argument("--plant", choices=plants, default="linear", help="station (default linear)")
-    p.add_argument("--gains", help="controller gains: a preset or a gains/controller YAML (default: the scenario's)")
+    p.add_argument("--gains", help="a gain preset (thesis-tuned, ...), a controller design (robust) or a gains or "
+                   "controller YAML (default: the scenario's gains)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_montecarlo)
@@ -46,7 +47,8 @@ def cmd_montecarlo(args) -> int:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     distributions = load_distributions(args.distributions)
     scenario = load_scenario(args.scenario)
-    overrides = {"gains": args.gains} if args.gains else None
+    from ..control.presets import controller_overrides
+    overrides = controller_overrides(args.gains) if args.gains else None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -71,4 +73,49 @@ def cmd_montecarlo(args) -> int:
     failed = [r for r in rows if r["error"]]
     if failed:
         print(f"{len(failed)} run(s) failed, e.g. draw {failed[0]['index']} ({failed[0]['mode']}): {failed[0]['error']}")
+    return 0
+
+
+def add_tune_parser(sub, plants):
+    p = sub.add_parser("tune", help="robust tuning: the certified design with the lowest p95 STD over the band",
+                       description="Chooses M, B, K, kp, kd, ki, eta, the Q filter's kind and cut-off and the SMC's "
+                                   "lambda, switching gain and boundary layer (Optuna TPE, seeded) to minimise the "
+                                   "95th-percentile STD over the thesis's sinusoidal scenarios and a Monte-Carlo "
+                                   "draw, relative to the thesis-tuned gains, among designs that pass, before any "
+                                   "simulation: Lambda(s) Hurwitz over the contact range, every plant of the band "
+                                   "stable with gain margin >= 6 dB and phase margin >= 45 deg, ||W2 T'||_inf < 1, "
+                                   "the nut speed within its limit. Runs on the Dask client of `montecarlo`. "
+                                   "Writes a controller YAML that --gains of simulate, montecarlo and analyse "
+                                   "accept.")
+    p.add_argument("--budget", type=int, default=60, help="candidates to evaluate (default 60)")
+    p.add_argument("--draws", type=int, default=4, help="Monte-Carlo draws per scenario and mode (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampler and the draws (default 0)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
+    p.add_argument("--plant", choices=plants, default="linear", help="station (default linear)")
+    p.add_argument("--out", required=True, metavar="FILE", help="controller YAML to write")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_tune)
+
+
+def cmd_tune(args) -> int:
+    from ..config import ConfigError
+    from ..montecarlo.tune import BASELINE, tune, write_design
+
+    if args.budget < 1 or args.draws < 1:
+        raise ConfigError(f"--budget and --draws must be >= 1, got {args.budget} and {args.draws}")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    start = time.perf_counter()
+    result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
+                  plant=args.plant, progress=not args.quiet)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    write_design(result, args.out)
+    feasible = sum(t["feasible"] for t in result["trials"])
+    print(f"{len(result['trials'])} candidates ({feasible} certified) in {time.perf_counter() - start:.0f} s; "
+          f"best objective {result['objective']:.3f} (the worst case's p95 STD relative to {BASELINE}'s; "
+          "< 0.7: 30 % lower in every case)")
+    for key, value in sorted(result["p95"].items()):
+        print(f"  {key[0]:28s} {key[1]:14s} p95 STD {value:7.3f} N   {BASELINE} {result['baseline_p95'][key]:7.3f} N")
+    print(f"design: {args.out}")
     return 0

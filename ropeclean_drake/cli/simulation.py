@@ -11,11 +11,12 @@ from ..control.builder import MODES
 
 
 def _run_one(args):
+    from ..control.presets import controller_overrides
     from ..scenarios import run_scenario
-    name, mode, plant = args
-    result = run_scenario(name, mode, plant)
+    name, mode, plant, design = args
+    result = run_scenario(name, mode, plant, controller_overrides=controller_overrides(design) if design else None)
     result.extras = {}   # keep what crosses the process boundary small
-    return (name, mode), result
+    return (name, mode, design), result
 
 
 def cmd_compare(args) -> int:
@@ -26,13 +27,15 @@ def cmd_compare(args) -> int:
 
     names = args.scenarios or [n for n in list_scenarios() if load_scenario(n).thesis]
     scenarios = {n: load_scenario(n) for n in names}
-    jobs = [(n, m, args.plant) for n in names for m in args.modes
+    jobs = [(n, m, args.plant, None) for n in names for m in args.modes
             if m in scenarios[n].thesis or not args.thesis_modes_only]
+    if args.robust:   # the robust design beside the thesis's gains, in the DOB modes
+        jobs += [(n, m, args.plant, args.robust) for n, m, _, _ in jobs if m != "ftic"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    results = {}
-    remaining = {name: sum(1 for job in jobs if job[0] == name) for name in names}
+    results, robust = {}, {}
+    remaining = {name: sum(1 for job in jobs if job[0] == name and job[3] is None) for name in names}
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         # longest runs first, so that no process idles at the end; each scenario's figure is drawn
         # as soon as its last mode is in, while the other runs go on
@@ -40,14 +43,17 @@ def cmd_compare(args) -> int:
         figures = []
         for future in tqdm(as_completed(futures), total=len(futures), desc=f"{args.plant} runs",
                            file=sys.stderr, disable=args.quiet):
-            (name, mode), result = future.result()
+            (name, mode, design), result = future.result()
+            if design:
+                robust[(name, mode)] = result
+                continue
             results[(name, mode)] = result
             remaining[name] -= 1
             if not remaining[name]:
                 figures.append(pool.submit(report.plot_scenario, {m: results[(name, m)] for m in MODES
                                                                   if (name, m) in results},
                                            scenarios[name], out / f"{name}.png"))
-        rows = report.comparison_rows(results, scenarios)
+        rows = report.comparison_rows(results, scenarios, robust)
         report.plot_comparison(rows, out / "comparison.png")
         for figure in figures:
             figure.result()

@@ -5,19 +5,19 @@
 a0_scale: [0.98, 1.02]
 # Contact per wall material and brush: ke and be as scales of the identified 2.29 N/mm and
 # 0.062 N s/mm (general brush on glass at 30 N, Sec. 4.2.1.1), log-uniform. be is b1 / a0, so its
-# range is b1's band (+-100 %; the lower end kept above zero). The thesis identified one brush on
+# range is b1's band (+-100 %; log-uniform needs a lower end above zero: 0.1). The thesis identified one brush on
 # one wall: the other ranges are assumptions. The spiral brush's bristles are sparser (its
 # eccentricity response is 0.64/1.13 of the general one's, Table 5.10), so it may be softer;
 # stone's rough face engages the bristle tips earlier, so it may be stiffer.
 contact:
   glass:
-    general: {ke_scale: [0.8, 1.25], be_scale: [0.5, 2.0]}
-    spiral:  {ke_scale: [0.5, 1.1],  be_scale: [0.5, 2.0]}
-    v:       {ke_scale: [0.7, 1.2],  be_scale: [0.5, 2.0]}
+    general: {ke_scale: [0.8, 1.25], be_scale: [0.1, 2.0]}
+    spiral:  {ke_scale: [0.5, 1.1],  be_scale: [0.1, 2.0]}
+    v:       {ke_scale: [0.7, 1.2],  be_scale: [0.1, 2.0]}
   stone:
-    general: {ke_scale: [1.0, 1.6],  be_scale: [0.5, 2.0]}
-    spiral:  {ke_scale: [0.7, 1.4],  be_scale: [0.5, 2.0]}
-    v:       {ke_scale: [0.9, 1.5],  be_scale: [0.5, 2.0]}
+    general: {ke_scale: [1.0, 1.6],  be_scale: [0.1, 2.0]}
+    spiral:  {ke_scale: [0.7, 1.4],  be_scale: [0.1, 2.0]}
+    v:       {ke_scale: [0.9, 1.5],  be_scale: [0.1, 2.0]}
 # Brushed scenarios only: eccentricity as a scale of the brush's amplitude (uniform), its phase per
 # side (uniform over a turn, always drawn) and its speed (the thesis's 100-300 rpm, uniform).
 brush_amplitude_scale: [0.5, 1.5]

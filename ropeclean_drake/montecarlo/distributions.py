@@ -47,7 +47,7 @@ class ContactRange:
     0.062 N s/mm (log-uniform within [low, high])."""
 
     ke_scale: tuple[float, float] = (0.8, 1.25)
-    be_scale: tuple[float, float] = (0.5, 2.0)
+    be_scale: tuple[float, float] = (0.1, 2.0)
 
     def check(self, name: str):
         """Positive ranges, be within b1's band of (4.23) (checked by ``Distributions``, which knows the name)."""

@@ -77,8 +77,10 @@ def loop_is_stable(params: dict, mode: str, controller_config) -> bool:
                            fc, controller_config.dob.kind) for side in ("left", "right"))
 
 
-def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overrides=None) -> dict:
-    """One task: the closed loop with the drawn parameters, under the supervisor; one row."""
+def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overrides=None,
+             supervised: bool = True) -> dict:
+    """One task: the closed loop with the drawn parameters, under the supervisor unless not
+    ``supervised`` (the tuner's runs: half the cost, ``took_over`` left empty); one row."""
     import time
 
     from ..config import load_dataclass
@@ -96,10 +98,11 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
         drawn, station = run_arguments(scenario, params, plant)
         result = run_scenario(drawn, mode, plant, controller_overrides={**(controller_overrides or {}),
                                                                         "allow_unstable_gains": True},
-                              station_overrides=station, supervised=True)
-        _, safety = result.extras["safety_mode"]
-        row.update(std=result.metrics["std"], max_min=result.metrics["max_min"],
-                   took_over=bool(np.any(safety[:, 0] > 0)))
+                              station_overrides=station, supervised=supervised)
+        row.update(std=result.metrics["std"], max_min=result.metrics["max_min"])
+        if supervised:
+            _, safety = result.extras["safety_mode"]
+            row["took_over"] = bool(np.any(safety[:, 0] > 0))
     except Exception as err:   # keep the row: a draw that breaks the run is a finding, not a crash
         row["error"] = f"{type(err).__name__}: {err}".replace("\n", " ")[:300]
         if os.environ.get("ROPECLEAN_DEBUG"):
@@ -108,15 +111,22 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
     return row
 
 
+# pydrake 1.51 never frees a diagram built from Python: a closed-loop run leaks about 9 MB (its
+# trajectory sources' samples, measured), so a worker of a LocalCluster we own is restarted every
+# RECYCLE_RUNS runs (results depend only on the seed, never on which worker ran them).
+RECYCLE_RUNS = 150
+
+
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A ``dask.distributed.Client``: on ``scheduler`` (an address such as tcp://host:8786) when
     given, else on a ``LocalCluster`` of ``workers`` single-threaded processes (default: one per
-    core), closed on exit."""
+    core), closed on exit. ``client.ropeclean_owned`` tells ``gather`` it may restart the workers."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         with Client(scheduler) as client:
+            client.ropeclean_owned = False
             yield client
         return
     workers = workers or os.cpu_count() or 1
@@ -124,7 +134,36 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
         raise ConfigError(f"montecarlo: workers must be >= 1, got {workers}")
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
                       silence_logs=40) as cluster, Client(cluster) as client:
+        client.ropeclean_owned = True
         yield client
+
+
+def gather(client, calls, progress: bool = False, desc: str = "runs") -> list:
+    """Results of ``calls`` [(function, *args)] run on ``client``, in the order given. On a cluster
+    this package started, in chunks of RECYCLE_RUNS per worker with the workers restarted between
+    chunks (the pydrake leak above); on someone else's cluster, all at once."""
+    from distributed import as_completed
+    from tqdm import tqdm
+
+    calls = list(calls)
+    owned = getattr(client, "ropeclean_owned", False)
+    workers = max(len(client.scheduler_info().get("workers", {})), 1)
+    limit = RECYCLE_RUNS * workers if owned else max(len(calls), 1)
+    results = [None] * len(calls)
+    with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress) as bar:
+        for start in range(0, len(calls), limit):
+            part = calls[start:start + limit]
+            since = getattr(client, "ropeclean_runs", 0)
+            if owned and since and since + len(part) > limit:   # across calls too (the tuner's batches)
+                client.restart()
+                since = 0
+            client.ropeclean_runs = since + len(part)
+            futures = {client.submit(fn, *args, pure=False): start + k for k, (fn, *args) in enumerate(part)}
+            for future in as_completed(futures):
+                results[futures[future]] = future.result()
+                future.release()
+                bar.update(1)
+    return results
 
 
 def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="default", plant: str = "linear",
@@ -148,15 +187,8 @@ def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="
         with dask_client(workers, scheduler) as own:
             return run_montecarlo(ref, modes, samples, seed, dist, plant, own, controller_overrides=controller_overrides,
                                   progress=progress)
-    from distributed import as_completed
-    from tqdm import tqdm
-    futures = [client.submit(run_draw, ref, mode, plant, params, controller_overrides, pure=False)
-               for mode, params in tasks]
-    rows = []
-    for future in tqdm(as_completed(futures), total=len(futures), desc=f"montecarlo {plant}", file=sys.stderr,
-                       disable=not progress):
-        rows.append(future.result())
-        future.release()
+    rows = gather(client, [(run_draw, ref, mode, plant, params, controller_overrides) for mode, params in tasks],
+                  progress, f"montecarlo {plant}")
     order = {mode: k for k, mode in enumerate(modes)}
     return sorted(rows, key=lambda r: (order[r["mode"]], r["index"]))
 

@@ -1,0 +1,102 @@
+"""Certificates of a controller design over the plant band (issue 14), checked analytically before
+any simulation: what ``ropeclean tune`` requires of every candidate and ``ropeclean analyse
+--gains`` prints.
+
+- Lambda(s) of (4.14) Hurwitz at every contact stiffness of the range (7 points, log-spaced);
+- the loop with every plant of the band (a0, b1 and ke at their ends and middle: 27 plants,
+  ``model.loops.plant_in_band``) stable with the DOB designed on Pn (``loop_polynomial``), with gain
+  margin >= 6 dB and phase margin >= 45 deg, read on L = P_eff C' where P_eff = P / (1 - Q + Q P/Pn)
+  is the plant the FTIC sees through the DOB (P_eff = Pn when P = Pn);
+- ||W2 T'||_inf < 1 away from DC, Eq. (4.46) (``robust_stability``);
+- the nut speed the loop asks for on the tuning scenarios' walls within the drives' limit: for a
+  wall sine A sin(w t) the correction is T'(jw) (Pd/Pn)(jw) A, where Pd is the wall-to-force
+  transfer of the yielding servo (``drive.disturbance_to_force``) and T' the whole loop's
+  complementary function (4.45); the nut speed is w |...| A times the largest row sum of dq/dh at
+  the initial pose.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..model import loops, thesis
+from ..model.units import CONTACT_STIFFNESS
+
+
+@dataclasses.dataclass(frozen=True)
+class Requirements:
+    """What every certified design meets; the band is (4.23)'s and the contact range the
+    Monte-Carlo's (``montecarlo/default.yaml``: 0.5-1.6 x 2.29 N/mm)."""
+
+    gain_margin_db: float = 6.0
+    phase_margin_deg: float = 45.0
+    wt_max: float = 1.0
+    max_nut_speed: float = 0.2                     # m/s, ControllerConfig's limit
+    ke_scale: tuple[float, float] = (0.5, 1.6)
+    a0_scale: tuple[float, float] = (1.0 - thesis.PN_BAND["a0"], 1.0 + thesis.PN_BAND["a0"])
+    b1_scale: tuple[float, float] = (0.1, 1.0 + thesis.PN_BAND["b1"])   # the Monte-Carlo's lower end
+
+
+def band_plants(req: Requirements) -> list:
+    """[(a0_scale, b1_scale, ke_scale, P)]: the band's ends and middle in each of a0, b1, ke."""
+    def three(lo, hi, log=True):   # the ends and the (geometric, for the log-drawn ones) middle
+        return (lo, math.sqrt(lo * hi) if log else 0.5 * (lo + hi), hi)
+    return [(a, b, k, loops.plant_in_band(a, b, k)) for a in three(*req.a0_scale, log=False)
+            for b in three(*req.b1_scale) for k in three(*req.ke_scale)]
+
+
+def _effective_plant(P, fc, kind):
+    import control
+    Q = loops.q_filter(fc, kind)
+    return control.minreal(P / (1 - Q + Q * P / loops.nominal_plant()), verbose=False)
+
+
+def nut_speed(gains, fc, kind, walls, initial_pose=(0.275, 0.0), servo_mass: float = 5.2) -> float:
+    """Peak nut speed (m/s) the loop asks for on ``walls`` [(amplitude m, frequency Hz)] (module
+    docstring), with the nominal plant."""
+    from .. import kinematics
+    from ..drive import disturbance_to_force
+    geom = kinematics.Geometry.default()
+    q0 = kinematics.inverse(geom, *initial_pose)
+    dq_dh = np.linalg.inv(kinematics.ends_jacobian_q(geom, *q0, pose=initial_pose))
+    ratio = float(np.max(np.sum(np.abs(dq_dh), axis=1)))
+    T = loops.complementary_with_dob(gains, fc, kind)
+    num, den = disturbance_to_force(servo_mass, CONTACT_STIFFNESS, thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
+    Pn = loops.nominal_plant()
+    peak = 0.0
+    for amplitude, f in walls:
+        s = 2j * math.pi * f
+        yield_ = np.polyval(num, s) / np.polyval(den, s) / complex(Pn(s))
+        peak = max(peak, 2 * math.pi * f * amplitude * abs(complex(T(s)) * yield_))
+    return peak * ratio
+
+
+def certificates(gains, fc: float, kind: str = "butterworth", walls=((0.03, 0.4), (0.03, 0.1)),
+                 req: Requirements = Requirements()) -> dict:
+    """Every certificate of the module docstring, each with its value, and ``violations`` (value
+    past its limit, > 0 where violated: the tuner's constraints) and ``ok``."""
+    ke_values = np.geomspace(*req.ke_scale, 7) * CONTACT_STIFFNESS
+    lam_ok = all(loops.check_gains(gains, ke)["stable"] for ke in ke_values)
+    unstable, gm_db, pm = 0, math.inf, math.inf
+    for _, _, _, P in band_plants(req):
+        if not loops.loop_stable(gains, P, fc, kind):
+            unstable += 1
+            continue
+        m = loops.margins(gains, _effective_plant(P, fc, kind))
+        g = m["gain_margin"]
+        gm_db = min(gm_db, 20 * math.log10(g) if g > 0 and math.isfinite(g) else (math.inf if g == math.inf else -math.inf))
+        p = m["phase_margin_deg"]
+        pm = min(pm, p if math.isfinite(p) else (math.inf if p == math.inf else -math.inf))
+    wt = loops.robust_stability([fc], gains, kind)[0]["WT_away"]
+    speed = nut_speed(gains, fc, kind, walls)
+    violations = {"lambda_unstable": 0.0 if lam_ok else 1.0, "band_unstable": float(unstable),
+                  "gain_margin": req.gain_margin_db - gm_db if unstable == 0 else 1.0,
+                  "phase_margin": req.phase_margin_deg - pm if unstable == 0 else 1.0,
+                  "wt": wt - req.wt_max, "nut_speed": speed - req.max_nut_speed}
+    violations = {k: (v if math.isfinite(v) else 1e3) for k, v in violations.items()}
+    return {"lambda_hurwitz": lam_ok, "band_plants": len(band_plants(req)), "band_unstable": unstable,
+            "min_gain_margin_db": gm_db, "min_phase_margin_deg": pm, "wt_inf": wt, "nut_speed": speed,
+            "violations": violations, "ok": all(v <= 0 for v in violations.values())}

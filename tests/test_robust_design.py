@@ -1,0 +1,116 @@
+"""Certificates over the plant band and the robust tuner (issue 14)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import yaml
+
+from ropeclean_drake.analysis.robust_design import Requirements, band_plants, certificates
+from ropeclean_drake.config import ConfigError
+from ropeclean_drake.model import loops
+from ropeclean_drake.model.gains import ImpedanceGains
+from ropeclean_drake.scenarios import load_scenario, run_scenario
+
+SHORT = """
+name: tune_short
+duration: 3.0
+window: [1.0, 3.0]
+wall:
+  - {kind: sine, amplitude: 0.02, frequency: 0.4, start: 1.0}
+"""
+
+
+def test_a_band_plant_the_certificate_calls_unstable_is_unstable_in_the_simulated_loop():
+    """thesis-tuned with the 1.3 Hz DOB: the corner a0 x 0.98, b1 x 0.1, ke x 1.6 has a pole at
+    +0.15 1/s, 1.67 Hz (delay-free analysis). On the linear station, at rest against the wall, its
+    force oscillation grows ~100-fold in 20 s; with the nominal plant it stays put."""
+    gains = ImpedanceGains.load("thesis-tuned")
+    P = loops.plant_in_band(0.98, 0.1, 1.6)
+    roots = np.roots(loops.loop_polynomial(gains, P, 1.3))
+    worst = roots[np.argmax(roots.real)]
+    assert 0.1 < worst.real < 0.2 and abs(worst.imag) / (2 * np.pi) == pytest.approx(1.67, abs=0.05)
+    assert not certificates(gains, 1.3)["ok"]
+    scenario = dataclasses.replace(load_scenario("sim_sine_0.4hz_30mm"), wall=[], duration=30.0, window=(1.0, 30.0),
+                                   gains="thesis-tuned")
+    growth = {}
+    for label, linear in (("corner", {"a0_scale": (0.98, 0.98), "b1_scale": (0.1, 0.1), "ke_scale": (1.6, 1.6)}),
+                          ("nominal", {})):
+        r = run_scenario(scenario, "ftic+dob", "linear", station_overrides={"linear": linear},
+                         controller_overrides={"allow_unstable_gains": True})
+        f, t = r.force[:, 0], r.t
+        growth[label] = np.std(f[(t > 25) & (t < 30)]) / np.std(f[(t > 5) & (t < 10)])
+    assert growth["corner"] > 20 and growth["nominal"] < 2
+
+
+def test_the_band_grid_spans_the_band_and_the_thesis_presets_fail_it():
+    req = Requirements()
+    plants = band_plants(req)
+    assert len(plants) == 27
+    assert {p[0] for p in plants} == {0.98, 1.0, 1.02} and {p[2] for p in plants} >= {0.5, 1.6}
+    for name in ("thesis-sim", "thesis-tuned"):
+        c = certificates(ImpedanceGains.load(name), 1.3)
+        assert c["lambda_hurwitz"] and c["band_unstable"] >= 1 and not c["ok"]
+        assert c["violations"]["band_unstable"] > 0
+
+
+def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_controller(tmp_path):
+    from ropeclean_drake.control import ControllerConfig
+    from ropeclean_drake.control.presets import controller_overrides
+    from ropeclean_drake.montecarlo.run import dask_client
+    from ropeclean_drake.montecarlo.tune import design_certificates, tune, write_design
+
+    scenario = tmp_path / "tune_short.yaml"
+    scenario.write_text(SHORT)
+    with dask_client(workers=2) as client:
+        result = tune(budget=12, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)])
+    assert len(result["trials"]) == 12
+    assert all(t["feasible"] for t in result["trials"] if t["simulated"])
+    assert any(t["simulated"] for t in result["trials"]) and not all(t["feasible"] for t in result["trials"])
+    assert design_certificates(result["design"])["ok"]
+    path = tmp_path / "robust.yaml"
+    write_design(result, path)
+    overrides = controller_overrides(str(path))
+    assert set(overrides) == {"gains", "dob", "smc"}
+    config = ControllerConfig.from_yaml(str(path))
+    assert config.impedance_gains().kp == pytest.approx(result["design"]["gains"]["kp"])
+    assert config.dob.cutoff_hz == pytest.approx(result["design"]["dob"]["cutoff_hz"])
+    r = run_scenario(str(scenario), "ftic+dob+smc", "linear", controller_overrides=overrides)
+    assert 0 < r.metrics["std"] < 20
+    assert yaml.safe_load(path.read_text())["smc"]["c"] == 1.0
+
+
+def test_the_tuner_refuses_a_bad_budget(capsys):
+    from ropeclean_drake.cli import main
+    from ropeclean_drake.montecarlo.tune import tune
+    with pytest.raises(ConfigError, match="budget"):
+        tune(budget=0)
+    assert main(["tune", "--budget", "0", "--out", "x.yaml"]) == 2
+    assert "--budget" in capsys.readouterr().err
+
+
+def test_analyse_prints_the_certificates_of_a_design(tmp_path, capsys):
+    from ropeclean_drake.cli import main
+    assert main(["analyse", "--gains", "thesis-tuned", "--cutoff", "1.3", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "Certificates over the band" in out and "certified: no" in out
+    assert "loop stable with every plant of the band: 25 of 27" in out
+
+
+def test_the_comparison_table_gains_the_robust_columns_only_when_asked():
+    from types import SimpleNamespace
+
+    from ropeclean_drake import report
+    scenarios = {"sim_step_30mm": load_scenario("sim_step_30mm")}
+    metrics = {"max_min": 4.0, "std": 1.0, "settling_time": 0.1, "steady_state_error": 0.0}
+    ours = {("sim_step_30mm", m): SimpleNamespace(plant="linear", metrics=metrics, wall_time=1.0)
+            for m in ("ftic", "ftic+dob", "ftic+dob+smc")}
+    robust = {("sim_step_30mm", "ftic+dob"): SimpleNamespace(plant="linear", metrics={**metrics, "std": 0.4},
+                                                             wall_time=1.0)}
+    plain = report.comparison_rows(ours, scenarios)
+    assert "robust_std" not in plain[0] and "STD robust" not in report.format_table(plain)
+    rows = report.comparison_rows(ours, scenarios, robust)
+    by_mode = {r["mode"]: r for r in rows}
+    assert by_mode["ftic+dob"]["robust_std"] == 0.4 and np.isnan(by_mode["ftic+dob+smc"]["robust_std"])
+    table = report.format_table(rows)
+    assert "STD robust" in table and "0.40" in table.splitlines()[2]
