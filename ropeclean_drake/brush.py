@@ -57,7 +57,11 @@ def brush_eccentricity(config: BrushConfig, period: float) -> SymbolicVectorSyst
     """Per-side contact displacement (2, m) from the brush speed (1, rad/s): one discrete C++ system.
 
     State: the brush angle phi, phi += omega T every period T (rectangle rule), kept in [0, 2 pi);
-    a non-finite speed counts as 0. Output A_i sin(phi + phase_i).
+    a non-finite speed counts as 0. Output A_i (sin(phi + phase_i) - sin(phase_i)): the displacement
+    from where the brush touched at t = 0, where the station places the wall, so that a station
+    starts at rest whatever the phase (an offset A_i sin(phase_i) there would step the wall by up to
+    A_i at the first sample, and its backward-difference rate be*A_i/T read 245 N on the linear
+    station at 300 rpm). With the phases 0 of the thesis's scenarios nothing changes.
     """
     phi = MakeVectorVariable(1, "phi")[0]
     omega = MakeVectorVariable(1, "omega")[0]
@@ -66,4 +70,5 @@ def brush_eccentricity(config: BrushConfig, period: float) -> SymbolicVectorSyst
     update = step - two_pi * floor(step / two_pi)
     amp, phase = config.amplitudes, np.asarray(config.side_phase, dtype=float)
     return SymbolicVectorSystem(state=[phi], input=[omega], dynamics=[update],
-                                output=[amp[i] * sin(phi + phase[i]) for i in range(2)], time_period=period)
+                                output=[amp[i] * (sin(phi + phase[i]) - math.sin(phase[i])) for i in range(2)],
+                                time_period=period)

@@ -126,3 +126,19 @@ def test_the_cli_refuses_bad_samples_and_distributions(tmp_path, capsys):
     assert main(["montecarlo", "--scenario", "sim_sine_0.4hz_30mm", "--distributions", str(bad),
                  "--out", str(tmp_path)]) == 2
     assert "a0_scale" in capsys.readouterr().err
+
+
+def test_a_drawn_brush_phase_starts_the_station_at_rest():
+    """With the brush at 300 rpm, 1.5 x its amplitude and a quarter-turn phase, the linear station's
+    force stays near F0 at the start (it read 245 N at the first sample when the brush stepped the
+    wall by A sin(phase) there), and the ripple is the brush's."""
+    scenario = load_scenario("sim_sine_0.4hz_30mm_brush")
+    params = dict(draw(load_distributions(), 11, 1, "general"), brush_rpm=300.0, brush_amplitude_scale=1.5,
+                  brush_phase_left=math.pi / 2, brush_phase_right=-math.pi / 2)
+    drawn, station = run_arguments(scenario, params, "linear")
+    from ropeclean_drake.scenarios import run_scenario
+    r = run_scenario(drawn, "ftic", "linear", controller_overrides={"gains": "thesis-tuned"},
+                     station_overrides=station)
+    start = r.t < 0.1
+    ripple = params["ke_scale"] * 2290.0 * 1.5 * 3e-3 * 2   # ke x the brush's peak-to-peak
+    assert np.max(np.abs(r.force[start] - 30.0)) < ripple
