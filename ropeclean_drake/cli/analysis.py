@@ -5,10 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth") -> list[str]:
+def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=None, certified=None) -> list[str]:
     """One verdict: Lambda(s), the loop with Pn (margins where they are read), the largest cut-off
-    the whole-loop test certifies per Q kind, and whether the default cut-off and each of
-    ``cutoffs`` (Hz, Q of ``kind``) pass."""
+    the whole-loop test certifies per Q kind, whether the design's cut-off (``dob``, default
+    ``DobConfig()``) and each of ``cutoffs`` (Hz, Q of ``kind``) pass, and the band certificates
+    when ``certified`` is given."""
     import math
 
     from ..analysis import loops
@@ -17,7 +18,7 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth") -> li
     lam = loops.check_gains(gains, ke)
     loop = loops.check_loop(gains)
     m = loop["margins"]
-    default = DobConfig()
+    default = dob or DobConfig()
     lines = ["", "VERDICT",
              f"  Lambda(s) (4.14) at ke = {ke:g} N/m: {'stable' if lam['stable'] else 'UNSTABLE'}",
              f"  loop with Pn (4.23): {'stable' if loop['stable'] else 'UNSTABLE'}, zeta = {loop['zeta']:.2f}, "
@@ -28,7 +29,10 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth") -> li
         largest = loops.largest_stable_cutoff(gains, q_kind, key="WT")
         lines.append(f"  DOB, {q_kind}: whole loop (4.46) certified up to fc = {largest:.3g} Hz")
     ok = loops.robust_stability([default.cutoff_hz], gains, default.kind)[0]["WT_stable"]
-    lines.append(f"  default cut-off {default.cutoff_hz} Hz ({default.kind}): {'passes' if ok else 'FAILS'} (4.46)")
+    lines.append(f"  {'the design' if dob else 'default'}'s cut-off {default.cutoff_hz:g} Hz ({default.kind}): "
+                 f"{'passes' if ok else 'FAILS'} (4.46)")
+    if certified is not None:
+        lines.append(f"  over the plant band (issue 14): {'certified' if certified else 'NOT certified'}")
     if len(cutoffs):
         rows = loops.robust_stability(list(cutoffs), gains, kind)
         lines.append(f"  requested cut-offs ({kind}): " + ", ".join(
@@ -115,8 +119,8 @@ def cmd_analyse(args) -> int:
                               / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
               for fc in (None, args.cutoff[0]))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
-    print_certificates(gains, design.dob)
-    for line in verdict_lines(gains, ke, args.cutoff):
+    certified = print_certificates(gains, design.dob)
+    for line in verdict_lines(gains, ke, args.cutoff, dob=design.dob, certified=certified):
         print(line)
     report.plot_root_loci(gains, ke, out / "root_locus.png")
     report.plot_bode(gains, args.cutoff, out / "bode.png")
