@@ -13,3 +13,22 @@ def workspace_grid(geom, n=21):
     for x1 in np.linspace(geom.x1_min, geom.x1_max, n):
         for x2 in np.linspace(-geom.x2_max, geom.x2_max, n):
             yield float(x1), float(x2)
+
+
+SHORT_SCENARIO = """
+name: short_sine
+duration: 3.0
+window: [1.0, 3.0]
+wall:
+  - {kind: sine, amplitude: 0.02, frequency: 0.4, start: 1.0}
+thesis:
+  ftic+dob: {max_min: 6.80, std: 3.66}
+"""
+
+
+@pytest.fixture
+def short_scenario(tmp_path):
+    """A 3 s scenario file (a 20 mm, 0.4 Hz sine from 1 s), for tests that run many closed loops."""
+    path = tmp_path / "short_sine.yaml"
+    path.write_text(SHORT_SCENARIO)
+    return path

@@ -12,17 +12,6 @@ from ropeclean_drake.montecarlo import draw, load_distributions, run_montecarlo,
 from ropeclean_drake.montecarlo.run import run_arguments, wall_from_draw
 from ropeclean_drake.scenarios import load_scenario
 
-SHORT = """
-name: mc_short
-duration: 3.0
-window: [1.0, 3.0]
-wall:
-  - {kind: sine, amplitude: 0.02, frequency: 0.4, start: 1.0}
-thesis:
-  ftic+dob: {max_min: 6.80, std: 3.66}
-"""
-
-
 def test_a_draw_depends_only_on_seed_and_index_and_stays_in_its_ranges():
     d = load_distributions("climbing")
     forward = [draw(d, 7, i) for i in range(200)]
@@ -94,11 +83,11 @@ def test_the_band_plant_is_the_linear_station_plant():
         assert np.allclose(den, [1.0, a1, a0]) and np.allclose(num, [be * a0, ke * a0])
 
 
-def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, monkeypatch):
+def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, monkeypatch,
+                                                                                            short_scenario):
     """With 2 workers they are also restarted after every run each (the leak's recycling)."""
     import ropeclean_drake.montecarlo.run as mc_run
-    scenario = tmp_path / "mc_short.yaml"
-    scenario.write_text(SHORT)
+    scenario = short_scenario
     files = {}
     for workers in (1, 2):
         monkeypatch.setattr(mc_run, "RECYCLE_RUNS", 1 if workers == 2 else 150)

@@ -12,15 +12,6 @@ from ropeclean_drake.model import loops
 from ropeclean_drake.model.gains import ImpedanceGains
 from ropeclean_drake.scenarios import load_scenario, run_scenario
 
-SHORT = """
-name: tune_short
-duration: 3.0
-window: [1.0, 3.0]
-wall:
-  - {kind: sine, amplitude: 0.02, frequency: 0.4, start: 1.0}
-"""
-
-
 def test_a_band_plant_the_certificate_calls_unstable_is_unstable_in_the_simulated_loop():
     """thesis-tuned with the 1.3 Hz DOB: the corner a0 x 0.98, b1 x 0.1, ke x 1.6 has a pole at
     +0.15 1/s, 1.67 Hz (delay-free analysis). On the linear station, at rest against the wall, its
@@ -54,14 +45,13 @@ def test_the_band_grid_spans_the_band_and_the_thesis_presets_fail_it():
         assert c["violations"]["band_unstable"] > 0
 
 
-def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_controller(tmp_path):
+def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_controller(tmp_path, short_scenario):
     from ropeclean_drake.control import ControllerConfig
     from ropeclean_drake.control.presets import controller_overrides
     from ropeclean_drake.montecarlo.run import dask_client
     from ropeclean_drake.montecarlo.tune import design_certificates, tune, write_design
 
-    scenario = tmp_path / "tune_short.yaml"
-    scenario.write_text(SHORT)
+    scenario = short_scenario
     with dask_client(workers=2) as client:
         result = tune(budget=12, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)])
     assert len(result["trials"]) == 12
