@@ -131,3 +131,11 @@ def test_a_drawn_brush_phase_starts_the_station_at_rest():
     start = r.t < 0.1
     ripple = params["ke_scale"] * 2290.0 * 1.5 * 3e-3 * 2   # ke x the brush's peak-to-peak
     assert np.max(np.abs(r.force[start] - 30.0)) < ripple
+
+
+def test_a_bad_controller_or_mode_is_refused_before_any_run():
+    with pytest.raises(ConfigError, match="gains"):
+        run_montecarlo("sim_sine_0.4hz_30mm", ["ftic+dob"], 2, controller_overrides={"gains": {"M": -1.0}},
+                       client=object())
+    with pytest.raises(ConfigError, match="mode"):
+        run_montecarlo("sim_sine_0.4hz_30mm", ["pid"], 2, client=object())

@@ -179,6 +179,11 @@ def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="
         raise ConfigError(f"montecarlo: seed must be a whole number >= 0, got {seed!r}")
     dist = distributions if isinstance(distributions, Distributions) else load_distributions(distributions)
     scenario_obj = load_scenario(scenario)
+    from ..config import load_dataclass
+    from ..control import ControllerConfig
+    for mode in modes:   # a bad controller is refused here, once, not in every row
+        load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario_obj.gains, **(controller_overrides or {}),
+                                          "allow_unstable_gains": True}, "controller")
     ref = scenario if isinstance(scenario, str) else scenario_obj
     brush = scenario_obj.brush if scenario_obj.brush != "none" else None
     draws = [draw(dist, seed, i, brush) for i in range(samples)]
