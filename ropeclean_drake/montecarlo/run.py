@@ -155,7 +155,8 @@ def gather(client, calls, progress: bool = False, desc: str = "runs") -> list:
             part = calls[start:start + limit]
             since = getattr(client, "ropeclean_runs", 0)
             if owned and since and since + len(part) > limit:   # across calls too (the tuner's batches)
-                client.restart()
+                # a loaded machine can take minutes to bring a worker back (measured: > 120 s, Dask's default)
+                client.restart(timeout=900)
                 since = 0
             client.ropeclean_runs = since + len(part)
             futures = {client.submit(fn, *args, pure=False): start + k for k, (fn, *args) in enumerate(part)}
