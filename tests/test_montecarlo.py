@@ -83,14 +83,10 @@ def test_the_band_plant_is_the_linear_station_plant():
         assert np.allclose(den, [1.0, a1, a0]) and np.allclose(num, [be * a0, ke * a0])
 
 
-def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, monkeypatch,
-                                                                                            short_scenario):
-    """With 2 workers they are also restarted after every run each (the leak's recycling)."""
-    import ropeclean_drake.montecarlo.run as mc_run
+def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, short_scenario):
     scenario = short_scenario
     files = {}
     for workers in (1, 2):
-        monkeypatch.setattr(mc_run, "RECYCLE_RUNS", 1 if workers == 2 else 150)
         rows = run_montecarlo(str(scenario), ["ftic+dob"], 3, seed=5, plant="linear", workers=workers,
                               progress=False)
         assert [r["index"] for r in rows] == [0, 1, 2] and not any(r["error"] for r in rows)

@@ -112,58 +112,51 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
 
 
 # pydrake 1.51 never frees a diagram built from Python: a closed-loop run leaks about 9 MB (its
-# trajectory sources' samples, measured), so a worker of a LocalCluster we own is restarted every
-# RECYCLE_RUNS runs (results depend only on the seed, never on which worker ran them).
-RECYCLE_RUNS = 150
+# trajectory sources' samples, measured). On a LocalCluster we start, each worker's nanny therefore
+# restarts its worker when it holds WORKER_MEMORY (Dask's memory limit with "terminate"; "pause",
+# which would wait forever for leaked memory to come back, is off); the task it was running is run
+# again elsewhere, with the same result. (Restarting all workers between chunks with
+# ``Client.restart`` was tried: on a loaded machine the workers did not come back within 15 min.)
+WORKER_MEMORY = "3GiB"
 
 
 @contextlib.contextmanager
 def dask_client(workers: int | None = None, scheduler: str | None = None):
     """A ``dask.distributed.Client``: on ``scheduler`` (an address such as tcp://host:8786) when
     given, else on a ``LocalCluster`` of ``workers`` single-threaded processes (default: one per
-    core), closed on exit. ``client.ropeclean_owned`` tells ``gather`` it may restart the workers."""
+    core, each restarted by its nanny at WORKER_MEMORY), closed on exit."""
     from distributed import Client, LocalCluster
 
     if scheduler:
         with Client(scheduler) as client:
-            client.ropeclean_owned = False
             yield client
         return
+    import dask
+
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise ConfigError(f"montecarlo: workers must be >= 1, got {workers}")
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=40) as cluster, Client(cluster) as client:
-        client.ropeclean_owned = True
+    memory = {"distributed.worker.memory.target": False, "distributed.worker.memory.spill": False,
+              "distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": 0.95}
+    with dask.config.set(memory), LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                               dashboard_address=":0", silence_logs=40,
+                                               memory_limit=WORKER_MEMORY) as cluster, Client(cluster) as client:
         yield client
 
 
 def gather(client, calls, progress: bool = False, desc: str = "runs") -> list:
-    """Results of ``calls`` [(function, *args)] run on ``client``, in the order given. On a cluster
-    this package started, in chunks of RECYCLE_RUNS per worker with the workers restarted between
-    chunks (the pydrake leak above); on someone else's cluster, all at once."""
+    """Results of ``calls`` [(function, *args)] run on ``client``, in the order given."""
     from distributed import as_completed
     from tqdm import tqdm
 
     calls = list(calls)
-    owned = getattr(client, "ropeclean_owned", False)
-    workers = max(len(client.scheduler_info().get("workers", {})), 1)
-    limit = RECYCLE_RUNS * workers if owned else max(len(calls), 1)
     results = [None] * len(calls)
+    futures = {client.submit(fn, *args, pure=False): k for k, (fn, *args) in enumerate(calls)}
     with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress) as bar:
-        for start in range(0, len(calls), limit):
-            part = calls[start:start + limit]
-            since = getattr(client, "ropeclean_runs", 0)
-            if owned and since and since + len(part) > limit:   # across calls too (the tuner's batches)
-                # a loaded machine can take minutes to bring a worker back (measured: > 120 s, Dask's default)
-                client.restart(timeout=900)
-                since = 0
-            client.ropeclean_runs = since + len(part)
-            futures = {client.submit(fn, *args, pure=False): start + k for k, (fn, *args) in enumerate(part)}
-            for future in as_completed(futures):
-                results[futures[future]] = future.result()
-                future.release()
-                bar.update(1)
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            future.release()
+            bar.update(1)
     return results
 
 
