@@ -22,8 +22,10 @@ import math
 
 import numpy as np
 
+from ..control.builder import ControllerConfig
 from ..model import loops, thesis
 from ..model.units import CONTACT_STIFFNESS
+from ..station_config import LinearPlantConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -34,7 +36,7 @@ class Requirements:
     gain_margin_db: float = 6.0
     phase_margin_deg: float = 45.0
     wt_max: float = 1.0
-    max_nut_speed: float = 0.2                     # m/s, ControllerConfig's limit
+    max_nut_speed: float = ControllerConfig.max_nut_speed   # m/s, the controller's own limit
     ke_scale: tuple[float, float] = (0.5, 1.6)
     a0_scale: tuple[float, float] = (1.0 - thesis.PN_BAND["a0"], 1.0 + thesis.PN_BAND["a0"])
     b1_scale: tuple[float, float] = (0.1, 1.0 + thesis.PN_BAND["b1"])   # the Monte-Carlo's lower end
@@ -54,7 +56,8 @@ def _effective_plant(P, fc, kind):
     return control.minreal(P / (1 - Q + Q * P / loops.nominal_plant()), verbose=False)
 
 
-def nut_speed(gains, fc, kind, walls, initial_pose=(0.275, 0.0), servo_mass: float = 5.2) -> float:
+def nut_speed(gains, fc, kind, walls, initial_pose=(0.275, 0.0),
+              servo_mass: float = LinearPlantConfig.servo_mass) -> float:
     """Peak nut speed (m/s) the loop asks for on ``walls`` [(amplitude m, frequency Hz)] (module
     docstring), with the nominal plant."""
     from .. import kinematics
