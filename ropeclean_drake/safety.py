@@ -34,6 +34,8 @@ from .status import Status
 RUN, RETRACT, RETURN = 0.0, 1.0, 2.0
 LATCHING = Status.DRIVE_FAULT | Status.COMMUNICATION
 STATION_CAUSES = Status.DRIVE_FAULT | Status.COMMUNICATION | Status.STALE_SENSOR | Status.NONFINITE | Status.OVERLOAD
+_LATCHING, _NONFINITE, _OVERLOAD = int(LATCHING), int(Status.NONFINITE), int(Status.OVERLOAD)
+_OBSTACLE, _OPERATOR_OFF = int(Status.OBSTACLE), int(Status.OPERATOR_OFF)
 
 
 @dataclasses.dataclass
@@ -65,21 +67,28 @@ class SafetySupervisor(LeafSystem):
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("controller_command", 2), ("position_measured", 2), ("force_measured", 2), ("ir", 4),
             ("station_status", 1), ("operator_on", 1))}
+        self._ports = tuple(self._inputs.values())   # in the order above; Update reads only what it needs
+        self._causes_mask = int(STATION_CAUSES)
         q0 = list(initial_position)
         self._state = self.DeclareDiscreteState(np.array([RUN, 0.0, 0.0, 0.0] + q0 + q0))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
         self.DeclareStateOutputPort("state", self._state)
 
     def causes(self, force, ir, station_status, operator_on) -> int:
-        reason = int(station_status) & int(STATION_CAUSES)
+        """The cause flags (``Status``) of one sample, as an int (plain-int arithmetic: this runs
+        at the control rate)."""
+        reason = int(station_status) & self._causes_mask
         if not all(math.isfinite(f) for f in force):
-            reason |= Status.NONFINITE
-        elif any(f > self._cfg.force_limit for f in force):   # compression: a brush cannot pull
-            reason |= Status.OVERLOAD
-        if any(math.isfinite(d) and d < self._cfg.ir_obstacle for d in ir):
-            reason |= Status.OBSTACLE
+            reason |= _NONFINITE
+        else:
+            limit = self._cfg.force_limit
+            if any(f > limit for f in force):   # compression: a brush cannot pull
+                reason |= _OVERLOAD
+        obstacle = self._cfg.ir_obstacle
+        if any(d < obstacle and math.isfinite(d) for d in ir):
+            reason |= _OBSTACLE
         if operator_on < 0.5:
-            reason |= Status.OPERATOR_OFF
+            reason |= _OPERATOR_OFF
         return reason
 
     def _obstacle_at_hold(self, ir, q_now, q_hold) -> bool:
@@ -106,19 +115,20 @@ class SafetySupervisor(LeafSystem):
         x = context.get_discrete_state(self._state).get_value().tolist()
         mode, reason, timer, progress = x[0:4]
         q_safe, q_hold = x[4:6], x[6:8]
-        inp = {k: p.Eval(context).tolist() for k, p in self._inputs.items()}
-        now = self.causes(inp["force_measured"], inp["ir"], inp["station_status"][0], inp["operator_on"][0])
-        latched = int(reason) & int(LATCHING)
+        command, position, force, ir, station_status, operator_on = self._ports
+        ir = ir.Eval(context).tolist()
+        now = self.causes(force.Eval(context).tolist(), ir, station_status.Eval(context)[0], operator_on.Eval(context)[0])
+        latched = int(reason) & _LATCHING
         if mode == RUN:
             if now:
                 mode, reason, timer = RETRACT, float(now), 0.0
                 q_hold = list(q_safe)
                 target = self._retract
             else:
-                target = inp["controller_command"]
+                target = command.Eval(context).tolist()
         elif mode == RETRACT:
             reason = float(int(reason) | now)
-            if not now and self._obstacle_at_hold(inp["ir"], inp["position_measured"], q_hold):
+            if not now and self._obstacle_at_hold(ir, position.Eval(context).tolist(), q_hold):
                 now = int(Status.OBSTACLE)   # the way back is not clear yet
             timer = 0.0 if now else timer + self._T
             target = self._retract
@@ -133,7 +143,7 @@ class SafetySupervisor(LeafSystem):
                 target = q_hold
                 if progress >= 1.0 and max(abs(a - b) for a, b in zip(q_safe, q_hold)) < 1e-6:
                     mode = RUN
-                    target = inp["controller_command"]
+                    target = command.Eval(context).tolist()
         q_safe = self._limit(target, q_safe)
         state.get_mutable_vector(self._state).SetFromVector([mode, reason, timer, progress] + q_safe + q_hold)
 
