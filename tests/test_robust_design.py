@@ -49,15 +49,26 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
     from ropeclean_drake.control import ControllerConfig
     from ropeclean_drake.control.presets import controller_overrides
     from ropeclean_drake.montecarlo.run import dask_client
-    from ropeclean_drake.montecarlo.tune import design_certificates, tune, write_design
+    from ropeclean_drake.control.smc import SmcConfig
+    from ropeclean_drake.montecarlo.tune import NOMINAL_TOLERANCE, design_certificates, tune, write_design
 
     scenario = short_scenario
     with dask_client(workers=2) as client:
-        result = tune(budget=12, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)])
+        result = tune(budget=12, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
+                      nominal_scenarios=[str(scenario)], verify_plant="linear", verify_top=2,
+                      verify_scenarios=[str(scenario)])
     assert len(result["trials"]) == 12
     assert all(t["feasible"] for t in result["trials"] if t["simulated"])
     assert any(t["simulated"] for t in result["trials"]) and not all(t["feasible"] for t in result["trials"])
     assert design_certificates(result["design"])["ok"]
+    smc = result["design"]["smc"]   # the layer's slope within SmcConfig's rule
+    assert smc["switching_gain"] / smc["boundary_layer"] <= SmcConfig().layer_slope * (1 + 1e-9)
+    # the nominal table and the verification agree with their verdicts
+    ours = {case: v[0] / v[1] - 1 for case, v in result["nominal"].items()}
+    assert (max(ours.values()) - NOMINAL_TOLERANCE <= 0) == (result["nominal_excess"] <= 0)
+    assert set(result["verified"]) == {(str(scenario), m) for m in ("ftic+dob", "ftic+dob+smc")}
+    worst = max(v[0] / v[1] for v in result["verified"].values())
+    assert result["verified_ok"] == (worst <= 1 + NOMINAL_TOLERANCE)
     path = tmp_path / "robust.yaml"
     write_design(result, path)
     overrides = controller_overrides(str(path))
@@ -68,6 +79,15 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
     r = run_scenario(str(scenario), "ftic+dob+smc", "linear", controller_overrides=overrides)
     assert 0 < r.metrics["std"] < 20
     assert yaml.safe_load(path.read_text())["smc"]["c"] == 1.0
+
+
+def test_the_default_requirements_are_the_band_of_the_default_distributions():
+    """The certificates' band is read from the Monte-Carlo's contact table, and the defaults match it."""
+    from ropeclean_drake.analysis.robust_design import Requirements
+    from ropeclean_drake.montecarlo import load_distributions
+    assert Requirements.covering(load_distributions("default")) == Requirements()
+    climbing = Requirements.covering(load_distributions("climbing"))
+    assert climbing.ke_scale == Requirements().ke_scale   # climbing.yaml changes the wall, not the contact
 
 
 def test_the_tuner_refuses_a_bad_budget(capsys):

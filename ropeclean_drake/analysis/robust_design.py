@@ -30,8 +30,9 @@ from ..station_config import LinearPlantConfig
 
 @dataclasses.dataclass(frozen=True)
 class Requirements:
-    """What every certified design meets; the band is (4.23)'s and the contact range the
-    Monte-Carlo's (``montecarlo/default.yaml``: 0.5-1.6 x 2.29 N/mm)."""
+    """What every certified design meets; the defaults are the band of the default Monte-Carlo
+    distributions (``covering(load_distributions("default"))``, tested): a0 of (4.23), ke 0.5-1.6 x
+    2.29 N/mm and b1 0.1-2 x of the contact table."""
 
     gain_margin_db: float = 6.0
     phase_margin_deg: float = 45.0
@@ -40,6 +41,15 @@ class Requirements:
     ke_scale: tuple[float, float] = (0.5, 1.6)
     a0_scale: tuple[float, float] = (1.0 - thesis.PN_BAND["a0"], 1.0 + thesis.PN_BAND["a0"])
     b1_scale: tuple[float, float] = (0.1, 1.0 + thesis.PN_BAND["b1"])   # the Monte-Carlo's lower end
+
+    @classmethod
+    def covering(cls, distributions) -> "Requirements":
+        """The band a Monte-Carlo over ``distributions`` draws from: its a0 range and the ends of
+        its contact table's ke and be ranges (b1 = be a0); the margins are the defaults."""
+        ranges = [r for brushes in distributions.contact.values() for r in brushes.values()]
+        return cls(ke_scale=(min(r.ke_scale[0] for r in ranges), max(r.ke_scale[1] for r in ranges)),
+                   a0_scale=tuple(distributions.a0_scale),
+                   b1_scale=(min(r.be_scale[0] for r in ranges), max(r.be_scale[1] for r in ranges)))
 
 
 def band_plants(req: Requirements) -> list:

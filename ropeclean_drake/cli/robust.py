@@ -81,10 +81,14 @@ def add_tune_parser(sub, plants):
                        description="Chooses M, B, K, kp, kd, ki, eta, the Q filter's kind and cut-off and the SMC's "
                                    "lambda, switching gain and boundary layer (Optuna TPE, seeded) to minimise the "
                                    "95th-percentile STD over the thesis's sinusoidal scenarios and a Monte-Carlo "
-                                   "draw, relative to the thesis-tuned gains, among designs that pass, before any "
-                                   "simulation: Lambda(s) Hurwitz over the contact range, every plant of the band "
-                                   "stable with gain margin >= 6 dB and phase margin >= 45 deg, ||W2 T'||_inf < 1, "
-                                   "the nut speed within its limit. Runs on the Dask client of `montecarlo`. "
+                                   "draw (run under the safety supervisor), relative to the thesis-tuned gains, "
+                                   "among designs that pass, before any simulation: Lambda(s) Hurwitz over the "
+                                   "contact range, every plant of the band stable with gain margin >= 6 dB and "
+                                   "phase margin >= 45 deg, ||W2 T'||_inf < 1, the nut speed within its limit, the "
+                                   "SMC's layer slope within its rule; and that are no worse than the thesis's own "
+                                   "gains on any simulated thesis scenario. The best few are then run on every "
+                                   "thesis scenario on --verify-plant, and the best no worse there is written. "
+                                   "Runs on the Dask client of `montecarlo`. "
                                    "Writes a controller YAML that --gains of simulate, montecarlo and analyse "
                                    "accept.")
     p.add_argument("--budget", type=int, default=60, help="candidates to evaluate (default 60)")
@@ -93,6 +97,10 @@ def add_tune_parser(sub, plants):
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
     p.add_argument("--plant", choices=plants, default="linear", help="station (default linear)")
+    p.add_argument("--verify-plant", choices=list(plants) + ["none"], default="multibody",
+                   help="station on which the best candidates are checked against the thesis's gains on every "
+                        "thesis scenario (default multibody; none skips)")
+    p.add_argument("--verify-top", type=int, default=3, help="candidates verified, best first (default 3)")
     p.add_argument("--out", required=True, metavar="FILE", help="controller YAML to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_tune)
@@ -102,13 +110,15 @@ def cmd_tune(args) -> int:
     from ..config import ConfigError
     from ..montecarlo.tune import BASELINE, tune, write_design
 
-    if args.budget < 1 or args.draws < 1:
-        raise ConfigError(f"--budget and --draws must be >= 1, got {args.budget} and {args.draws}")
+    if args.budget < 1 or args.draws < 1 or args.verify_top < 1:
+        raise ConfigError(f"--budget, --draws and --verify-top must be >= 1, got {args.budget}, {args.draws} "
+                          f"and {args.verify_top}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     start = time.perf_counter()
     result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
-                  plant=args.plant, progress=not args.quiet)
+                  plant=args.plant, progress=not args.quiet,
+                  verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     feasible = sum(t["feasible"] for t in result["trials"])
@@ -117,5 +127,12 @@ def cmd_tune(args) -> int:
           "< 0.7: 30 % lower in every case)")
     for key, value in sorted(result["p95"].items()):
         print(f"  {key[0]:28s} {key[1]:14s} p95 STD {value:7.3f} N   {BASELINE} {result['baseline_p95'][key]:7.3f} N")
+    (scenario, mode), (ours, base) = max(result["nominal"].items(), key=lambda kv: kv[1][0] / kv[1][1])
+    print(f"nominal ({args.plant}): worst {scenario} {mode} STD {ours:.3f} N against the scenario's own gains' "
+          f"{base:.3f} N (no worse: {result['nominal_excess'] <= 0})")
+    if result["verified"]:
+        (scenario, mode), (ours, base) = max(result["verified"].items(), key=lambda kv: kv[1][0] / kv[1][1])
+        print(f"verified ({args.verify_plant}, every thesis scenario): worst {scenario} {mode} STD {ours:.3f} N "
+              f"against {base:.3f} N (no worse: {result['verified_ok']})")
     print(f"design: {args.out}")
     return 0

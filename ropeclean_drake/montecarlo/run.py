@@ -5,7 +5,8 @@ name or path, the drawn parameters, the controller overrides), runs it under the
 supervisor, and returns one row: every drawn parameter, ``std`` and ``max_min`` (N, both pads, over
 the scenario's metrics window), ``stable`` (the loop with that plant, and in the DOB modes the DOB
 designed on Pn, by Routh-Hurwitz on ``model.loops.loop_polynomial``; delay-free, SMC not
-included), ``took_over`` (the supervisor left the controller's mode at any time) and ``error``
+included), ``took_over`` (the supervisor left the controller's mode at any time),
+``takeover_reason`` (every cause it saw, ``Status.describe``: overload, obstacle, ...) and ``error``
 (empty unless the run raised: the row is kept, its metrics NaN). Rows come back sorted by
 (mode, index), so the CSV depends only on the seed.
 """
@@ -26,9 +27,11 @@ import numpy as np
 from ..brush import BRUSH_PRESETS_M
 from ..config import ConfigError
 from ..model.units import CONTACT_DAMPING, CONTACT_STIFFNESS
+from ..status import Status
 from .distributions import Distributions, draw, load_distributions
 
-RESULT_COLUMNS = ("mode", "plant", "scenario", "std", "max_min", "stable", "took_over", "error", "wall_time")
+RESULT_COLUMNS = ("mode", "plant", "scenario", "std", "max_min", "stable", "took_over", "takeover_reason", "error",
+                  "wall_time")
 
 
 def wall_from_draw(params: dict, duration: float, start: float = 1.0) -> list:
@@ -90,7 +93,7 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
     start = time.perf_counter()
     scenario = load_scenario(scenario_ref)
     row = dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
-               stable="", took_over="", error="")
+               stable="", took_over="", takeover_reason="", error="")
     try:
         config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
                                                    **(controller_overrides or {})}, "controller")
@@ -103,6 +106,8 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
         if supervised:
             _, safety = result.extras["safety_mode"]
             row["took_over"] = bool(np.any(safety[:, 0] > 0))
+            _, reason = result.extras["safety_reason"]
+            row["takeover_reason"] = Status.describe(int(np.bitwise_or.reduce(reason[:, 0].astype(int))))
     except Exception as err:   # keep the row: a draw that breaks the run is a finding, not a crash
         row["error"] = f"{type(err).__name__}: {err}".replace("\n", " ")[:300]
         if os.environ.get("ROPECLEAN_DEBUG"):

@@ -21,15 +21,17 @@ import sys
 import numpy as np
 
 from ..config import ConfigError
+from ..control.smc import SmcConfig
 
 TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
 TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
 BASELINE = "thesis-tuned"
+NOMINAL_TOLERANCE = 0.02   # "no worse": at most 2 % above the baseline's STD (the runs' repeatability)
 
 SPACE = {   # name: (low, high), log-uniform; the thesis's values lie inside
     "M": (200.0, 5000.0), "B": (5e3, 3e5), "k0": (1e4, 1e6), "kp": (0.5, 50.0), "kd": (1e-3, 0.5),
     "ki": (0.5, 100.0), "eta": (0.5, 30.0), "cutoff_hz": (0.3, 3.0),
-    "lam": (0.1, 10.0), "switching_gain": (1e-3, 40e-3), "boundary_layer": (1.0, 30.0),
+    "lam": (0.1, 10.0), "switching_gain": (1e-3, 40e-3), "layer_slope": (0.2e-3, SmcConfig().layer_slope),
 }
 Q_KINDS = ("butterworth", "binomial")
 
@@ -39,16 +41,47 @@ def design_from_params(p: dict) -> dict:
     return {"gains": {k: float(p[k]) for k in ("M", "B", "k0", "kp", "kd", "ki", "eta")},
             "dob": {"cutoff_hz": float(p["cutoff_hz"]), "kind": p["kind"]},
             "smc": {"c": 1.0, "lam": float(p["lam"]), "switching_gain": float(p["switching_gain"]),
-                    "boundary_layer": float(p["boundary_layer"])}}
+                    "boundary_layer": float(p["switching_gain"] / p["layer_slope"])}}
 
 
-def design_certificates(design: dict) -> dict:
-    """``robust_design.certificates`` of a controller mapping (gains, dob)."""
-    from ..analysis.robust_design import certificates
+def design_certificates(design: dict, requirements=None) -> dict:
+    """``robust_design.certificates`` of a controller mapping (gains, dob), over the band of
+    ``requirements`` (default: ``Requirements.covering`` the default distributions)."""
+    from ..analysis.robust_design import Requirements, certificates
     from ..config import load_dataclass
     from ..control import ControllerConfig
+    from .distributions import load_distributions
     config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
-    return certificates(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind)
+    req = requirements or Requirements.covering(load_distributions("default"))
+    return certificates(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, req=req)
+
+
+def thesis_scenarios(kind: str | None = None) -> list[str]:
+    """The scenarios with thesis values (the comparison table's), of ``kind`` (sim, exp) if given."""
+    from ..scenarios import list_scenarios, load_scenario
+    return [n for n in list_scenarios() if load_scenario(n).thesis and (kind is None or n.startswith(kind + "_"))]
+
+
+def nominal_std(scenario, mode: str, plant: str, design=None) -> float:
+    """STD of one nominal run (no draw, no supervisor: the comparison table's run) with ``design``,
+    or with the scenario's own gains when None; inf when the run raises (for a candidate, that
+    is a violation)."""
+    from ..scenarios import run_scenario
+    overrides = None if design is None else {**design, "allow_unstable_gains": True}
+    try:
+        return float(run_scenario(scenario, mode, plant, controller_overrides=overrides).metrics["std"])
+    except Exception:   # noqa: BLE001 - an unstable candidate may blow a run up; it scores inf
+        return math.inf
+
+
+def _nominal_calls(design, plant, scenarios) -> list:
+    return [(nominal_std, scenario, mode, plant, design) for scenario in scenarios for mode in TUNE_MODES]
+
+
+def _nominal_excess(stds, baseline) -> float:
+    """max over the cases of std / baseline - 1 - NOMINAL_TOLERANCE (> 0: worse somewhere)."""
+    excess = max(s / b - 1.0 for s, b in zip(stds, baseline)) - NOMINAL_TOLERANCE
+    return float(excess) if math.isfinite(excess) else 1e3
 
 
 def _suggest(trial) -> dict:
@@ -66,19 +99,63 @@ def _p95_per_case(rows) -> dict:
 
 
 def _calls(design, draws, plant, scenarios) -> list:
+    """Supervised runs of every (scenario, mode, draw); ``draws`` maps a scenario to its draws."""
     from .run import run_draw
-    return [(run_draw, scenario, mode, plant, params, design, False)
-            for scenario in scenarios for mode in TUNE_MODES for params in draws]
+    return [(run_draw, scenario, mode, plant, params, design, True)
+            for scenario in scenarios for mode in TUNE_MODES for params in draws[scenario]]
+
+
+def _draws(dist, seed: int, count: int, scenarios) -> dict:
+    """Each scenario's draws, with the scenario's brush (as ``run_montecarlo`` draws them)."""
+    from ..scenarios import load_scenario
+    from .distributions import draw
+    out = {}
+    for scenario in scenarios:
+        brush = load_scenario(scenario).brush
+        out[scenario] = [draw(dist, seed, i, brush if brush != "none" else None) for i in range(count)]
+    return out
+
+
+def verify(client, candidates, plant: str, scenarios) -> tuple:
+    """(chosen candidate, its cases {(scenario, mode): (ours, baseline)}, whether it is no worse on
+    every case): ``candidates`` in order of preference, each run nominally on ``plant`` on every
+    scenario against the scenario's own gains; the first no worse (within NOMINAL_TOLERANCE) is
+    chosen, else the one with the least excess."""
+    from .run import gather
+    cases = [(s, m) for s in scenarios for m in TUNE_MODES]
+    calls = _nominal_calls(None, plant, scenarios)
+    for c in candidates:
+        calls += _nominal_calls(c["design"], plant, scenarios)
+    stds = gather(client, calls)
+    baseline = stds[:len(cases)]
+    if not all(math.isfinite(v) for v in baseline):
+        raise RuntimeError(f"tune: the scenarios' own gains did not run on the {plant} station: {baseline}")
+    best = None
+    for k, c in enumerate(candidates):
+        mine = stds[len(cases) * (k + 1):len(cases) * (k + 2)]
+        excess = _nominal_excess(mine, baseline)
+        table = {case: (ours, base) for case, ours, base in zip(cases, mine, baseline)}
+        if excess <= 0:
+            return c, table, True
+        if best is None or excess < best[0]:
+            best = (excess, c, table)
+    return best[1], best[2], False
 
 
 def tune(budget: int = 60, seed: int = 0, draws: int = 4, client=None, workers=None, scheduler=None,
-         plant: str = "linear", batch: int = 4, progress: bool = True, scenarios=TUNE_SCENARIOS) -> dict:
-    """Run the search; returns {design, objective, p95 (per case, ours and the baseline's),
-    certificates, trials (a list of {number, objective, feasible, simulated})}."""
+         plant: str = "linear", batch: int = 4, progress: bool = True, scenarios=TUNE_SCENARIOS,
+         nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
+         verify_scenarios=None) -> dict:
+    """Run the search (module docstring); returns {design, objective, p95 (per case, ours and the
+    baseline's), certificates, nominal and verified tables, trials (a list of {number, objective,
+    feasible, simulated, nominal_excess})}. ``nominal_scenarios``: default the simulated thesis
+    scenarios; ``verify_scenarios``: default every thesis scenario; ``verify_plant`` None skips
+    the verification."""
     import optuna
 
+    from ..analysis.robust_design import Requirements
     from ..control.presets import controller_overrides
-    from .distributions import draw, load_distributions
+    from .distributions import load_distributions
     from .run import dask_client, gather
 
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
@@ -87,19 +164,24 @@ def tune(budget: int = 60, seed: int = 0, draws: int = 4, client=None, workers=N
         raise ConfigError(f"tune: draws must be a whole number >= 1, got {draws!r}")
     if client is None:
         with dask_client(workers, scheduler) as own:
-            return tune(budget, seed, draws, own, plant=plant, batch=batch, progress=progress, scenarios=scenarios)
+            return tune(budget, seed, draws, own, plant=plant, batch=batch, progress=progress, scenarios=scenarios,
+                        nominal_scenarios=nominal_scenarios, verify_plant=verify_plant, verify_top=verify_top,
+                        verify_scenarios=verify_scenarios)
     from tqdm import tqdm
     dist = load_distributions("default")
-    sample = [draw(dist, seed, i) for i in range(draws)]
+    req = Requirements.covering(dist)
+    nominal_scenarios = list(thesis_scenarios("sim") if nominal_scenarios is None else nominal_scenarios)
+    sample = _draws(dist, seed, draws, scenarios)
     baseline_rows = gather(client, _calls(controller_overrides(BASELINE), sample, plant, scenarios))
     baseline = _p95_per_case(baseline_rows)
-    if not all(math.isfinite(v) and v > 0 for v in baseline.values()):
-        raise RuntimeError(f"tune: the baseline {BASELINE} did not run on every case: {baseline}")
+    nominal_baseline = gather(client, _nominal_calls(None, plant, nominal_scenarios))
+    if not all(math.isfinite(v) and v > 0 for v in list(baseline.values()) + nominal_baseline):
+        raise RuntimeError(f"tune: the baselines did not run on every case: {baseline}, {nominal_baseline}")
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, budget), multivariate=True)
     study = optuna.create_study(direction="minimize", sampler=sampler)
-    trials, best = [], None
+    trials, ranked = [], []
     bar = tqdm(total=budget, desc="tune", file=sys.stderr, disable=not progress)
     done = 0
     while done < budget:
@@ -107,31 +189,47 @@ def tune(budget: int = 60, seed: int = 0, draws: int = 4, client=None, workers=N
         pending, calls = [], []
         for trial in asked:
             design = design_from_params(_suggest(trial))
-            cert = design_certificates(design)
-            for key, value in cert["violations"].items():   # > 0: violated (Optuna >= 5 constraints)
-                trial.set_constraint(key, float(value))
-            mine = _calls(design, sample, plant, scenarios) if cert["ok"] else []
+            cert = design_certificates(design, req)
+            mine = (_calls(design, sample, plant, scenarios) + _nominal_calls(design, plant, nominal_scenarios)
+                    if cert["ok"] else [])
             pending.append((trial, design, cert, slice(len(calls), len(calls) + len(mine))))
             calls += mine
         rows = gather(client, calls)   # the batch's runs, in parallel
         for trial, design, cert, runs in pending:
             simulated = runs.stop > runs.start
             if simulated:
-                p95 = _p95_per_case(rows[runs])
+                mine = rows[runs]
+                nominal = mine[-len(nominal_baseline):]
+                p95 = _p95_per_case(mine[:-len(nominal_baseline)])
                 objective = float(max(p95[k] / baseline[k] for k in baseline))
+                excess = _nominal_excess(nominal, nominal_baseline)
             else:
-                p95, objective = {}, 10.0 + sum(max(v, 0.0) for v in cert["violations"].values())
+                p95, nominal = {}, []
+                objective = 10.0 + sum(max(v, 0.0) for v in cert["violations"].values())
+                excess = 1.0   # not run: counted as violated
+            for key, value in {**cert["violations"], "nominal": excess}.items():   # > 0: violated
+                trial.set_constraint(key, float(value))
             objective = objective if math.isfinite(objective) else 1e3
             study.tell(trial, objective)
             trials.append({"number": trial.number, "objective": objective, "feasible": cert["ok"],
-                           "simulated": simulated})
-            if cert["ok"] and (best is None or objective < best["objective"]):
-                best = {"design": design, "objective": objective, "p95": p95, "certificates": cert}
+                           "simulated": simulated, "nominal_excess": excess})
+            if cert["ok"]:
+                ranked.append({"design": design, "objective": objective, "p95": p95, "certificates": cert,
+                               "nominal_excess": excess,
+                               "nominal": {(sc, m): (ours, base) for (sc, m), ours, base in zip(
+                                   [(sc, m) for sc in nominal_scenarios for m in TUNE_MODES], nominal, nominal_baseline)}})
             done += 1
             bar.update(1)
     bar.close()
-    if best is None:
+    if not ranked:
         raise RuntimeError(f"tune: none of the {budget} candidates passed the certificates; raise the budget")
+    ranked.sort(key=lambda c: (c["nominal_excess"] > 0, c["objective"]))   # no worse nominally first
+    if verify_plant:
+        best, table, ok = verify(client, ranked[:verify_top], verify_plant,
+                                 thesis_scenarios() if verify_scenarios is None else list(verify_scenarios))
+    else:
+        best, table, ok = ranked[0], {}, None
+    best = dict(best, verified=table, verified_ok=ok, verify_plant=verify_plant)
     best["baseline_p95"] = baseline
     best["trials"] = trials
     best["draws"], best["seed"], best["plant"], best["scenarios"] = draws, seed, plant, list(scenarios)
@@ -154,4 +252,14 @@ def write_design(result: dict, path) -> None:
                  f"stable, min gain margin {cert['min_gain_margin_db']:.1f} dB, min phase margin "
                  f"{cert['min_phase_margin_deg']:.1f} deg, ||W2 T'|| {cert['wt_inf']:.3f}, nut speed "
                  f"{cert['nut_speed']:.3f} m/s")
+    worst = max(result["nominal"].items(), key=lambda kv: kv[1][0] / kv[1][1], default=None)
+    if worst:
+        (scenario, mode), (ours, base) = worst
+        lines.append(f"# nominal ({result['plant']}): no worse than the scenarios' own gains within "
+                     f"{NOMINAL_TOLERANCE:.0%}: {result['nominal_excess'] <= 0}; worst {scenario} {mode} "
+                     f"{ours:.3f} N against {base:.3f} N")
+    if result.get("verified"):
+        (scenario, mode), (ours, base) = max(result["verified"].items(), key=lambda kv: kv[1][0] / kv[1][1])
+        lines.append(f"# verified on the {result['verify_plant']} station, every thesis scenario: no worse "
+                     f"{result['verified_ok']}; worst {scenario} {mode} {ours:.3f} N against {base:.3f} N")
     Path(path).write_text("\n".join(lines) + "\n" + yaml.safe_dump(result["design"], sort_keys=False))
