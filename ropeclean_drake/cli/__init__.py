@@ -19,6 +19,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
 from ..model.units import CONTACT_STIFFNESS
 from ..station_config import SIMULATED_KINDS
 from .analysis import cmd_analyse
+from .calibrate import add_calibrate_parser
 from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
 from .robust import add_montecarlo_parser, add_tune_parser
@@ -53,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     add_montecarlo_parser(sub, MODES, SIMULATED_KINDS)
     add_tune_parser(sub, SIMULATED_KINDS)
+    add_calibrate_parser(sub, SIMULATED_KINDS)
 
     p = sub.add_parser("simulate", help="run one scenario with one mode and draw it")
     p.add_argument("scenario", help="scenario name or YAML file")

@@ -48,18 +48,25 @@ def wall_from_draw(params: dict, duration: float, start: float = 1.0) -> list:
     return [dataclasses.replace(c, amplitude=c.amplitude * scale) for c in comps]
 
 
+def contact_overrides(plant: str, ke_scale: float, be_scale: float, a0_scale=(1.0, 1.0)) -> dict:
+    """Station overrides that set the contact to ke_scale x 2.29 N/mm and be_scale x 0.062 N s/mm
+    (on the linear station b1 = be a0 and b0 = ke a0; a0 per side, which the multibody station,
+    whose servo is the unit's physics, does not have)."""
+    if plant == "linear":
+        return {"linear": {"a0_scale": tuple(a0_scale), "b1_scale": (be_scale, be_scale),
+                           "ke_scale": (ke_scale, ke_scale)}}
+    if plant == "multibody":
+        return {"multibody": {"contact": {"stiffness": ke_scale * CONTACT_STIFFNESS,
+                                          "damping": be_scale * CONTACT_DAMPING}}}
+    raise ConfigError(f"the station must be simulated (linear or multibody), got {plant!r}")
+
+
 def run_arguments(scenario, params: dict, plant: str):
     """(scenario, station_overrides) that put the drawn parameters into ``run_scenario``."""
-    ke, be = params["ke_scale"], params["be_scale"]
     station = {"initial_pose": (params["stroke_x1"], 0.0), "noise_seed": params["noise_seed"],
-               "load_cell": {"noise_std": params["load_cell_noise_std"]}}
-    if plant == "linear":
-        station["linear"] = {"a0_scale": (params["a0_scale_left"], params["a0_scale_right"]),
-                             "b1_scale": (be, be), "ke_scale": (ke, ke)}
-    elif plant == "multibody":   # the servo is the unit's physics: a0 is not a parameter there
-        station["multibody"] = {"contact": {"stiffness": ke * CONTACT_STIFFNESS, "damping": be * CONTACT_DAMPING}}
-    else:
-        raise ConfigError(f"montecarlo: the station must be simulated (linear or multibody), got {plant!r}")
+               "load_cell": {"noise_std": params["load_cell_noise_std"]},
+               **contact_overrides(plant, params["ke_scale"], params["be_scale"],
+                                   (params["a0_scale_left"], params["a0_scale_right"]))}
     changes = {}
     if scenario.brush != "none":
         station["brush"] = {"preset": params["brush"], "side_phase": (params["brush_phase_left"],

@@ -1,0 +1,205 @@
+"""Calibration of the bench's physical unknowns to the thesis's FTIC cells (issue 15).
+
+The unknowns (``UNKNOWNS``, each bounded to a physical range the README justifies):
+
+- per brush (general, spiral, V): the contact stiffness ke and damping be (scales of the identified
+  2.29 N/mm and 0.062 N s/mm, Sec. 4.2.1.1), the brush's eccentricity (a scale of its amplitude,
+  ``brush.BRUSH_PRESETS_M``) and the phase of side 2's brush behind side 1's;
+- the simulated step's rise time and contact damping (Tables 5.2 and 5.6);
+- which gains the bench ran: a choice among ``BENCH_GAINS``, each fitted, the best kept.
+
+Each group of unknowns is fitted to its own cells (a brush: its two sines' FTIC max-min and STD;
+the step: the two simulated steps' FTIC cells) by ``scipy.optimize.least_squares`` (trust region
+with bounds) on the residuals log(ours / thesis), over log-scaled unknowns (the phase linear). The
+Jacobian is by forward differences, its columns run in parallel on the Dask client.
+
+Uncertainty: cov = s^2 (J^T J)^+ at the solution, s = ``CELL_UNCERTAINTY`` (the relative
+uncertainty assumed for a thesis cell: one run each, no repeat given) or the residuals' own scatter
+where there are more cells than unknowns and it is larger. An unknown is *pinned* when its 1-sigma
+interval spans less than a quarter of its range (in log for the scales).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from ..config import ConfigError
+from .cells import BENCH_SINES, FIT_MODE, METRICS, SIM_STEPS
+
+BENCH_GAINS = ("thesis-tuned", "thesis-sim", "thesis-initial")
+CELL_UNCERTAINTY = 0.10
+FD_STEP = 0.05   # forward-difference step in the fitted coordinates (5 % for a scale)
+
+
+@dataclasses.dataclass(frozen=True)
+class Unknown:
+    name: str
+    low: float
+    high: float
+    start: float
+    unit: str
+    log: bool = True   # fitted in log (a positive scale) or linearly (a phase)
+
+
+def brush_unknowns(brush: str) -> tuple:
+    return (Unknown(f"ke_{brush}", 0.2, 2.0, 1.0, "x 2.29 N/mm"),
+            Unknown(f"be_{brush}", 0.1, 2.0, 1.0, "x 0.062 N s/mm"),
+            Unknown(f"amplitude_{brush}", 0.3, 3.0, 1.0, "x the brush's eccentricity"),
+            Unknown(f"phase_{brush}", 0.0, math.pi, 0.5 * math.pi, "rad, side 2 behind side 1", log=False))
+
+
+STEP_UNKNOWNS = (Unknown("rise_time", 0.005, 0.5, 0.02, "s"),
+                 Unknown("be_step", 0.1, 2.0, 1.0, "x 0.062 N s/mm"))
+UNKNOWNS = tuple(u for b in BENCH_SINES for u in brush_unknowns(b)) + STEP_UNKNOWNS
+
+
+def run_parameters(scenario: str, theta: dict) -> dict:
+    """The run parameters (ke, be, amplitude, phase, rise_time) of ``scenario`` under ``theta``: a
+    bench scenario takes its brush's contact and eccentricity (and the step's rise time, if it has
+    a step), a simulated step the step's; what ``theta`` does not give stays nominal."""
+    from ..scenarios import load_scenario
+    sc = load_scenario(scenario)
+    out = {}
+    if sc.kind == "experiment":
+        for key in ("ke", "be", "amplitude", "phase"):
+            if f"{key}_{sc.brush}" in theta:
+                out[key] = theta[f"{key}_{sc.brush}"]
+    elif "be_step" in theta and any(c.kind == "step" for c in sc.wall):
+        out["be"] = theta["be_step"]
+    if "rise_time" in theta and any(c.kind == "step" for c in sc.wall):
+        out["rise_time"] = theta["rise_time"]
+    return out
+
+
+def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
+    """One Dask task: ``scenario`` in ``mode`` with the run parameters ``params`` (and the bench's
+    ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised."""
+    from ..brush import BRUSH_PRESETS_M
+    from ..montecarlo.run import contact_overrides
+    from ..scenarios import load_scenario, run_scenario
+    sc = load_scenario(scenario)
+    changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
+    if "rise_time" in params:
+        changes["wall"] = [dataclasses.replace(c, rise_time=params["rise_time"]) if c.kind == "step" else c
+                           for c in sc.wall]
+    sc = dataclasses.replace(sc, **changes)
+    station = contact_overrides(plant, params.get("ke", 1.0), params.get("be", 1.0))
+    if sc.brush != "none":
+        station["brush"] = {"preset": sc.brush, "amplitude": params.get("amplitude", 1.0) * BRUSH_PRESETS_M[sc.brush],
+                            "side_phase": (0.0, params.get("phase", 0.0))}
+    try:
+        metrics = run_scenario(sc, mode, plant, station_overrides=station).metrics
+    except Exception:   # noqa: BLE001 - a point of the search that breaks the run scores NaN (inf cost)
+        return {m: math.nan for m in METRICS}
+    return {m: float(metrics[m]) for m in METRICS}
+
+
+def _to_x(unknowns, theta: dict) -> np.ndarray:
+    return np.array([math.log(theta[u.name]) if u.log else theta[u.name] for u in unknowns])
+
+
+def _to_theta(unknowns, x) -> dict:
+    return {u.name: float(math.exp(v) if u.log else v) for u, v in zip(unknowns, x)}
+
+
+def _bounds(unknowns):
+    lo = np.array([math.log(u.low) if u.log else u.low for u in unknowns])
+    hi = np.array([math.log(u.high) if u.log else u.high for u in unknowns])
+    return lo, hi
+
+
+class _Residuals:
+    """log(ours / thesis) of ``cells`` at points x, each run once (cached), points in parallel."""
+
+    def __init__(self, client, unknowns, cells, plant, gains, fixed):
+        self.client, self.unknowns, self.cells, self.plant, self.gains = client, unknowns, cells, plant, gains
+        self.fixed = dict(fixed)
+        self.runs = sorted({(c.scenario, c.mode) for c in cells})
+        self.cache = {}
+
+    def values(self, x) -> dict:
+        return self.cache[tuple(np.round(x, 12))]
+
+    def evaluate(self, points) -> list:
+        from ..montecarlo.run import gather
+        keys = [tuple(np.round(x, 12)) for x in points]
+        todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
+        calls = []
+        for k in todo:
+            theta = {**self.fixed, **_to_theta(self.unknowns, k)}
+            calls += [(run_cell, s, m, self.plant, self.gains, run_parameters(s, theta)) for s, m in self.runs]
+        results = gather(self.client, calls)
+        for n, k in enumerate(todo):
+            mine = results[n * len(self.runs):(n + 1) * len(self.runs)]
+            self.cache[k] = {(s, m, metric): r[metric] for (s, m), r in zip(self.runs, mine) for metric in METRICS}
+        return [self._residual(self.cache[k]) for k in keys]
+
+    def _residual(self, values) -> np.ndarray:
+        r = np.array([math.log(values[c.key] / c.thesis) if values[c.key] > 0 else math.nan for c in self.cells])
+        return np.where(np.isfinite(r), r, 10.0)   # a run that broke: far from every cell
+
+    def jacobian(self, x, lo, hi) -> np.ndarray:
+        steps = [FD_STEP if x[j] + FD_STEP <= hi[j] else -FD_STEP for j in range(len(x))]
+        points = [x] + [x + np.eye(len(x))[j] * steps[j] for j in range(len(x))]
+        r = self.evaluate(points)
+        return np.column_stack([(r[j + 1] - r[0]) / steps[j] for j in range(len(x))])
+
+
+def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_nfev: int = 30) -> dict:
+    """Fit ``unknowns`` to ``cells`` (module docstring): {theta, cost (sum of squared log
+    residuals / 2), values {cell key: ours}, std (per unknown, in its fitted coordinate), pinned,
+    at_bound, nfev}."""
+    from scipy.optimize import least_squares
+    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {})
+    lo, hi = _bounds(unknowns)
+    x0 = np.clip(_to_x(unknowns, {u.name: u.start for u in unknowns}), lo, hi)
+    res = least_squares(lambda x: model.evaluate([x])[0], x0, jac=lambda x: model.jacobian(x, lo, hi),
+                        bounds=(lo, hi), method="trf", x_scale=hi - lo, max_nfev=max_nfev)
+    J = model.jacobian(res.x, lo, hi)
+    r = model.evaluate([res.x])[0]
+    m, n = len(cells), len(unknowns)
+    s2 = CELL_UNCERTAINTY ** 2 if m <= n else max(CELL_UNCERTAINTY ** 2, float(r @ r) / (m - n))
+    cov = s2 * np.linalg.pinv(J.T @ J)
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return {"theta": _to_theta(unknowns, res.x), "cost": float(0.5 * r @ r), "values": model.values(res.x),
+            "std": {u.name: float(s) for u, s in zip(unknowns, std)},
+            "pinned": {u.name: bool(2 * s < 0.25 * (h - l)) for u, s, l, h in zip(unknowns, std, lo, hi)},
+            "at_bound": {u.name: bool(min(v - l, h - v) < 1e-3 * (h - l)) for u, v, l, h in zip(unknowns, res.x, lo, hi)},
+            "nfev": int(res.nfev)}
+
+
+def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS, max_nfev: int = 30,
+              progress=print) -> dict:
+    """Fit every group (each brush for each candidate of the bench's gains, and the step), keep the
+    gains with the lowest total cost over the brushes; returns {gains, theta, groups, costs}."""
+    unknown = set(gains_candidates) - set(BENCH_GAINS)
+    if unknown or not gains_candidates:
+        raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
+    fit = [c for c in cells if c.role == "fit"]
+    groups, costs = {}, {}
+    for gains in gains_candidates:
+        for brush, scenarios in BENCH_SINES.items():
+            mine = [c for c in fit if c.scenario in scenarios and c.mode == FIT_MODE]
+            groups[(gains, brush)] = fit_group(client, brush_unknowns(brush), mine, plant, gains, max_nfev=max_nfev)
+            progress(f"  {gains:14s} {brush:8s} cost {groups[(gains, brush)]['cost']:.4f} "
+                     f"({groups[(gains, brush)]['nfev']} iterations)")
+        costs[gains] = sum(groups[(gains, b)]["cost"] for b in BENCH_SINES)
+    best = min(costs, key=costs.get)
+    step = [c for c in fit if c.scenario in SIM_STEPS]
+    groups["step"] = fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev)
+    progress(f"  step           cost {groups['step']['cost']:.4f} ({groups['step']['nfev']} iterations)")
+    theta = dict(groups["step"]["theta"])
+    for brush in BENCH_SINES:
+        theta.update(groups[(best, brush)]["theta"])
+    return {"gains": best, "theta": theta, "groups": groups, "costs": costs}
+
+
+def predict(client, cells, theta: dict, gains: str, plant: str = "linear") -> dict:
+    """{cell key: ours} of every cell with ``theta`` fixed and the bench's ``gains``."""
+    from ..montecarlo.run import gather
+    runs = sorted({(c.scenario, c.mode) for c in cells})
+    results = gather(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs])
+    return {(s, m, metric): r[metric] for (s, m), r in zip(runs, results) for metric in METRICS}

@@ -1,0 +1,88 @@
+"""What ``ropeclean calibrate`` writes (issue 15): ``calibration.csv`` (one row per cell:
+scenario, mode, metric, thesis, ours, role), ``parameters.csv`` (each fitted unknown with its bounds,
+1-sigma interval, whether the data pin it and whether it sits on a bound), ``calibration.png``
+(ours against the thesis's, fitted and predicted cells apart), and the summary it prints: the
+fitted cells' worst error, the predicted cells' median error, and each claim's cut."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .cells import CLAIM_TOLERANCE, CLAIMS
+
+
+def errors(cells, ours: dict, role: str) -> np.ndarray:
+    """|ours / thesis - 1| of the cells of ``role``."""
+    return np.array([abs(ours[c.key] / c.thesis - 1.0) for c in cells if c.role == role])
+
+
+def claim_rows(cells, ours: dict) -> list[dict]:
+    """Each claim: the thesis's cut (from its own cells), ours, and whether ours is within
+    ``CLAIM_TOLERANCE`` points of it."""
+    thesis = {c.key: c.thesis for c in cells}
+    rows = []
+    for claim in CLAIMS:
+        theirs, mine = claim.cut(thesis), claim.cut(ours)
+        rows.append({"claim": claim.name, "thesis_percent": theirs, "ours_percent": mine,
+                     "reproduced": abs(mine - theirs) <= CLAIM_TOLERANCE})
+    return rows
+
+
+def parameter_rows(result: dict) -> list[dict]:
+    """One row per fitted unknown of the kept gains (and the step): value, bounds, 1-sigma interval."""
+    from .fit import STEP_UNKNOWNS, brush_unknowns
+    from .cells import BRUSHES
+    rows = []
+    groups = [(result["groups"][(result["gains"], b)], brush_unknowns(b)) for b in BRUSHES]
+    groups.append((result["groups"]["step"], STEP_UNKNOWNS))
+    for group, unknowns in groups:
+        for u in unknowns:
+            v, s = group["theta"][u.name], group["std"][u.name]
+            lo, hi = (v * math.exp(-s), v * math.exp(s)) if u.log else (v - s, v + s)
+            rows.append({"name": u.name, "value": v, "unit": u.unit, "low_bound": u.low, "high_bound": u.high,
+                         "sigma_low": lo, "sigma_high": hi, "pinned": group["pinned"][u.name],
+                         "at_bound": group["at_bound"][u.name]})
+    return rows
+
+
+def write_csv(path: Path, rows: list[dict]):
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def cell_rows(cells, ours: dict) -> list[dict]:
+    return [{"scenario": c.scenario, "mode": c.mode, "metric": c.metric, "thesis": c.thesis,
+             "ours": ours[c.key], "role": c.role} for c in cells]
+
+
+def plot(cells, ours: dict, path: Path, title: str):
+    """Ours against the thesis's, log-log, the 1:1 line with +-10 % and +-30 % bands."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 6))
+    values = [v for c in cells for v in (c.thesis, ours[c.key]) if v > 0]
+    span = np.array([min(values) / 1.5, max(values) * 1.5])
+    ax.plot(span, span, "k-", lw=1)
+    for band, alpha in ((0.1, 0.25), (0.3, 0.12)):
+        ax.fill_between(span, span * (1 - band), span * (1 + band), color="tab:green", alpha=alpha, lw=0,
+                        label=f"within {band:.0%}")
+    for role, marker, color in (("fit", "o", "tab:blue"), ("predict", "s", "tab:orange")):
+        mine = [c for c in cells if c.role == role]
+        ax.scatter([c.thesis for c in mine], [ours[c.key] for c in mine], marker=marker, color=color,
+                   label=f"{role}ted ({len(mine)})" if role == "fit" else f"predicted ({len(mine)})", zorder=3)
+    ax.set(xscale="log", yscale="log", xlim=span, ylim=span, xlabel="thesis (N)", ylabel="ours, calibrated (N)",
+           title=title)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,74 @@
+"""``ropeclean calibrate``: fit the bench's unknowns to the thesis's FTIC cells, predict the rest (issue 15)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+
+def add_calibrate_parser(sub, plants):
+    p = sub.add_parser("calibrate", help="fit the bench's unknowns to the thesis's FTIC cells, predict the DOB and "
+                       "SMC cells",
+                       description="Fits, per brush, the contact stiffness and damping, the brush's eccentricity "
+                                   "and its phase to the FTIC cells of Table 5.10 (max-min and STD at 0.1 and 0.4 "
+                                   "Hz), for each candidate of the gains the bench ran (the best is kept), and the "
+                                   "step's rise time and contact damping to the FTIC cells of Tables 5.2 and 5.6 "
+                                   "(scipy least_squares, bounded; the runs in parallel on Dask). With those fixed "
+                                   "it predicts the FTIC+DOB and FTIC+DOB+SMC cells of the same tables and Tables "
+                                   "5.11 and 5.12, and checks the thesis's claims (the DOB's 58 %% and 66 %% cuts, the "
+                                   "SMC's 65 %% and 71 %%, the step's 62 %%). Writes DIR/calibration.csv, "
+                                   "DIR/parameters.csv and DIR/calibration.png.")
+    p.add_argument("--plant", choices=plants, default="linear",
+                   help="station (default linear: a fit is a few hundred runs; on the multibody station about 1 h "
+                        "on 2 cores)")
+    p.add_argument("--gains", nargs="+", default=None, metavar="PRESET",
+                   help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
+    p.add_argument("--max-evals", type=int, default=30, help="least-squares iterations per group (default 30)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.set_defaults(func=cmd_calibrate)
+
+
+def cmd_calibrate(args) -> int:
+    import numpy as np
+
+    from ..calibration import BENCH_GAINS, calibrate, predict, table_cells
+    from ..calibration import outputs
+    from ..config import ConfigError
+    from ..montecarlo.run import dask_client
+
+    if args.max_evals < 1:
+        raise ConfigError(f"--max-evals must be >= 1, got {args.max_evals}")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cells = table_cells()
+    start = time.perf_counter()
+    print(f"calibrating on the {args.plant} station: {sum(c.role == 'fit' for c in cells)} fitted cells, "
+          f"{sum(c.role == 'predict' for c in cells)} predicted")
+    with dask_client(args.workers, args.scheduler) as client:
+        result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals)
+        ours = predict(client, cells, result["theta"], result["gains"], args.plant)
+    outputs.write_csv(out / "calibration.csv", outputs.cell_rows(cells, ours))
+    params = outputs.parameter_rows(result)
+    outputs.write_csv(out / "parameters.csv", params)
+    fit_err, pred_err = outputs.errors(cells, ours, "fit"), outputs.errors(cells, ours, "predict")
+    outputs.plot(cells, ours, out / "calibration.png",
+                 f"calibrated on the {args.plant} station (bench gains {result['gains']})")
+    print(f"bench gains: {result['gains']} (total cost per candidate: "
+          + ", ".join(f"{g} {c:.3f}" for g, c in result["costs"].items()) + ")")
+    print(f"{'unknown':18s} {'value':>9s}  {'1-sigma':>19s}  {'bounds':>15s}  pinned  at bound")
+    for p in params:
+        print(f"{p['name']:18s} {p['value']:9.4g}  [{p['sigma_low']:8.4g}, {p['sigma_high']:8.4g}]  "
+              f"[{p['low_bound']:g}, {p['high_bound']:g}]{'':>4s}{str(p['pinned']):>6s}  {p['at_bound']}")
+    print(f"fitted cells: {fit_err.size}, worst error {100 * fit_err.max():.1f} % "
+          f"({int(np.sum(fit_err <= 0.10))} within 10 %)")
+    print(f"predicted cells: {pred_err.size}, median error {100 * np.median(pred_err):.1f} % (goal <= 30 %)")
+    for row in outputs.claim_rows(cells, ours):
+        verdict = "reproduced" if row["reproduced"] else "refuted"
+        print(f"  {row['claim']:52s} thesis {row['thesis_percent']:5.1f} %, ours {row['ours_percent']:6.1f} %: {verdict}")
+    print(f"{time.perf_counter() - start:.0f} s; {out / 'calibration.csv'}, {out / 'parameters.csv'}, "
+          f"{out / 'calibration.png'}")
+    return 0

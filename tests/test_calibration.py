@@ -1,0 +1,67 @@
+"""Calibration to the thesis's cells (issue 15): the cells and claims, the fit recovering known
+parameters from cells the model itself made, and the command's refusals."""
+
+import math
+
+import pytest
+
+from ropeclean_drake.calibration import CLAIMS, table_cells
+from ropeclean_drake.calibration.cells import BENCH_SINES
+from ropeclean_drake.calibration.fit import Unknown, fit_group, predict, run_parameters
+from ropeclean_drake.cli import main
+
+
+def test_the_cells_are_the_tables_and_the_claims_are_the_thesis_s_own_numbers():
+    cells = table_cells()
+    fit = [c for c in cells if c.role == "fit"]
+    assert len(fit) == 16 and all(c.mode == "ftic" for c in fit)   # Table 5.10 (12) + 5.2 and 5.6 (4)
+    assert len([c for c in cells if c.role == "predict"]) >= 12
+    cell = {c.key: c.thesis for c in cells}
+    assert cell[("exp_sine_0.4hz_general", "ftic", "std")] == 6.69
+    assert cell[("exp_step_50mm", "ftic+dob", "max_min")] == 13.6            # Table 5.11, predicted
+    thesis = {claim.percent: claim.cut(cell) for claim in CLAIMS}
+    for percent, cut in thesis.items():    # 58 %, 66 %, 65 %, 71 % (Sec. 5.2) and 62 % (Table 5.2)
+        assert cut == pytest.approx(percent, abs=0.5)
+
+
+def test_the_parameters_go_to_the_runs_they_describe():
+    theta = {"ke_spiral": 0.5, "amplitude_spiral": 2.0, "ke_general": 0.7, "rise_time": 0.1, "be_step": 1.5}
+    assert run_parameters("exp_sine_0.1hz_spiral", theta) == {"ke": 0.5, "amplitude": 2.0}
+    assert run_parameters("exp_step_50mm", theta) == {"ke": 0.7, "rise_time": 0.1}
+    assert run_parameters("sim_step_30mm", theta) == {"be": 1.5, "rise_time": 0.1}
+    assert run_parameters("sim_sine_0.1hz_30mm", theta) == {}
+
+
+def test_the_fit_recovers_known_parameters_from_cells_the_model_made():
+    """The general brush's FTIC cells made by the linear station with ke x 0.5 and 1.6 x the brush's
+    eccentricity; fitted from the nominal start, the two come back within 3 % and the cells within
+    1 %."""
+    from ropeclean_drake.calibration.cells import Cell
+    from ropeclean_drake.montecarlo.run import dask_client
+
+    truth = {"ke_general": 0.5, "amplitude_general": 1.6, "be_general": 1.0, "phase_general": 0.0}
+    unknowns = (Unknown("ke_general", 0.2, 2.0, 1.0, ""), Unknown("amplitude_general", 0.3, 3.0, 1.0, ""))
+    scenarios = BENCH_SINES["general"]
+    with dask_client(workers=2) as client:
+        made = predict(client, [Cell(s, "ftic", m, 1.0, "fit") for s in scenarios for m in ("max_min", "std")],
+                       truth, "thesis-tuned")
+        cells = [Cell(s, "ftic", m, made[(s, "ftic", m)], "fit") for s in scenarios for m in ("max_min", "std")]
+        fitted = fit_group(client, unknowns, cells, "linear", "thesis-tuned",
+                           fixed={"be_general": 1.0, "phase_general": 0.0}, max_nfev=15)
+    for name in ("ke_general", "amplitude_general"):
+        assert fitted["theta"][name] == pytest.approx(truth[name], rel=0.03)
+        assert math.isfinite(fitted["std"][name])
+    # with a 10 % uncertainty per cell the stiffness is pinned (sigma 9 % measured), the
+    # eccentricity, which moves the cells less, is not (sigma about 50 %)
+    assert fitted["pinned"]["ke_general"] and fitted["std"]["ke_general"] < fitted["std"]["amplitude_general"]
+    for c in cells:
+        assert fitted["values"][c.key] == pytest.approx(c.thesis, rel=0.01)
+
+
+def test_calibrate_refuses_bad_arguments(capsys):
+    assert main(["calibrate", "--max-evals", "0", "--out", "x"]) == 2
+    assert "--max-evals" in capsys.readouterr().err
+    from ropeclean_drake.calibration import calibrate
+    from ropeclean_drake.config import ConfigError
+    with pytest.raises(ConfigError, match="bench gains"):
+        calibrate(None, table_cells(), gains_candidates=("made-up",))
