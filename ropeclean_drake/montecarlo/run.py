@@ -149,7 +149,10 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
     if workers < 1:
         raise ConfigError(f"montecarlo: workers must be >= 1, got {workers}")
     memory = {"distributed.worker.memory.target": False, "distributed.worker.memory.spill": False,
-              "distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": 0.95}
+              "distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": 0.95,
+              # a loaded machine (or a run under nice) starves the scheduler's comms: Dask's 30 s
+              # connect and TCP timeouts then broke a 1000-draw run; wait longer instead
+              "distributed.comm.timeouts.connect": "300s", "distributed.comm.timeouts.tcp": "300s"}
     with dask.config.set(memory), LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                                dashboard_address=":0", silence_logs=40,
                                                memory_limit=WORKER_MEMORY) as cluster, Client(cluster) as client:
