@@ -127,9 +127,10 @@ def cmd_tune(args) -> int:
           "< 0.7: 30 % lower in every case)")
     for key, value in sorted(result["p95"].items()):
         print(f"  {key[0]:28s} {key[1]:14s} p95 STD {value:7.3f} N   {BASELINE} {result['baseline_p95'][key]:7.3f} N")
-    (scenario, mode), (ours, base) = max(result["nominal"].items(), key=lambda kv: kv[1][0] / kv[1][1])
-    print(f"nominal ({args.plant}): worst {scenario} {mode} STD {ours:.3f} N against the scenario's own gains' "
-          f"{base:.3f} N (no worse: {result['nominal_excess'] <= 0})")
+    if result["nominal"]:
+        (scenario, mode), (ours, base) = max(result["nominal"].items(), key=lambda kv: kv[1][0] / kv[1][1])
+        print(f"nominal ({args.plant}): worst {scenario} {mode} STD {ours:.3f} N against the scenario's own "
+              f"gains' {base:.3f} N (no worse: {result['nominal_excess'] <= 0})")
     if result["verified"]:
         (scenario, mode), (ours, base) = max(result["verified"].items(), key=lambda kv: kv[1][0] / kv[1][1])
         print(f"verified ({args.verify_plant}, every thesis scenario): worst {scenario} {mode} STD {ours:.3f} N "

@@ -80,7 +80,7 @@ def _nominal_calls(design, plant, scenarios) -> list:
 
 def _nominal_excess(stds, baseline) -> float:
     """max over the cases of std / baseline - 1 - NOMINAL_TOLERANCE (> 0: worse somewhere)."""
-    excess = max(s / b - 1.0 for s, b in zip(stds, baseline)) - NOMINAL_TOLERANCE
+    excess = max((s / b - 1.0 for s, b in zip(stds, baseline)), default=0.0) - NOMINAL_TOLERANCE
     return float(excess) if math.isfinite(excess) else 1e3
 
 
@@ -199,8 +199,9 @@ def tune(budget: int = 60, seed: int = 0, draws: int = 4, client=None, workers=N
             simulated = runs.stop > runs.start
             if simulated:
                 mine = rows[runs]
-                nominal = mine[-len(nominal_baseline):]
-                p95 = _p95_per_case(mine[:-len(nominal_baseline)])
+                split = len(mine) - len(nominal_baseline)
+                nominal = mine[split:]
+                p95 = _p95_per_case(mine[:split])
                 objective = float(max(p95[k] / baseline[k] for k in baseline))
                 excess = _nominal_excess(nominal, nominal_baseline)
             else:
