@@ -6,10 +6,13 @@ The unknowns (``UNKNOWNS``, each bounded to a physical range the README justifie
   2.29 N/mm and 0.062 N s/mm, Sec. 4.2.1.1), the brush's eccentricity (a scale of its amplitude,
   ``brush.BRUSH_PRESETS_M``) and the phase of side 2's brush behind side 1's;
 - the simulated step's rise time and contact damping (Tables 5.2 and 5.6);
-- which gains the bench ran: a choice among ``BENCH_GAINS``, each fitted, the best kept.
+- which gains the bench ran: a choice among ``BENCH_GAINS``, each fitted, the best kept; with
+  ``joint``, also a scale of that preset's kp and ki (one controller for every brush).
 
 Each group of unknowns is fitted to its own cells (a brush: its two sines' FTIC max-min and STD;
-the step: the two simulated steps' FTIC cells) by ``scipy.optimize.least_squares`` (trust region
+the step: the two simulated steps' FTIC cells; with ``joint``, one group of the gain scales and each
+brush's ke and eccentricity over all of Table 5.10's FTIC cells, be and the phase nominal) by
+``scipy.optimize.least_squares`` (trust region
 with bounds) on the residuals log(ours / thesis), over log-scaled unknowns (the phase linear). The
 Jacobian is by forward differences, its columns run in parallel on the Dask client.
 
@@ -51,6 +54,16 @@ def brush_unknowns(brush: str) -> tuple:
             Unknown(f"phase_{brush}", 0.0, math.pi, 0.5 * math.pi, "rad, side 2 behind side 1", log=False))
 
 
+GAIN_UNKNOWNS = (Unknown("kp_scale", 0.25, 4.0, 1.0, "x the preset's kp"),
+                 Unknown("ki_scale", 0.25, 4.0, 1.0, "x the preset's ki"))
+
+
+def joint_unknowns() -> tuple:
+    """The bench's gain scales and each brush's ke and eccentricity (``joint`` calibration)."""
+    return GAIN_UNKNOWNS + tuple(u for b in BENCH_SINES for u in brush_unknowns(b)[:1] + brush_unknowns(b)[2:3])
+
+
+JOINT_FIXED = {f"{k}_{b}": v for b in BENCH_SINES for k, v in (("be", 1.0), ("phase", 0.5 * math.pi))}
 STEP_UNKNOWNS = (Unknown("rise_time", 0.005, 0.5, 0.02, "s"),
                  Unknown("be_step", 0.1, 2.0, 1.0, "x 0.062 N s/mm"))
 UNKNOWNS = tuple(u for b in BENCH_SINES for u in brush_unknowns(b)) + STEP_UNKNOWNS
@@ -67,6 +80,7 @@ def run_parameters(scenario: str, theta: dict) -> dict:
         for key in ("ke", "be", "amplitude", "phase"):
             if f"{key}_{sc.brush}" in theta:
                 out[key] = theta[f"{key}_{sc.brush}"]
+        out.update({k: theta[k] for k in ("kp_scale", "ki_scale") if k in theta})
     elif "be_step" in theta and any(c.kind == "step" for c in sc.wall):
         out["be"] = theta["be_step"]
     if "rise_time" in theta and any(c.kind == "step" for c in sc.wall):
@@ -86,12 +100,18 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
         changes["wall"] = [dataclasses.replace(c, rise_time=params["rise_time"]) if c.kind == "step" else c
                            for c in sc.wall]
     sc = dataclasses.replace(sc, **changes)
+    controller = None
+    if "kp_scale" in params or "ki_scale" in params:   # the preset's gains with kp, ki scaled
+        from ..model.gains import ImpedanceGains
+        base = dataclasses.asdict(ImpedanceGains.load(sc.gains))
+        controller = {"gains": {**base, "kp": base["kp"] * params.get("kp_scale", 1.0),
+                                "ki": base["ki"] * params.get("ki_scale", 1.0)}, "allow_unstable_gains": True}
     station = contact_overrides(plant, params.get("ke", 1.0), params.get("be", 1.0))
     if sc.brush != "none":
         station["brush"] = {"preset": sc.brush, "amplitude": params.get("amplitude", 1.0) * BRUSH_PRESETS_M[sc.brush],
                             "side_phase": (0.0, params.get("phase", 0.0))}
     try:
-        metrics = run_scenario(sc, mode, plant, station_overrides=station).metrics
+        metrics = run_scenario(sc, mode, plant, controller_overrides=controller, station_overrides=station).metrics
     except Exception:   # noqa: BLE001 - a point of the search that breaks the run scores NaN (inf cost)
         return {m: math.nan for m in METRICS}
     return {m: float(metrics[m]) for m in METRICS}
@@ -172,29 +192,35 @@ def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_n
 
 
 def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS, max_nfev: int = 30,
-              progress=print) -> dict:
-    """Fit every group (each brush for each candidate of the bench's gains, and the step), keep the
-    gains with the lowest total cost over the brushes; returns {gains, theta, groups, costs}."""
+              joint: bool = False, progress=print) -> dict:
+    """Fit every group (each brush, or with ``joint`` all of them and the gain scales, for each
+    candidate of the bench's gains; and the step), keep the gains with the lowest total cost over
+    Table 5.10; returns {gains, theta, groups (name: (fit, unknowns)), costs}."""
     unknown = set(gains_candidates) - set(BENCH_GAINS)
     if unknown or not gains_candidates:
         raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
     fit = [c for c in cells if c.role == "fit"]
+    bench = [c for c in fit if c.scenario.startswith("exp_") and c.mode == FIT_MODE]
     groups, costs = {}, {}
     for gains in gains_candidates:
-        for brush, scenarios in BENCH_SINES.items():
-            mine = [c for c in fit if c.scenario in scenarios and c.mode == FIT_MODE]
-            groups[(gains, brush)] = fit_group(client, brush_unknowns(brush), mine, plant, gains, max_nfev=max_nfev)
-            progress(f"  {gains:14s} {brush:8s} cost {groups[(gains, brush)]['cost']:.4f} "
-                     f"({groups[(gains, brush)]['nfev']} iterations)")
-        costs[gains] = sum(groups[(gains, b)]["cost"] for b in BENCH_SINES)
+        if joint:
+            plan = [("bench", joint_unknowns(), bench, JOINT_FIXED)]
+        else:
+            plan = [(b, brush_unknowns(b), [c for c in bench if c.scenario in s], {}) for b, s in BENCH_SINES.items()]
+        for name, unknowns, mine, fixed in plan:
+            result = fit_group(client, unknowns, mine, plant, gains, fixed=fixed, max_nfev=max_nfev)
+            groups[(gains, name)] = (result, unknowns)
+            progress(f"  {gains:14s} {name:8s} cost {result['cost']:.4f} ({result['nfev']} iterations)")
+        costs[gains] = sum(groups[(gains, name)][0]["cost"] for name, *_ in plan)
     best = min(costs, key=costs.get)
     step = [c for c in fit if c.scenario in SIM_STEPS]
-    groups["step"] = fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev)
-    progress(f"  step           cost {groups['step']['cost']:.4f} ({groups['step']['nfev']} iterations)")
-    theta = dict(groups["step"]["theta"])
-    for brush in BENCH_SINES:
-        theta.update(groups[(best, brush)]["theta"])
-    return {"gains": best, "theta": theta, "groups": groups, "costs": costs}
+    groups["step"] = (fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev), STEP_UNKNOWNS)
+    progress(f"  step           cost {groups['step'][0]['cost']:.4f} ({groups['step'][0]['nfev']} iterations)")
+    kept = {k: v for k, v in groups.items() if k == "step" or k[0] == best}
+    theta = dict(JOINT_FIXED) if joint else {}
+    for result, _ in kept.values():
+        theta.update(result["theta"])
+    return {"gains": best, "theta": theta, "groups": groups, "kept": kept, "costs": costs}
 
 
 def predict(client, cells, theta: dict, gains: str, plant: str = "linear") -> dict:

@@ -34,12 +34,8 @@ def claim_rows(cells, ours: dict) -> list[dict]:
 
 def parameter_rows(result: dict) -> list[dict]:
     """One row per fitted unknown of the kept gains (and the step): value, bounds, 1-sigma interval."""
-    from .fit import STEP_UNKNOWNS, brush_unknowns
-    from .cells import BRUSHES
     rows = []
-    groups = [(result["groups"][(result["gains"], b)], brush_unknowns(b)) for b in BRUSHES]
-    groups.append((result["groups"]["step"], STEP_UNKNOWNS))
-    for group, unknowns in groups:
+    for group, unknowns in result["kept"].values():
         for u in unknowns:
             v, s = group["theta"][u.name], group["std"][u.name]
             lo, hi = (v * math.exp(-s), v * math.exp(s)) if u.log else (v - s, v + s)

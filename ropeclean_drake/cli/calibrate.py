@@ -23,6 +23,9 @@ def add_calibrate_parser(sub, plants):
                         "on 2 cores)")
     p.add_argument("--gains", nargs="+", default=None, metavar="PRESET",
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
+    p.add_argument("--joint", action="store_true",
+                   help="fit one controller for every brush: a scale of the preset's kp and ki with each brush's "
+                        "ke and eccentricity, over all of Table 5.10's FTIC cells (be and the phase nominal)")
     p.add_argument("--max-evals", type=int, default=30, help="least-squares iterations per group (default 30)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
@@ -49,7 +52,8 @@ def cmd_calibrate(args) -> int:
     print(f"calibrating on the {args.plant} station: {sum(c.role == 'fit' for c in cells)} fitted cells, "
           f"{sum(c.role == 'predict' for c in cells)} predicted")
     with dask_client(args.workers, args.scheduler) as client:
-        result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals)
+        result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
+                           joint=args.joint)
         ours = predict(client, cells, result["theta"], result["gains"], args.plant)
     outputs.write_csv(out / "calibration.csv", outputs.cell_rows(cells, ours))
     params = outputs.parameter_rows(result)
