@@ -242,7 +242,8 @@ def write_design(result: dict, path) -> None:
     import yaml
     from pathlib import Path
     cert = result["certificates"]
-    lines = ["# ropeclean tune: the candidate with the lowest objective among those certified",
+    lines = ["# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective "
+             "that the verification passed (module docstring of montecarlo/tune.py)",
              f"# objective {result['objective']:.3f} (the worst over {result['scenarios']} x {list(TUNE_MODES)} of p95 STD "
              f"/ {BASELINE}'s, {result['draws']} draws, seed {result['seed']}, {result['plant']} station, "
              f"{len(result['trials'])} candidates, {sum(t['feasible'] for t in result['trials'])} certified)"]

@@ -1,4 +1,5 @@
-# ropeclean tune: the candidate with the lowest objective among those certified
+# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective that the verification passed (module docstring of montecarlo/tune.py)
+# ropeclean tune --budget 48 --draws 8 --seed 1 (3537 s on 2 cores, shared)
 # objective 15.202 (the worst over ['sim_sine_0.4hz_30mm_brush', 'sim_sine_0.1hz_30mm'] x ['ftic+dob', 'ftic+dob+smc'] of p95 STD / thesis-tuned's, 8 draws, seed 1, linear station, 48 candidates, 39 certified)
 #   sim_sine_0.1hz_30mm ftic+dob: p95 STD 0.316 N (thesis-tuned: 0.767 N)
 #   sim_sine_0.1hz_30mm ftic+dob+smc: p95 STD 0.129 N (thesis-tuned: 0.198 N)
