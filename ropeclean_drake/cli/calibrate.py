@@ -38,13 +38,10 @@ def cmd_calibrate(args) -> int:
 
     from ..calibration import BENCH_GAINS, calibrate, predict, table_cells
     from ..calibration import outputs
-    from ..config import ConfigError
     from ..montecarlo.run import dask_client
+    from .robust import check_counts
 
-    if args.max_evals < 1:
-        raise ConfigError(f"--max-evals must be >= 1, got {args.max_evals}")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    check_counts(max_evals=args.max_evals, workers=args.workers)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cells = table_cells()

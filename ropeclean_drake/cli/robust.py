@@ -6,6 +6,14 @@ import time
 from pathlib import Path
 
 
+def check_counts(**counts):
+    """Refuse (ConfigError, naming the option) a count below 1; None is an option not given."""
+    from ..config import ConfigError
+    for name, value in counts.items():
+        if value is not None and value < 1:
+            raise ConfigError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+
+
 def add_montecarlo_parser(sub, modes, plants):
     p = sub.add_parser("montecarlo", help="Monte-Carlo of a scenario over the plant band, contact, brush, noise, "
                        "stroke (and wall) on Dask",
@@ -37,14 +45,10 @@ def add_montecarlo_parser(sub, modes, plants):
 
 def cmd_montecarlo(args) -> int:
     from .. import report
-    from ..config import ConfigError
     from ..montecarlo import load_distributions, run_montecarlo, summarise, write_csv
     from ..scenarios import load_scenario
 
-    if args.samples < 1:
-        raise ConfigError(f"--samples must be >= 1, got {args.samples}")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    check_counts(samples=args.samples, workers=args.workers)
     distributions = load_distributions(args.distributions)
     scenario = load_scenario(args.scenario)
     from ..control.presets import controller_overrides
@@ -107,14 +111,9 @@ def add_tune_parser(sub, plants):
 
 
 def cmd_tune(args) -> int:
-    from ..config import ConfigError
     from ..montecarlo.tune import BASELINE, tune, write_design
 
-    if args.budget < 1 or args.draws < 1 or args.verify_top < 1:
-        raise ConfigError(f"--budget, --draws and --verify-top must be >= 1, got {args.budget}, {args.draws} "
-                          f"and {args.verify_top}")
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    check_counts(budget=args.budget, draws=args.draws, verify_top=args.verify_top, workers=args.workers)
     start = time.perf_counter()
     result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
                   plant=args.plant, progress=not args.quiet,
