@@ -40,8 +40,10 @@ def parameter_rows(result: dict) -> list[dict]:
             v, s = group["theta"][u.name], group["std"][u.name]
             lo, hi = (v * math.exp(-s), v * math.exp(s)) if u.log else (v - s, v + s)
             rows.append({"name": u.name, "value": v, "unit": u.unit, "low_bound": u.low, "high_bound": u.high,
-                         "sigma_low": lo, "sigma_high": hi, "pinned": group["pinned"][u.name],
-                         "at_bound": group["at_bound"][u.name]})
+                         # the 1-sigma interval within the bounds (an unpinned unknown's spans them);
+                         # sigma_fitted is the raw standard deviation in the fitted coordinate (log for a scale)
+                         "sigma_low": max(lo, u.low), "sigma_high": min(hi, u.high), "sigma_fitted": s,
+                         "pinned": group["pinned"][u.name], "at_bound": group["at_bound"][u.name]})
     return rows
 
 
