@@ -120,6 +120,12 @@ def cmd_tune(args) -> int:
                   verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
+    trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went
+    import csv
+    with open(trials, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(result["trials"][0]))
+        writer.writeheader()
+        writer.writerows(result["trials"])
     feasible = sum(t["feasible"] for t in result["trials"])
     print(f"{len(result['trials'])} candidates ({feasible} certified) in {time.perf_counter() - start:.0f} s; "
           f"best objective {result['objective']:.3f} (the worst case's p95 STD relative to {BASELINE}'s; "
@@ -134,5 +140,5 @@ def cmd_tune(args) -> int:
         (scenario, mode), (ours, base) = max(result["verified"].items(), key=lambda kv: kv[1][0] / kv[1][1])
         print(f"verified ({args.verify_plant}, every thesis scenario): worst {scenario} {mode} STD {ours:.3f} N "
               f"against {base:.3f} N (no worse: {result['verified_ok']})")
-    print(f"design: {args.out}")
+    print(f"design: {args.out}; every candidate: {trials}")
     return 0
