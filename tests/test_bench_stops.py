@@ -57,6 +57,7 @@ def test_interrupt_during_startup_stops_in_order(tmp_path, monkeypatch):
     """Ctrl-C while the drives are being enabled: no traceback, the drives disabled, a log."""
     original = hardware_station.CanIo.start
     disabled = []
+    before = signal.getsignal(signal.SIGINT)   # SIG_IGN when the tests run in a background job
 
     def interrupted_start(self):
         original_stop = self.stop
@@ -68,7 +69,7 @@ def test_interrupt_during_startup_stops_in_order(tmp_path, monkeypatch):
     assert result.cause == "interrupt" and result.exit_code == 3
     assert result.stopped_by == "interrupt (SIGINT)" and disabled
     assert "stopped_by: interrupt (SIGINT)" in log_comments(result.log)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler      # handlers restored
+    assert signal.getsignal(signal.SIGINT) is before      # handlers restored to what they were
     monkeypatch.setattr(hardware_station.CanIo, "start", original)
     again = run_bench(realtime=False, duration=0.2, log_path=tmp_path / "again.csv")   # the bus was released
     assert again.exit_code == 0 and again.rows == 101
