@@ -55,7 +55,10 @@ def test_meshcat_keeps_serving_until_ctrl_c(tmp_path):
     scenario.write_text("duration: 0.5\nwall:\n  - {kind: step, amplitude: 0.005, start: 0.1}\n")
     proc = subprocess.Popen([sys.executable, "-m", "ropeclean_drake.cli", "simulate", str(scenario), "--mode", "ftic",
                              "--meshcat", "--out", str(tmp_path)], cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            # a background job (make test &) ignores SIGINT, and a child inherits that:
+                            # give the child the default, as an interactive shell would
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         url = None
         deadline = time.time() + 120
