@@ -6,7 +6,6 @@ fitted cells' worst error, the predicted cells' median error, and each claim's c
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
@@ -45,14 +44,6 @@ def parameter_rows(result: dict) -> list[dict]:
                          "sigma_low": max(lo, u.low), "sigma_high": min(hi, u.high), "sigma_fitted": s,
                          "pinned": group["pinned"][u.name], "at_bound": group["at_bound"][u.name]})
     return rows
-
-
-def write_csv(path: Path, rows: list[dict]):
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for r in rows:
-            writer.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in r.items()})
 
 
 def cell_rows(cells, ours: dict) -> list[dict]:

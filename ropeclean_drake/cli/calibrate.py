@@ -37,6 +37,7 @@ def cmd_calibrate(args) -> int:
     import numpy as np
 
     from ..calibration import BENCH_GAINS, calibrate, predict, table_cells
+    from .. import report
     from ..calibration import outputs
     from ..montecarlo.run import dask_client
     from .robust import check_counts
@@ -52,9 +53,9 @@ def cmd_calibrate(args) -> int:
         result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
                            joint=args.joint)
         ours = predict(client, cells, result["theta"], result["gains"], args.plant)
-    outputs.write_csv(out / "calibration.csv", outputs.cell_rows(cells, ours))
+    report.write_csv(outputs.cell_rows(cells, ours), out / "calibration.csv")
     params = outputs.parameter_rows(result)
-    outputs.write_csv(out / "parameters.csv", params)
+    report.write_csv(params, out / "parameters.csv")
     fit_err, pred_err = outputs.errors(cells, ours, "fit"), outputs.errors(cells, ours, "predict")
     outputs.plot(cells, ours, out / "calibration.png",
                  f"calibrated on the {args.plant} station (bench gains {result['gains']})")

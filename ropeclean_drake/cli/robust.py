@@ -121,11 +121,8 @@ def cmd_tune(args) -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went
-    import csv
-    with open(trials, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(result["trials"][0]))
-        writer.writeheader()
-        writer.writerows(result["trials"])
+    from .. import report
+    report.write_csv(result["trials"], trials)
     feasible = sum(t["feasible"] for t in result["trials"])
     print(f"{len(result['trials'])} candidates ({feasible} certified) in {time.perf_counter() - start:.0f} s; "
           f"best objective {result['objective']:.3f} (the worst case's p95 STD relative to {BASELINE}'s; "
