@@ -71,3 +71,18 @@ def test_simulate_records_meshcat_html(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "took over from 2.0" in out and "localhost" in out
     assert html.stat().st_size > 100000 and b"meshcat" in html.read_bytes()[:200000].lower()
+
+
+def test_supervised_controller_gets_the_supervisors_speed_limit():
+    """Under the supervisor the controller's nut-speed limit is the supervisor's (its clamp would
+    otherwise wind the controller up unseen); a controller limit above it is refused."""
+    from ropeclean_drake.config import ConfigError
+    from ropeclean_drake.safety import SafetyConfig
+    from ropeclean_drake.scenarios.run import speed_limit_under
+    safety = SafetyConfig(force_reference=30.0)
+    assert speed_limit_under(None, {"max_nut_speed": 0.5}) == {}
+    assert speed_limit_under(safety) == {"max_nut_speed": safety.max_nut_speed}
+    assert speed_limit_under(safety, {"max_nut_speed": 0.05}) == {"max_nut_speed": safety.max_nut_speed}
+    with pytest.raises(ConfigError, match="wind the controller up"):
+        run_scenario("sim_sine_0.1hz_30mm", "ftic+dob", "linear", supervised=True,
+                     controller_overrides={"max_nut_speed": 2 * safety.max_nut_speed})

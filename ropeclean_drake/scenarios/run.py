@@ -135,6 +135,22 @@ def _dob_report(t, force, extras, controller_config, scenario, station_config) -
     return out
 
 
+def speed_limit_under(safety, controller_overrides=None) -> dict:
+    """The controller's nut-speed limit under the supervisor ``safety`` (a ``SafetyConfig``, or None:
+    no supervisor, no change): the supervisor's own, as the bench runner sets it. The supervisor
+    clamps the speed of what it passes on; a controller allowed more would not see that clamp in
+    its anti-windup (its DOB and integrators would take the clamped command for applied), and its
+    loop would wind up against it. A controller limit above the supervisor's is refused."""
+    from ..config import ConfigError
+    if safety is None:
+        return {}
+    asked = (controller_overrides or {}).get("max_nut_speed")
+    if asked is not None and asked > safety.max_nut_speed:
+        raise ConfigError(f"controller.max_nut_speed {asked} m/s is above the supervisor's {safety.max_nut_speed} "
+                          f"m/s: the supervisor's clamp would wind the controller up; use at most that")
+    return {"max_nut_speed": safety.max_nut_speed}
+
+
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
                  meshcat=None, supervised: bool = False, operator_schedule=None,
@@ -153,6 +169,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     from ..brush import BrushConfig
     from ..config import load_dataclass
     from ..control import ControllerConfig, make_controller
+    from ..safety import SafetyConfig
     from ..station import STATION_KINDS, StationConfig, make_station
     from .catalog import load_scenario
 
@@ -162,13 +179,15 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
         station_config.brush = BrushConfig(preset=scenario.brush)
     station_config.initial_force = scenario.force_reference
     station_config.noise_horizon = scenario.duration + 1.0
+    safety = SafetyConfig(force_reference=scenario.force_reference) if supervised else None
     controller_config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
                                                            "hold_input": supervised,
+                                                           **speed_limit_under(safety, controller_overrides),
                                                            **(controller_overrides or {})}, "controller")
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(station_config, meshcat))
     controller = builder.AddNamedSystem("controller", make_controller(controller_config))
-    supervisor = closed_loop(builder, station, controller, scenario, station_config, supervised=supervised,
+    supervisor = closed_loop(builder, station, controller, scenario, station_config, safety=safety,
                              operator_schedule=operator_schedule)
     dt = station_config.control_period
     fast = {"force": station.GetOutputPort("sim.true_contact_force"),
