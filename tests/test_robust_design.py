@@ -54,12 +54,16 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
 
     scenario = short_scenario
     with dask_client(workers=2) as client:
-        result = tune(budget=12, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
+        result = tune(budget=3, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
                       nominal_scenarios=[str(scenario)], verify_plant="linear", verify_top=2,
-                      verify_scenarios=[str(scenario)])
-    assert len(result["trials"]) == 12
-    assert all(t["feasible"] for t in result["trials"] if t["simulated"])
-    assert any(t["simulated"] for t in result["trials"]) and not all(t["feasible"] for t in result["trials"])
+                      verify_scenarios=[str(scenario)], screen=16, screen_draws=20)
+    trials = result["trials"]
+    assert len(trials) == 16 and sum(t["simulated"] for t in trials) == 3
+    assert all(t["feasible"] for t in trials if t["simulated"]) and not all(t["feasible"] for t in trials)
+    # the simulated ones are the screen's best certified
+    certified = sorted(t["screen"] for t in trials if t["feasible"])
+    assert sorted(t["screen"] for t in trials if t["simulated"]) == certified[:3]
+    assert result["screen"] in certified[:3]
     assert design_certificates(result["design"])["ok"]
     smc = result["design"]["smc"]   # the layer's slope within SmcConfig's rule
     assert smc["switching_gain"] / smc["boundary_layer"] <= SmcConfig().layer_slope * (1 + 1e-9)
@@ -95,6 +99,8 @@ def test_the_tuner_refuses_a_bad_budget(capsys):
     from ropeclean_drake.montecarlo.tune import tune
     with pytest.raises(ConfigError, match="budget"):
         tune(budget=0)
+    with pytest.raises(ConfigError, match="cannot exceed the screen"):
+        tune(budget=20, screen=10)
     assert main(["tune", "--budget", "0", "--out", "x.yaml"]) == 2
     assert "--budget" in capsys.readouterr().err
 

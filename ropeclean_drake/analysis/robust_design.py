@@ -22,9 +22,9 @@ import math
 
 import numpy as np
 
-from ..control.builder import ControllerConfig
 from ..model import loops, thesis
 from ..model.units import CONTACT_STIFFNESS
+from ..safety import SafetyConfig
 from ..station_config import LinearPlantConfig
 
 
@@ -37,7 +37,7 @@ class Requirements:
     gain_margin_db: float = 6.0
     phase_margin_deg: float = 45.0
     wt_max: float = 1.0
-    max_nut_speed: float = ControllerConfig.max_nut_speed   # m/s, the controller's own limit
+    max_nut_speed: float = SafetyConfig.max_nut_speed   # m/s: the controller's under the supervisor (``scenarios.run``)
     ke_scale: tuple[float, float] = (0.5, 1.6)
     a0_scale: tuple[float, float] = (1.0 - thesis.PN_BAND["a0"], 1.0 + thesis.PN_BAND["a0"])
     b1_scale: tuple[float, float] = (0.1, 1.0 + thesis.PN_BAND["b1"])   # the Monte-Carlo's lower end
@@ -66,16 +66,21 @@ def _effective_plant(P, fc, kind):
     return control.minreal(P / (1 - Q + Q * P / loops.nominal_plant()), verbose=False)
 
 
+def nut_ratio(initial_pose=(0.275, 0.0)) -> float:
+    """The largest row sum of |dq/dh| at ``initial_pose``: nut speed per pad speed, worst case."""
+    from .. import kinematics
+    geom = kinematics.Geometry.default()
+    q0 = kinematics.inverse(geom, *initial_pose)
+    dq_dh = np.linalg.inv(kinematics.ends_jacobian_q(geom, *q0, pose=initial_pose))
+    return float(np.max(np.sum(np.abs(dq_dh), axis=1)))
+
+
 def nut_speed(gains, fc, kind, walls, initial_pose=(0.275, 0.0),
               servo_mass: float = LinearPlantConfig.servo_mass) -> float:
     """Peak nut speed (m/s) the loop asks for on ``walls`` [(amplitude m, frequency Hz)] (module
     docstring), with the nominal plant."""
-    from .. import kinematics
     from ..drive import disturbance_to_force
-    geom = kinematics.Geometry.default()
-    q0 = kinematics.inverse(geom, *initial_pose)
-    dq_dh = np.linalg.inv(kinematics.ends_jacobian_q(geom, *q0, pose=initial_pose))
-    ratio = float(np.max(np.sum(np.abs(dq_dh), axis=1)))
+    ratio = nut_ratio(initial_pose)
     T = loops.complementary_with_dob(gains, fc, kind)
     num, den = disturbance_to_force(servo_mass, CONTACT_STIFFNESS, thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
     Pn = loops.nominal_plant()

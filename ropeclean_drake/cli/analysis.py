@@ -60,6 +60,27 @@ def print_certificates(gains, dob) -> bool:
     return c["ok"]
 
 
+def print_disturbance_response(design) -> None:
+    """The worst force ripple and nut speed over the band on the 0.4 Hz, 30 mm wall with the
+    brush's largest drawn eccentricity at 100-300 rpm (``analysis.disturbance_response``)."""
+    from ..analysis.disturbance_response import BRUSH_HZ, LOOP_DELAY, band_response
+    from ..analysis.robust_design import Requirements, band_plants, nut_ratio
+    from ..brush import BRUSH_PRESETS_M
+    from ..montecarlo import load_distributions
+    from ..safety import SafetyConfig
+    eccentricity = BRUSH_PRESETS_M["general"] * load_distributions("default").brush_amplitude_scale[1]
+    safety = SafetyConfig()
+    plants = [p[:3] for p in band_plants(Requirements())]
+    print(f"\nPredicted over the band (linear loop, {LOOP_DELAY * 1e3:g} ms delay): 30 mm at 0.4 Hz plus a "
+          f"{eccentricity * 1e3:.1f} mm brush at {BRUSH_HZ[0] * 60:.0f}-{BRUSH_HZ[1] * 60:.0f} rpm, peaks added")
+    for mode, smc in (("ftic+dob", None), ("ftic+dob+smc", design.smc)):
+        r = band_response(design.impedance_gains(), design.dob.cutoff_hz, design.dob.kind, plants, smc,
+                          eccentricity=eccentricity, nut_ratio=nut_ratio())
+        print(f"  {mode:13s} force ripple {r['force']:7.1f} N (the supervisor's margin {safety.force_limit - safety.force_reference:g} N) "
+              f"at a0, b1, ke x {tuple(round(v, 2) for v in r['force_plant'])}; nut speed {r['speed']:.3f} m/s "
+              f"(limit {safety.max_nut_speed:g})")
+
+
 def cmd_analyse(args) -> int:
     import numpy as np
 
@@ -120,6 +141,7 @@ def cmd_analyse(args) -> int:
               for fc in (None, args.cutoff[0]))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
     certified = print_certificates(gains, design.dob)
+    print_disturbance_response(design)
     for line in verdict_lines(gains, ke, args.cutoff, dob=design.dob, certified=certified):
         print(line)
     report.plot_root_loci(gains, ke, out / "root_locus.png")

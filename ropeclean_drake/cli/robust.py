@@ -83,9 +83,13 @@ def cmd_montecarlo(args) -> int:
 def add_tune_parser(sub, plants):
     p = sub.add_parser("tune", help="robust tuning: the certified design with the lowest p95 STD over the band",
                        description="Chooses M, B, K, kp, kd, ki, eta, the Q filter's kind and cut-off and the SMC's "
-                                   "lambda, switching gain and boundary layer (Optuna TPE, seeded) to minimise the "
+                                   "lambda, switching gain and boundary layer to minimise the "
                                    "95th-percentile STD over the thesis's sinusoidal scenarios and a Monte-Carlo "
-                                   "draw (run under the safety supervisor), relative to the thesis-tuned gains, "
+                                   "draw (run under the safety supervisor), relative to the thesis-tuned gains. "
+                                   "Optuna's TPE (seeded) screens --screen candidates by the linear loop's "
+                                   "prediction of --screen-draws draws (a predicted overload or nut speed beyond "
+                                   "the supervisor's limit counted against it); the best --budget are simulated. "
+                                   "Candidates must pass, "
                                    "among designs that pass, before any simulation: Lambda(s) Hurwitz over the "
                                    "contact range, every plant of the band stable with gain margin >= 6 dB and "
                                    "phase margin >= 45 deg, ||W2 T'||_inf < 1, the nut speed within its limit, the "
@@ -95,7 +99,10 @@ def add_tune_parser(sub, plants):
                                    "Runs on the Dask client of `montecarlo`. "
                                    "Writes a controller YAML that --gains of simulate, montecarlo and analyse "
                                    "accept.")
-    p.add_argument("--budget", type=int, default=60, help="candidates to evaluate (default 60)")
+    p.add_argument("--screen", type=int, default=300, help="candidates screened analytically (default 300)")
+    p.add_argument("--screen-draws", type=int, default=200,
+                   help="draws per scenario the screen predicts (default 200)")
+    p.add_argument("--budget", type=int, default=8, help="best screened candidates simulated (default 8)")
     p.add_argument("--draws", type=int, default=4, help="Monte-Carlo draws per scenario and mode (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sampler and the draws (default 0)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
@@ -113,18 +120,22 @@ def add_tune_parser(sub, plants):
 def cmd_tune(args) -> int:
     from ..montecarlo.tune import BASELINE, tune, write_design
 
-    check_counts(budget=args.budget, draws=args.draws, verify_top=args.verify_top, workers=args.workers)
+    check_counts(budget=args.budget, draws=args.draws, verify_top=args.verify_top, workers=args.workers,
+                 screen=args.screen, screen_draws=args.screen_draws)
     start = time.perf_counter()
     result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
                   plant=args.plant, progress=not args.quiet,
-                  verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top)
+                  verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top,
+                  screen=args.screen, screen_draws=args.screen_draws)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went
     from .. import report
     report.write_csv(result["trials"], trials)
     feasible = sum(t["feasible"] for t in result["trials"])
-    print(f"{len(result['trials'])} candidates ({feasible} certified) in {time.perf_counter() - start:.0f} s; "
+    simulated = sum(t["simulated"] for t in result["trials"])
+    print(f"{len(result['trials'])} candidates screened ({feasible} certified, {simulated} simulated) in "
+          f"{time.perf_counter() - start:.0f} s; best screen {result['screen']:.3f}; "
           f"best objective {result['objective']:.3f} (the worst case's p95 STD relative to {BASELINE}'s; "
           "< 0.7: 30 % lower in every case)")
     for key, value in sorted(result["p95"].items()):

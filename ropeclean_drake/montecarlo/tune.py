@@ -2,11 +2,15 @@
 over the thesis's sinusoidal scenarios and a Monte-Carlo draw, among the designs that pass every
 certificate of ``analysis.robust_design`` (checked before any simulation).
 
-The search is Optuna's TPE sampler (seeded) with the certificates' violations as its constraints;
-an uncertified candidate is not simulated. Candidates are asked in batches and their runs go to the
-Dask client as one task per (scenario, mode, draw), in parallel. The objective of a candidate is
-the worst, over the scenarios and the two DOB modes, of its p95 STD over the draws divided by the
-thesis-tuned gains' p95 on the same draws: < 0.7 means at least 30 % lower in every case.
+Two stages. **Screen** (``montecarlo.screen``): Optuna's TPE sampler (seeded), the certificates'
+violations as its constraints, searches ``--screen`` candidates scored by the linear loop's
+prediction of a Monte-Carlo draw (cheap: no simulation), in which a predicted overload or a nut
+speed beyond the supervisor's limit weighs as what it does in a run. **Simulate**: the best
+``--budget`` certified candidates run the Monte-Carlo draws under the safety supervisor and the
+simulated thesis scenarios nominally, one Dask task per (scenario, mode, draw), in parallel. The
+objective of a candidate is the worst, over the scenarios and the two DOB modes, of its p95 STD
+over the draws divided by the thesis-tuned gains' p95 on the same draws: < 0.7 means at least
+30 % lower in every case.
 
 Searched (SI; log-uniform): M, B, k0, kp, kd, ki, eta of (4.4)-(4.5), the Q filter's kind and
 cut-off, and the SMC's lambda, switching gain Ks and boundary layer phi (c = 1: only Ks c / phi and
@@ -22,6 +26,7 @@ import numpy as np
 
 from ..config import ConfigError
 from ..control.smc import SmcConfig
+from .screen import SCREEN_DRAWS
 
 TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
 TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
@@ -30,7 +35,7 @@ NOMINAL_TOLERANCE = 0.02   # "no worse": at most 2 % above the baseline's STD (t
 
 SPACE = {   # name: (low, high), log-uniform; the thesis's values lie inside
     "M": (200.0, 5000.0), "B": (5e3, 3e5), "k0": (1e4, 1e6), "kp": (0.5, 50.0), "kd": (1e-3, 0.5),
-    "ki": (0.5, 100.0), "eta": (0.5, 30.0), "cutoff_hz": (0.3, 3.0),
+    "ki": (0.5, 100.0), "eta": (0.5, 30.0), "cutoff_hz": (0.3, 6.0),
     "lam": (0.1, 10.0), "switching_gain": (1e-3, 40e-3), "layer_slope": (0.2e-3, SmcConfig().layer_slope),
 }
 Q_KINDS = ("butterworth", "binomial")
@@ -84,7 +89,7 @@ def _nominal_excess(stds, baseline) -> float:
     return float(excess) if math.isfinite(excess) else 1e3
 
 
-def _suggest(trial) -> dict:
+def suggest(trial) -> dict:
     p = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi) in SPACE.items()}
     p["kind"] = trial.suggest_categorical("kind", Q_KINDS)
     return p
@@ -142,88 +147,72 @@ def verify(client, candidates, plant: str, scenarios) -> tuple:
     return best[1], best[2], False
 
 
-def tune(budget: int = 60, seed: int = 0, draws: int = 4, client=None, workers=None, scheduler=None,
+def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=None, scheduler=None,
          plant: str = "linear", batch: int = 4, progress: bool = True, scenarios=TUNE_SCENARIOS,
          nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
-         verify_scenarios=None) -> dict:
-    """Run the search (module docstring); returns {design, objective, p95 (per case, ours and the
-    baseline's), certificates, nominal and verified tables, trials (a list of {number, objective,
-    feasible, simulated, nominal_excess})}. ``nominal_scenarios``: default the simulated thesis
-    scenarios; ``verify_scenarios``: default every thesis scenario; ``verify_plant`` None skips
-    the verification."""
-    import optuna
-
+         verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS) -> dict:
+    """Run the search (module docstring): ``screen`` candidates scored analytically over
+    ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
+    ``draws`` draws and nominally. Returns {design, objective, screen, p95 (per case, ours and the
+    baseline's), certificates, nominal and verified tables, trials (one per screened candidate:
+    number, screen, feasible, simulated, objective, nominal_excess)}. ``nominal_scenarios``:
+    default the simulated thesis scenarios; ``verify_scenarios``: default every thesis scenario;
+    ``verify_plant`` None skips the verification."""
     from ..analysis.robust_design import Requirements
     from ..control.presets import controller_overrides
     from .distributions import load_distributions
     from .run import dask_client, gather
+    from .screen import screen as screen_candidates
 
-    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-        raise ConfigError(f"tune: the budget must be a whole number of candidates >= 1, got {budget!r}")
-    if isinstance(draws, bool) or not isinstance(draws, int) or draws < 1:
-        raise ConfigError(f"tune: draws must be a whole number >= 1, got {draws!r}")
+    for name, value, low in (("the budget", budget, 1), ("draws", draws, 1), ("screen", screen, 1),
+                             ("screen_draws", screen_draws, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ConfigError(f"tune: {name} must be a whole number of candidates or draws >= {low}, got {value!r}")
+    if budget > screen:
+        raise ConfigError(f"tune: the budget ({budget} simulated) cannot exceed the screen ({screen} candidates)")
     if client is None:
         with dask_client(workers, scheduler) as own:
             return tune(budget, seed, draws, own, plant=plant, batch=batch, progress=progress, scenarios=scenarios,
                         nominal_scenarios=nominal_scenarios, verify_plant=verify_plant, verify_top=verify_top,
-                        verify_scenarios=verify_scenarios)
-    from tqdm import tqdm
+                        verify_scenarios=verify_scenarios, screen=screen, screen_draws=screen_draws)
     dist = load_distributions("default")
     req = Requirements.covering(dist)
+    baseline_design = controller_overrides(BASELINE)
     nominal_scenarios = list(thesis_scenarios("sim") if nominal_scenarios is None else nominal_scenarios)
+    screened = screen_candidates(client, screen, seed, req, _draws(dist, seed + 1, screen_draws, scenarios),
+                                 TUNE_MODES, baseline_design, progress=progress)
+    candidates = [r for r in screened if r["certificates"]["ok"]][:budget]
+    if not candidates:
+        raise RuntimeError(f"tune: none of the {screen} screened candidates passed the certificates; raise --screen")
+
     sample = _draws(dist, seed, draws, scenarios)
-    baseline_rows = gather(client, _calls(controller_overrides(BASELINE), sample, plant, scenarios))
-    baseline = _p95_per_case(baseline_rows)
+    baseline = _p95_per_case(gather(client, _calls(baseline_design, sample, plant, scenarios)))
     nominal_baseline = gather(client, _nominal_calls(None, plant, nominal_scenarios))
     if not all(math.isfinite(v) and v > 0 for v in list(baseline.values()) + nominal_baseline):
         raise RuntimeError(f"tune: the baselines did not run on every case: {baseline}, {nominal_baseline}")
-
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    sampler = optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(10, budget), multivariate=True)
-    study = optuna.create_study(direction="minimize", sampler=sampler)
-    trials, ranked = [], []
-    bar = tqdm(total=budget, desc="tune", file=sys.stderr, disable=not progress)
-    done = 0
-    while done < budget:
-        asked = [study.ask() for _ in range(min(batch, budget - done))]
-        pending, calls = [], []
-        for trial in asked:
-            design = design_from_params(_suggest(trial))
-            cert = design_certificates(design, req)
-            mine = (_calls(design, sample, plant, scenarios) + _nominal_calls(design, plant, nominal_scenarios)
-                    if cert["ok"] else [])
-            pending.append((trial, design, cert, slice(len(calls), len(calls) + len(mine))))
-            calls += mine
-        rows = gather(client, calls)   # the batch's runs, in parallel
-        for trial, design, cert, runs in pending:
-            simulated = runs.stop > runs.start
-            if simulated:
-                mine = rows[runs]
-                split = len(mine) - len(nominal_baseline)
-                nominal = mine[split:]
-                p95 = _p95_per_case(mine[:split])
-                objective = float(max(p95[k] / baseline[k] for k in baseline))
-                excess = _nominal_excess(nominal, nominal_baseline)
-            else:
-                p95, nominal = {}, []
-                objective = 10.0 + sum(max(v, 0.0) for v in cert["violations"].values())
-                excess = 1.0   # not run: counted as violated
-            for key, value in {**cert["violations"], "nominal": excess}.items():   # > 0: violated
-                trial.set_constraint(key, float(value))
-            objective = objective if math.isfinite(objective) else 1e3
-            study.tell(trial, objective)
-            trials.append({"number": trial.number, "objective": objective, "feasible": cert["ok"],
-                           "simulated": simulated, "nominal_excess": excess})
-            if cert["ok"]:
-                ranked.append({"design": design, "objective": objective, "p95": p95, "certificates": cert,
-                               "nominal_excess": excess,
-                               "nominal": {(sc, m): (ours, base) for (sc, m), ours, base in zip(
-                                   [(sc, m) for sc in nominal_scenarios for m in TUNE_MODES], nominal, nominal_baseline)}})
-            done += 1
-            bar.update(1)
-    bar.close()
-    if not ranked:
-        raise RuntimeError(f"tune: none of the {budget} candidates passed the certificates; raise the budget")
+    calls, spans = [], []
+    for c in candidates:
+        mine = _calls(c["design"], sample, plant, scenarios) + _nominal_calls(c["design"], plant, nominal_scenarios)
+        spans.append(slice(len(calls), len(calls) + len(mine)))
+        calls += mine
+    rows = gather(client, calls, progress=progress, desc="simulate")
+    nominal_cases = [(sc, m) for sc in nominal_scenarios for m in TUNE_MODES]
+    ranked, simulated = [], {}
+    for c, span in zip(candidates, spans):
+        mine = rows[span]
+        split = len(mine) - len(nominal_baseline)
+        p95 = _p95_per_case(mine[:split])
+        objective = float(max(p95[k] / baseline[k] for k in baseline))
+        objective = objective if math.isfinite(objective) else 1e3
+        excess = _nominal_excess(mine[split:], nominal_baseline)
+        simulated[c["number"]] = (objective, excess)
+        ranked.append({"design": c["design"], "objective": objective, "screen": c["screen"], "p95": p95,
+                       "certificates": c["certificates"], "nominal_excess": excess,
+                       "nominal": {case: (ours, base) for case, ours, base in zip(nominal_cases, mine[split:],
+                                                                                  nominal_baseline)}})
+    trials = [{"number": r["number"], "screen": r["screen"], "feasible": r["certificates"]["ok"],
+               "simulated": r["number"] in simulated, "objective": simulated.get(r["number"], (math.nan,))[0],
+               "nominal_excess": simulated.get(r["number"], (None, math.nan))[1]} for r in screened]
     ranked.sort(key=lambda c: (c["nominal_excess"] > 0, c["objective"]))   # no worse nominally first
     if verify_plant:
         best, table, ok = verify(client, ranked[:verify_top], verify_plant,
@@ -232,8 +221,9 @@ def tune(budget: int = 60, seed: int = 0, draws: int = 4, client=None, workers=N
         best, table, ok = ranked[0], {}, None
     best = dict(best, verified=table, verified_ok=ok, verify_plant=verify_plant)
     best["baseline_p95"] = baseline
-    best["trials"] = trials
+    best["trials"] = sorted(trials, key=lambda t: t["number"])
     best["draws"], best["seed"], best["plant"], best["scenarios"] = draws, seed, plant, list(scenarios)
+    best["screened"], best["screen_draws"] = screen, screen_draws
     return best
 
 
@@ -245,8 +235,10 @@ def write_design(result: dict, path) -> None:
     lines = ["# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective "
              "that the verification passed (module docstring of montecarlo/tune.py)",
              f"# objective {result['objective']:.3f} (the worst over {result['scenarios']} x {list(TUNE_MODES)} of p95 STD "
-             f"/ {BASELINE}'s, {result['draws']} draws, seed {result['seed']}, {result['plant']} station, "
-             f"{len(result['trials'])} candidates, {sum(t['feasible'] for t in result['trials'])} certified)"]
+             f"/ {BASELINE}'s, {result['draws']} draws, seed {result['seed']}, {result['plant']} station; "
+             f"{len(result['trials'])} candidates screened over {result['screen_draws']} predicted draws, "
+             f"{sum(t['feasible'] for t in result['trials'])} certified, "
+             f"{sum(t['simulated'] for t in result['trials'])} simulated; screen {result['screen']:.3f})"]
     for (scenario, mode), value in sorted(result["p95"].items()):
         lines.append(f"#   {scenario} {mode}: p95 STD {value:.3f} N ({BASELINE}: "
                      f"{result['baseline_p95'][(scenario, mode)]:.3f} N)")

@@ -1,0 +1,109 @@
+"""The closed loop's response to the wall and the brush over the plant band (issue 14): the force
+ripple and the nut speed a design asks for, predicted before any simulation.
+
+A displacement w of the contact toward the unit (the wall, or the brush's eccentricity, which
+``brush`` models the same way) reaches the force through the yielding servo, Pd(s)
+(``drive.disturbance_to_force``). With the DOB designed on Pn (u_t = (u - Q Pn^-1 F)/(1 - Q)) and
+the controller C (u = C (F_ref - F)), F = P_eff u + S_dob Pd w with
+P_eff = P/(1 - Q + Q P/Pn) and S_dob = (1 - Q)/(1 - Q + Q P/Pn), so
+
+    F/w = S_dob Pd / (1 + P_eff C),    u_t/w = (F/w - Pd)/P     (the applied correction).
+
+C is FTIC's C' (4.39) and, in the SMC mode, the SMC's switching term inside its layer: the PI
+(Ks/phi) z^-1 (c + K2 z^-1/(1 - z^-1)) of ``control.smc`` (the layer is where it runs almost
+always), evaluated exactly at z = e^{sT}. The loop's sampling delay (LOOP_DELAY, the SMC rule's
+4.5 ms) multiplies P_eff C.
+
+The brush spins at 100-300 rpm (1.7-5 Hz, the Monte-Carlo's range): where |F/w| peaks there on a
+stiff contact with little damping, the ripple of a 3 mm eccentricity overloads the wall (the
+supervisor's 2 F_ref), and where |u_t/w| w is more than the drives' speed allows, the rate limit
+turns the loop into a limit cycle (both measured in the Monte-Carlo, README). ``band_response``
+predicts, over the band's plants, the largest force ripple and nut speed of the wall's sine and
+the brush's, added as if their peaks met (they do, over a run: the frequencies are incommensurate).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..model import loops, thesis
+from ..model.units import CONTACT_STIFFNESS
+
+LOOP_DELAY = 4.5e-3   # s: sampling, load cell and force stage (the SMC rule's, ``control.smc.SmcConfig``)
+BRUSH_HZ = (100.0 / 60.0, 300.0 / 60.0)   # the thesis's 100-300 rpm
+
+
+def controller_response(gains, s, smc=None, period: float = 1e-3) -> np.ndarray:
+    """C(s) at the points ``s``: FTIC's C' = -C of (4.39), plus the SMC's in-layer PI when ``smc``
+    (an ``SmcConfig``) is given."""
+    C = -loops.impedance_controller(gains)(s)
+    if smc is not None and smc.boundary_layer > 0:
+        zi = np.exp(-s * period)   # z^-1
+        C = C + smc.switching_gain / smc.boundary_layer * zi * (smc.c + smc.c * smc.lam * period * zi / (1 - zi))
+    return C
+
+
+def wall_response(gains, fc: float, kind: str, plant_scales, freqs_hz, smc=None,
+                  servo_mass: float | None = None, delay: float = LOOP_DELAY) -> tuple:
+    """(F/w in N/m, u_t/w in m/m) at ``freqs_hz`` for the plant of ``plant_scales`` (a0, b1 or be,
+    ke scales, ``model.loops.plant_in_band``), the DOB of ``fc``/``kind`` and the controller of
+    ``controller_response`` (module docstring)."""
+    from ..drive import disturbance_to_force
+    from ..station_config import LinearPlantConfig
+    a0s, bes, kes = plant_scales
+    s = 2j * math.pi * np.asarray(freqs_hz, float)
+    P = loops.plant_in_band(a0s, bes, kes)(s)
+    Pn, Q = loops.nominal_plant()(s), loops.q_filter(fc, kind)(s)
+    num, den = disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass,
+                                    kes * CONTACT_STIFFNESS, bes * thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
+    Pd = np.polyval(num, s) / np.polyval(den, s)
+    inner = 1 - Q + Q * P / Pn
+    loop = P / inner * controller_response(gains, s, smc) * np.exp(-s * delay)
+    force = (1 - Q) / inner * Pd / (1 + loop)
+    return force, (force - Pd) / P
+
+
+def band_response(gains, fc: float, kind: str, plants, smc=None, walls=((0.03, 0.4),),
+                  eccentricity: float = 0.0, brush_hz=BRUSH_HZ, nut_ratio: float = 1.0, points: int = 41) -> dict:
+    """The worst over ``plants`` [(a0, b1, ke scales)] of the force ripple (N, peak) and nut speed
+    (m/s) of the wall's sines ``walls`` [(amplitude m, frequency Hz)] plus the brush's
+    ``eccentricity`` (m) at the worst frequency of ``brush_hz``, peaks added; the speed at the pad
+    times ``nut_ratio`` (the largest row sum of dq/dh). Also which plant is the worst."""
+    f_brush = np.linspace(*brush_hz, points)
+    worst = {"force": 0.0, "speed": 0.0, "force_plant": None, "speed_plant": None}
+    for plant in plants:
+        force = speed = 0.0
+        for amplitude, f in walls:
+            F, u = wall_response(gains, fc, kind, plant, [f], smc)
+            force += abs(F[0]) * amplitude
+            speed += 2 * math.pi * f * abs(u[0]) * amplitude
+        if eccentricity > 0:
+            F, u = wall_response(gains, fc, kind, plant, f_brush, smc)
+            force += float(np.max(np.abs(F))) * eccentricity
+            speed += float(np.max(2 * math.pi * f_brush * np.abs(u))) * eccentricity
+        speed *= nut_ratio
+        if force > worst["force"]:
+            worst.update(force=force, force_plant=tuple(plant))
+        if speed > worst["speed"]:
+            worst.update(speed=speed, speed_plant=tuple(plant))
+    return worst
+
+
+def predict_draw(gains, fc: float, kind: str, draw: dict, walls, eccentricity: float, smc=None,
+                 nut_ratio: float = 1.0) -> dict:
+    """One Monte-Carlo draw (``montecarlo.distributions.draw``: its a0, be and ke scales, brush
+    speed) predicted by the linear loop: the force's STD and peak deviation (N) and the nut speed
+    (m/s) of the wall's sines ``walls`` [(amplitude m, frequency Hz)] and the brush's sine of
+    ``eccentricity`` (m; 0: no brush) at the drawn speed, on the worse side."""
+    out = {"std": 0.0, "peak": 0.0, "speed": 0.0}
+    for side in ("left", "right"):
+        plant = (draw[f"a0_scale_{side}"], draw["be_scale"], draw["ke_scale"])
+        lines = list(walls) + ([(eccentricity, draw["brush_rpm"] / 60.0)] if eccentricity > 0 else [])
+        F, u = wall_response(gains, fc, kind, plant, [f for _, f in lines], smc)
+        amp = np.abs(F) * [a for a, _ in lines]
+        speed = 2 * math.pi * np.array([f for _, f in lines]) * np.abs(u) * [a for a, _ in lines] * nut_ratio
+        out = {"std": max(out["std"], float(np.sqrt(np.sum(amp ** 2) / 2))), "peak": max(out["peak"], float(amp.sum())),
+               "speed": max(out["speed"], float(speed.sum()))}
+    return out

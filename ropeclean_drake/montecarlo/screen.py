@@ -1,0 +1,106 @@
+"""The tuner's first stage (issue 14): candidates screened by the linear loop's prediction of the
+Monte-Carlo, before any simulation.
+
+For each draw, ``analysis.disturbance_response.predict_draw`` gives the force's STD and peak and
+the nut speed of the scenario's wall sines and the brush's ripple (its eccentricity times the
+drawn scale, at the drawn speed) with the drawn plant. On the linear station that prediction is
+within 10 % of the simulated STD for the median draw (README). What it leaves out is what makes a
+run fail: a peak above the supervisor's force limit (a takeover), and a nut speed above the
+supervisor's limit (the drives' rate limit, where the loop becomes a limit cycle that overloads
+too). So each draw scores its predicted STD times max(1, risk), with risk the larger of
+peak / (force limit - F_ref) and speed / speed limit; a case's score is the 95th percentile over
+the draws, and a candidate's the worst case's score relative to the thesis-tuned gains' (the
+simulated objective's form).
+
+A candidate that fails ``robust_design.certificates`` is not scored. The search is Optuna's TPE
+(seeded), asked in batches whose candidates are scored in parallel on the Dask client.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+SCREEN_DRAWS = 200
+
+
+def scenario_lines(scenario_ref) -> tuple:
+    """(the wall's sines [(amplitude m, frequency Hz)], the brush's eccentricity m or 0, F_ref)."""
+    from ..brush import BRUSH_PRESETS_M
+    from ..scenarios import load_scenario
+    scenario = load_scenario(scenario_ref)
+    walls = [(c.amplitude, c.frequency) for c in scenario.wall if c.kind == "sine"]
+    return walls, BRUSH_PRESETS_M.get(scenario.brush, 0.0), scenario.force_reference
+
+
+def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
+    """The 95th percentile over ``draws`` of the predicted STD x max(1, risk) (module docstring)."""
+    from ..analysis.disturbance_response import predict_draw
+    from ..analysis.robust_design import nut_ratio
+    from ..config import load_dataclass
+    from ..control import ControllerConfig
+    from ..safety import SafetyConfig
+    config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
+    walls, eccentricity, force_reference = scenario_lines(scenario_ref)
+    safety = SafetyConfig(force_reference=force_reference)
+    margin = safety.force_limit - force_reference
+    smc = config.smc if "smc" in mode else None
+    ratio = nut_ratio()
+    scores = []
+    for d in draws:
+        p = predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, d, walls,
+                         eccentricity * d["brush_amplitude_scale"], smc, ratio)
+        risk = max(p["peak"] / margin, p["speed"] / safety.max_nut_speed)
+        scores.append(p["std"] * max(1.0, risk) if math.isfinite(risk) else math.inf)
+    return float(np.percentile(scores, 95))
+
+
+def score_candidate(design: dict, requirements, draws: dict, modes) -> dict:
+    """One task: {certificates, scores {(scenario, mode): case_score}}; no scores when uncertified."""
+    from .tune import design_certificates
+    cert = design_certificates(design, requirements)
+    scores = {}
+    if cert["ok"]:
+        scores = {(scenario, mode): case_score(design, mode, scenario, sample)
+                  for scenario, sample in draws.items() for mode in modes}
+    return {"certificates": cert, "scores": scores}
+
+
+def screen(client, trials: int, seed: int, requirements, draws: dict, modes, baseline: dict,
+           batch: int = 8, progress: bool = True) -> list:
+    """Search ``trials`` candidates (TPE over ``tune.SPACE``); returns one record per candidate,
+    {number, design, certificates, scores, screen (the objective)}, best first (uncertified last)."""
+    import optuna
+    from tqdm import tqdm
+
+    from .run import gather
+    from .tune import design_from_params, suggest
+    base = score_candidate(baseline, requirements, draws, modes)["scores"] or {
+        (scenario, mode): case_score(baseline, mode, scenario, sample)
+        for scenario, sample in draws.items() for mode in modes}   # the baseline need not be certified
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(direction="minimize",
+                                sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(20, trials),
+                                                                   multivariate=True))
+    records = []
+    bar = tqdm(total=trials, desc="screen", file=sys.stderr, disable=not progress)
+    while len(records) < trials:
+        asked = [study.ask() for _ in range(min(batch, trials - len(records)))]
+        designs = [design_from_params(suggest(t)) for t in asked]
+        results = gather(client, [(score_candidate, d, requirements, draws, tuple(modes)) for d in designs])
+        for trial, design, res in zip(asked, designs, results):
+            cert = res["certificates"]
+            for key, value in cert["violations"].items():   # > 0: violated
+                trial.set_constraint(key, float(value))
+            if cert["ok"]:
+                value = max(res["scores"][k] / base[k] for k in base)
+                value = value if math.isfinite(value) else 1e3
+            else:
+                value = 1e3 + sum(max(v, 0.0) for v in cert["violations"].values())
+            study.tell(trial, value)
+            records.append({"number": trial.number, "design": design, "screen": value, **res})
+            bar.update(1)
+    bar.close()
+    return sorted(records, key=lambda r: (not r["certificates"]["ok"], r["screen"]))
