@@ -12,7 +12,10 @@ peak / (force limit - F_ref) and speed / speed limit; a case's score is the 95th
 the draws, and a candidate's the worst case's score relative to the thesis-tuned gains' (the
 simulated objective's form).
 
-A candidate that fails ``robust_design.certificates`` is not scored. The search is Optuna's TPE
+A draw whose loop is unstable (Routh-Hurwitz, ``montecarlo.run.loop_is_stable``) scores inf.
+Nominally, a candidate's predicted STD on the thesis's sine scenarios with Pn must be no worse
+than the scenario's own gains' (a constraint, as in the simulated stage). A candidate that fails
+``robust_design.certificates`` is not scored. The search is Optuna's TPE
 (seeded), asked in batches whose candidates are scored in parallel on the Dask client.
 """
 
@@ -42,6 +45,7 @@ def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
     from ..config import load_dataclass
     from ..control import ControllerConfig
     from ..safety import SafetyConfig
+    from .run import loop_is_stable
     config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
     walls, eccentricity, force_reference = scenario_lines(scenario_ref)
     safety = SafetyConfig(force_reference=force_reference)
@@ -50,36 +54,70 @@ def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
     ratio = nut_ratio()
     scores = []
     for d in draws:
+        if not loop_is_stable(d, mode, config):   # its frequency response means nothing
+            scores.append(math.inf)
+            continue
         p = predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, d, walls,
                          eccentricity * d["brush_amplitude_scale"], smc, ratio)
         risk = max(p["peak"] / margin, p["speed"] / safety.max_nut_speed)
         scores.append(p["std"] * max(1.0, risk) if math.isfinite(risk) else math.inf)
-    return float(np.percentile(scores, 95))
+    return float(np.percentile(scores, 95, method="lower"))   # inf only when over 5 % are unstable
 
 
-def score_candidate(design: dict, requirements, draws: dict, modes) -> dict:
-    """One task: {certificates, scores {(scenario, mode): case_score}}; no scores when uncertified."""
+NOMINAL_DRAW = {"a0_scale_left": 1.0, "a0_scale_right": 1.0, "be_scale": 1.0, "ke_scale": 1.0,
+                "brush_amplitude_scale": 1.0}
+
+
+def nominal_score(design, mode: str, scenario_ref) -> float:
+    """The predicted STD of a scenario with sines only (its own brush at its speed) on Pn, with
+    ``design`` or, when None, the scenario's own gains."""
+    from ..analysis.disturbance_response import predict_draw
+    from ..config import load_dataclass
+    from ..control import ControllerConfig
+    from ..scenarios import load_scenario
+    scenario = load_scenario(scenario_ref)
+    config = load_dataclass(ControllerConfig, {"gains": scenario.gains, **(design or {}),
+                                               "allow_unstable_gains": True}, "design")
+    walls, eccentricity, _ = scenario_lines(scenario)
+    draw = dict(NOMINAL_DRAW, brush_rpm=scenario.brush_rpm)
+    return predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, draw, walls, eccentricity,
+                        config.smc if "smc" in mode else None)["std"]
+
+
+def sine_scenarios(names) -> list:
+    """Those of ``names`` whose wall is sines only (what ``nominal_score`` can predict)."""
+    from ..scenarios import load_scenario
+    return [n for n in names if load_scenario(n).wall and all(c.kind == "sine" for c in load_scenario(n).wall)]
+
+
+def score_candidate(design: dict, requirements, draws: dict, modes, nominal=()) -> dict:
+    """One task: {certificates, scores {(scenario, mode): case_score}, nominal {(scenario, mode):
+    nominal_score} for the scenarios ``nominal``}; no scores when uncertified."""
     from .tune import design_certificates
-    cert = design_certificates(design, requirements)
-    scores = {}
+    cert = design_certificates(design, requirements) if requirements is not None else {"ok": True, "violations": {}}
+    scores, nominal_scores = {}, {}
     if cert["ok"]:
         scores = {(scenario, mode): case_score(design, mode, scenario, sample)
                   for scenario, sample in draws.items() for mode in modes}
-    return {"certificates": cert, "scores": scores}
+        nominal_scores = {(scenario, mode): nominal_score(design, mode, scenario) for scenario in nominal for mode in modes}
+    return {"certificates": cert, "scores": scores, "nominal": nominal_scores}
 
 
 def screen(client, trials: int, seed: int, requirements, draws: dict, modes, baseline: dict,
-           batch: int = 8, progress: bool = True) -> list:
+           batch: int = 8, progress: bool = True, nominal=()) -> list:
     """Search ``trials`` candidates (TPE over ``tune.SPACE``); returns one record per candidate,
-    {number, design, certificates, scores, screen (the objective)}, best first (uncertified last)."""
+    {number, design, certificates, scores, nominal, nominal_excess, screen (the objective)}, best
+    first (uncertified last, then those predicted worse nominally). ``nominal``: scenarios on
+    which a candidate's predicted STD must be no worse than the scenario's own gains' (within
+    ``tune.NOMINAL_TOLERANCE``; a constraint), of which those with sine walls are used."""
     import optuna
     from tqdm import tqdm
 
     from .run import gather
-    from .tune import design_from_params, suggest
-    base = score_candidate(baseline, requirements, draws, modes)["scores"] or {
-        (scenario, mode): case_score(baseline, mode, scenario, sample)
-        for scenario, sample in draws.items() for mode in modes}   # the baseline need not be certified
+    from .tune import NOMINAL_TOLERANCE, design_from_params, suggest
+    nominal = tuple(sine_scenarios(nominal))
+    base = score_candidate(baseline, None, draws, modes)["scores"]   # the baseline need not be certified
+    base_nominal = {(sc, m): nominal_score(None, m, sc) for sc in nominal for m in modes}
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize",
                                 sampler=optuna.samplers.TPESampler(seed=seed, n_startup_trials=min(20, trials),
@@ -89,10 +127,12 @@ def screen(client, trials: int, seed: int, requirements, draws: dict, modes, bas
     while len(records) < trials:
         asked = [study.ask() for _ in range(min(batch, trials - len(records)))]
         designs = [design_from_params(suggest(t)) for t in asked]
-        results = gather(client, [(score_candidate, d, requirements, draws, tuple(modes)) for d in designs])
+        results = gather(client, [(score_candidate, d, requirements, draws, tuple(modes), nominal) for d in designs])
         for trial, design, res in zip(asked, designs, results):
             cert = res["certificates"]
-            for key, value in cert["violations"].items():   # > 0: violated
+            excess = max((res["nominal"][k] / base_nominal[k] - 1.0 for k in base_nominal), default=0.0) - NOMINAL_TOLERANCE
+            res["nominal_excess"] = float(excess) if cert["ok"] and math.isfinite(excess) else 1.0
+            for key, value in {**cert["violations"], "nominal": res["nominal_excess"]}.items():   # > 0: violated
                 trial.set_constraint(key, float(value))
             if cert["ok"]:
                 value = max(res["scores"][k] / base[k] for k in base)
@@ -103,4 +143,4 @@ def screen(client, trials: int, seed: int, requirements, draws: dict, modes, bas
             records.append({"number": trial.number, "design": design, "screen": value, **res})
             bar.update(1)
     bar.close()
-    return sorted(records, key=lambda r: (not r["certificates"]["ok"], r["screen"]))
+    return sorted(records, key=lambda r: (not r["certificates"]["ok"], r["nominal_excess"] > 0, r["screen"]))

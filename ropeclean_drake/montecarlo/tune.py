@@ -20,7 +20,6 @@ Ks matter, ``SmcConfig``).
 from __future__ import annotations
 
 import math
-import sys
 
 import numpy as np
 
@@ -36,7 +35,7 @@ NOMINAL_TOLERANCE = 0.02   # "no worse": at most 2 % above the baseline's STD (t
 SPACE = {   # name: (low, high), log-uniform; the thesis's values lie inside
     "M": (200.0, 5000.0), "B": (5e3, 3e5), "k0": (1e4, 1e6), "kp": (0.5, 50.0), "kd": (1e-3, 0.5),
     "ki": (0.5, 100.0), "eta": (0.5, 30.0), "cutoff_hz": (0.3, 6.0),
-    "lam": (0.1, 10.0), "switching_gain": (1e-3, 40e-3), "layer_slope": (0.2e-3, SmcConfig().layer_slope),
+    "lam": (0.1, 10.0), "switching_gain": (1e-3, 40e-3), "layer_slope": (0.02e-3, SmcConfig().layer_slope),
 }
 Q_KINDS = ("butterworth", "binomial")
 
@@ -180,7 +179,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     baseline_design = controller_overrides(BASELINE)
     nominal_scenarios = list(thesis_scenarios("sim") if nominal_scenarios is None else nominal_scenarios)
     screened = screen_candidates(client, screen, seed, req, _draws(dist, seed + 1, screen_draws, scenarios),
-                                 TUNE_MODES, baseline_design, progress=progress)
+                                 TUNE_MODES, baseline_design, progress=progress, nominal=nominal_scenarios)
     candidates = [r for r in screened if r["certificates"]["ok"]][:budget]
     if not candidates:
         raise RuntimeError(f"tune: none of the {screen} screened candidates passed the certificates; raise --screen")
