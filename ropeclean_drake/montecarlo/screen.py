@@ -130,8 +130,9 @@ def screen(client, trials: int, seed: int, requirements, draws: dict, modes, bas
         results = gather(client, [(score_candidate, d, requirements, draws, tuple(modes), nominal) for d in designs])
         for trial, design, res in zip(asked, designs, results):
             cert = res["certificates"]
-            excess = max((res["nominal"][k] / base_nominal[k] - 1.0 for k in base_nominal), default=0.0) - NOMINAL_TOLERANCE
-            res["nominal_excess"] = float(excess) if cert["ok"] and math.isfinite(excess) else 1.0
+            excess = (max((res["nominal"][k] / base_nominal[k] - 1.0 for k in base_nominal), default=0.0)
+                      - NOMINAL_TOLERANCE) if cert["ok"] else 1.0   # not scored: counted as violated
+            res["nominal_excess"] = float(excess) if math.isfinite(excess) else 1.0
             for key, value in {**cert["violations"], "nominal": res["nominal_excess"]}.items():   # > 0: violated
                 trial.set_constraint(key, float(value))
             if cert["ok"]:
