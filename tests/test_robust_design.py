@@ -50,7 +50,8 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
     from ropeclean_drake.control.presets import controller_overrides
     from ropeclean_drake.montecarlo.run import dask_client
     from ropeclean_drake.control.smc import SmcConfig
-    from ropeclean_drake.montecarlo.tune import NOMINAL_TOLERANCE, design_certificates, tune, write_design
+    from ropeclean_drake.montecarlo.space import NOMINAL_TOLERANCE, design_certificates
+    from ropeclean_drake.montecarlo.tune import tune, write_design
 
     scenario = short_scenario
     with dask_client(workers=2) as client:

@@ -93,7 +93,7 @@ def sine_scenarios(names) -> list:
 def score_candidate(design: dict, requirements, draws: dict, modes, nominal=()) -> dict:
     """One task: {certificates, scores {(scenario, mode): case_score}, nominal {(scenario, mode):
     nominal_score} for the scenarios ``nominal``}; no scores when uncertified."""
-    from .tune import design_certificates
+    from .space import design_certificates
     cert = design_certificates(design, requirements) if requirements is not None else {"ok": True, "violations": {}}
     scores, nominal_scores = {}, {}
     if cert["ok"]:
@@ -105,16 +105,16 @@ def score_candidate(design: dict, requirements, draws: dict, modes, nominal=()) 
 
 def screen(client, trials: int, seed: int, requirements, draws: dict, modes, baseline: dict,
            batch: int = 8, progress: bool = True, nominal=()) -> list:
-    """Search ``trials`` candidates (TPE over ``tune.SPACE``); returns one record per candidate,
+    """Search ``trials`` candidates (TPE over ``space.SPACE``); returns one record per candidate,
     {number, design, certificates, scores, nominal, nominal_excess, screen (the objective)}, best
     first (uncertified last, then those predicted worse nominally). ``nominal``: scenarios on
     which a candidate's predicted STD must be no worse than the scenario's own gains' (within
-    ``tune.NOMINAL_TOLERANCE``; a constraint), of which those with sine walls are used."""
+    ``space.NOMINAL_TOLERANCE``; a constraint), of which those with sine walls are used."""
     import optuna
     from tqdm import tqdm
 
     from .run import gather
-    from .tune import NOMINAL_TOLERANCE, design_from_params, suggest
+    from .space import NOMINAL_TOLERANCE, design_from_params, suggest
     nominal = tuple(sine_scenarios(nominal))
     base = score_candidate(baseline, None, draws, modes)["scores"]   # the baseline need not be certified
     base_nominal = {(sc, m): nominal_score(None, m, sc) for sc in nominal for m in modes}

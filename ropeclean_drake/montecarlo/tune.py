@@ -24,41 +24,12 @@ import math
 import numpy as np
 
 from ..config import ConfigError
-from ..control.smc import SmcConfig
 from .screen import SCREEN_DRAWS
+from .space import NOMINAL_TOLERANCE
 
 TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
 TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
 BASELINE = "thesis-tuned"
-NOMINAL_TOLERANCE = 0.02   # "no worse": at most 2 % above the baseline's STD (the runs' repeatability)
-
-SPACE = {   # name: (low, high), log-uniform; the thesis's values lie inside
-    "M": (200.0, 5000.0), "B": (5e3, 3e5), "k0": (1e4, 1e6), "kp": (0.5, 50.0), "kd": (1e-3, 0.5),
-    "ki": (0.5, 100.0), "eta": (0.5, 30.0), "cutoff_hz": (0.3, 6.0),
-    "lam": (0.1, 10.0), "switching_gain": (1e-3, 40e-3), "layer_slope": (0.02e-3, SmcConfig().layer_slope),
-}
-Q_KINDS = ("butterworth", "binomial")
-
-
-def design_from_params(p: dict) -> dict:
-    """The controller YAML mapping (``ControllerConfig`` keys) of a point of ``SPACE``."""
-    return {"gains": {k: float(p[k]) for k in ("M", "B", "k0", "kp", "kd", "ki", "eta")},
-            "dob": {"cutoff_hz": float(p["cutoff_hz"]), "kind": p["kind"]},
-            "smc": {"c": 1.0, "lam": float(p["lam"]), "switching_gain": float(p["switching_gain"]),
-                    "boundary_layer": float(p["switching_gain"] / p["layer_slope"])}}
-
-
-def design_certificates(design: dict, requirements=None) -> dict:
-    """``robust_design.certificates`` of a controller mapping (gains, dob), over the band of
-    ``requirements`` (default: ``Requirements.covering`` the default distributions)."""
-    from ..analysis.robust_design import Requirements, certificates
-    from ..config import load_dataclass
-    from ..control import ControllerConfig
-    from .distributions import load_distributions
-    config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
-    req = requirements or Requirements.covering(load_distributions("default"))
-    return certificates(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, req=req)
-
 
 def thesis_scenarios(kind: str | None = None) -> list[str]:
     """The scenarios with thesis values (the comparison table's), of ``kind`` (sim, exp) if given."""
@@ -86,12 +57,6 @@ def _nominal_excess(stds, baseline) -> float:
     """max over the cases of std / baseline - 1 - NOMINAL_TOLERANCE (> 0: worse somewhere)."""
     excess = max((s / b - 1.0 for s, b in zip(stds, baseline)), default=0.0) - NOMINAL_TOLERANCE
     return float(excess) if math.isfinite(excess) else 1e3
-
-
-def suggest(trial) -> dict:
-    p = {name: trial.suggest_float(name, lo, hi, log=True) for name, (lo, hi) in SPACE.items()}
-    p["kind"] = trial.suggest_categorical("kind", Q_KINDS)
-    return p
 
 
 def _p95_per_case(rows) -> dict:
