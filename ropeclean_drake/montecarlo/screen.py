@@ -7,7 +7,8 @@ drawn scale, at the drawn speed) with the drawn plant. On the linear station tha
 within 10 % of the simulated STD for the median draw (README). What it leaves out is what makes a
 run fail: a peak above the supervisor's force limit (a takeover), and a nut speed above the
 supervisor's limit (the drives' rate limit, where the loop becomes a limit cycle that overloads
-too). So each draw scores its predicted STD times max(1, risk), with risk the larger of
+too). So each draw scores its predicted STD (with the drawn load-cell noise added in quadrature, a
+floor the loop cannot go below) times max(1, risk), with risk the larger of
 peak / (force limit - F_ref) and speed / speed limit; a case's score is the 95th percentile over
 the draws, and a candidate's the worst case's score relative to the thesis-tuned gains' (the
 simulated objective's form).
@@ -60,7 +61,8 @@ def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
         p = predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, d, walls,
                          eccentricity * d["brush_amplitude_scale"], smc, ratio)
         risk = max(p["peak"] / margin, p["speed"] / safety.max_nut_speed)
-        scores.append(p["std"] * max(1.0, risk) if math.isfinite(risk) else math.inf)
+        std = math.hypot(p["std"], d.get("load_cell_noise_std", 0.0))   # the noise floor
+        scores.append(std * max(1.0, risk) if math.isfinite(risk) else math.inf)
     return float(np.percentile(scores, 95, method="lower"))   # inf only when over 5 % are unstable
 
 
@@ -75,13 +77,15 @@ def nominal_score(design, mode: str, scenario_ref) -> float:
     from ..config import load_dataclass
     from ..control import ControllerConfig
     from ..scenarios import load_scenario
+    from ..sensors import LoadCellConfig
     scenario = load_scenario(scenario_ref)
     config = load_dataclass(ControllerConfig, {"gains": scenario.gains, **(design or {}),
                                                "allow_unstable_gains": True}, "design")
     walls, eccentricity, _ = scenario_lines(scenario)
     draw = dict(NOMINAL_DRAW, brush_rpm=scenario.brush_rpm)
-    return predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, draw, walls, eccentricity,
-                        config.smc if "smc" in mode else None)["std"]
+    std = predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, draw, walls, eccentricity,
+                       config.smc if "smc" in mode else None)["std"]
+    return math.hypot(std, LoadCellConfig.noise_std)   # the noise floor
 
 
 def sine_scenarios(names) -> list:
