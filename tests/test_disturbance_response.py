@@ -15,8 +15,20 @@ from ropeclean_drake.montecarlo.run import contact_overrides
 from ropeclean_drake.scenarios import load_scenario, run_scenario
 
 
+# The first tuner's design (the ``robust`` preset before the screen; git history), which the
+# Monte-Carlo found overloading the wall on stiff contacts with little damping.
+RESONANT = {"gains": {"M": 2936.88, "B": 150931.5, "k0": 316167.1, "kp": 23.7807, "kd": 0.0103655, "ki": 1.17574,
+                      "eta": 6.45264},
+            "dob": {"cutoff_hz": 2.636778, "kind": "binomial"},
+            "smc": {"c": 1.0, "lam": 0.1302789, "switching_gain": 0.0087876, "boundary_layer": 6.99706}}
+
+
+def _overrides(name):
+    return {**(RESONANT if name == "resonant" else controller_overrides(name)), "allow_unstable_gains": True}
+
+
 def _design(name):
-    return load_dataclass(ControllerConfig, {**controller_overrides(name), "allow_unstable_gains": True}, "c")
+    return load_dataclass(ControllerConfig, _overrides(name), "c")
 
 
 def _brush_ripple(name, mode, plant, rpm):
@@ -24,15 +36,14 @@ def _brush_ripple(name, mode, plant, rpm):
     scenario = dataclasses.replace(load_scenario("sim_sine_0.4hz_30mm_brush"), wall=[], brush_rpm=rpm)
     station = {"brush": {"preset": "general", "side_phase": (0.0, 0.0), "amplitude": 3e-3},
                "load_cell": {"noise_std": 0.0}, **contact_overrides("linear", plant[2], plant[1], (plant[0], plant[0]))}
-    r = run_scenario(scenario, mode, "linear", station_overrides=station,
-                     controller_overrides={**controller_overrides(name), "allow_unstable_gains": True})
+    r = run_scenario(scenario, mode, "linear", station_overrides=station, controller_overrides=_overrides(name))
     keep = r.t > 4.0
     x, t = r.force[keep, 0], r.t[keep]
     return 2 * abs(np.mean((x - x.mean()) * np.exp(-2j * math.pi * rpm / 60 * t)))
 
 
 @pytest.mark.parametrize("name, mode, plant, rpm", [
-    ("robust", "ftic+dob", (1.0, 0.14, 1.43), 156.0),          # near the robust design's peak on stone
+    ("resonant", "ftic+dob", (1.0, 0.14, 1.43), 156.0),        # near that design's peak on stone
     ("thesis-tuned", "ftic+dob+smc", (1.0, 0.3, 1.3), 260.0),  # the SMC's in-layer PI counted
 ])
 def test_the_predicted_brush_ripple_is_the_linear_stations(name, mode, plant, rpm):
@@ -43,10 +54,10 @@ def test_the_predicted_brush_ripple_is_the_linear_stations(name, mode, plant, rp
     assert _brush_ripple(name, mode, plant, rpm) == pytest.approx(predicted, rel=0.12)
 
 
-def test_the_band_response_finds_the_robust_designs_brush_resonance():
-    """The robust preset amplifies the brush on a stiff contact with little damping (the Monte-Carlo's
-    takeovers, README); without the DOB's loop the same ripple is the open servo's."""
-    c = _design("robust")
+def test_the_band_response_finds_the_first_tuned_designs_brush_resonance():
+    """The first tuned design amplifies the brush on a stiff contact with little damping (the
+    Monte-Carlo's takeovers, README), and not on the identified contact."""
+    c = _design("resonant")
     plants = [(1.0, b, k) for b in (0.1, 1.0, 2.0) for k in (0.5, 1.0, 1.6)]
     r = band_response(c.impedance_gains(), c.dob.cutoff_hz, c.dob.kind, plants, eccentricity=4.5e-3)
     assert r["force_plant"] == (1.0, 0.1, 1.6) and r["force"] > 60.0

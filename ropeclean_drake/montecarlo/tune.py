@@ -112,12 +112,12 @@ def verify(client, candidates, plant: str, scenarios) -> tuple:
 
 
 def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=None, scheduler=None,
-         plant: str = "linear", batch: int = 4, progress: bool = True, scenarios=TUNE_SCENARIOS,
+         plant: str = "linear", batch: int = 8, progress: bool = True, scenarios=TUNE_SCENARIOS,
          nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
          verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS) -> dict:
     """Run the search (module docstring): ``screen`` candidates scored analytically over
     ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
-    ``draws`` draws and nominally. Returns {design, objective, screen, p95 (per case, ours and the
+    ``draws`` draws and nominally; ``batch`` candidates are screened at a time. Returns {design, objective, screen, p95 (per case, ours and the
     baseline's), certificates, nominal and verified tables, trials (one per screened candidate:
     number, screen, feasible, simulated, objective, nominal_excess)}. ``nominal_scenarios``:
     default the simulated thesis scenarios; ``verify_scenarios``: default every thesis scenario;
@@ -144,7 +144,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     baseline_design = controller_overrides(BASELINE)
     nominal_scenarios = list(thesis_scenarios("sim") if nominal_scenarios is None else nominal_scenarios)
     screened = screen_candidates(client, screen, seed, req, _draws(dist, seed + 1, screen_draws, scenarios),
-                                 TUNE_MODES, baseline_design, progress=progress, nominal=nominal_scenarios)
+                                 TUNE_MODES, baseline_design, batch=batch, progress=progress, nominal=nominal_scenarios)
     candidates = [r for r in screened if r["certificates"]["ok"]][:budget]
     if not candidates:
         raise RuntimeError(f"tune: none of the {screen} screened candidates passed the certificates; raise --screen")
