@@ -78,18 +78,12 @@ def nut_ratio(initial_pose=(0.275, 0.0)) -> float:
 def nut_speed(gains, fc, kind, walls, initial_pose=(0.275, 0.0),
               servo_mass: float = LinearPlantConfig.servo_mass) -> float:
     """Peak nut speed (m/s) the loop asks for on ``walls`` [(amplitude m, frequency Hz)] (module
-    docstring), with the nominal plant."""
-    from ..drive import disturbance_to_force
-    ratio = nut_ratio(initial_pose)
-    T = loops.complementary_with_dob(gains, fc, kind)
-    num, den = disturbance_to_force(servo_mass, CONTACT_STIFFNESS, thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
-    Pn = loops.nominal_plant()
-    peak = 0.0
-    for amplitude, f in walls:
-        s = 2j * math.pi * f
-        yield_ = np.polyval(num, s) / np.polyval(den, s) / complex(Pn(s))
-        peak = max(peak, 2 * math.pi * f * amplitude * abs(complex(T(s)) * yield_))
-    return peak * ratio
+    docstring), with the nominal plant: the applied correction of
+    ``disturbance_response.wall_response`` with P = Pn and no delay, which is T'(jw) (Pd/Pn)(jw)."""
+    from .disturbance_response import wall_response
+    _, u = wall_response(gains, fc, kind, (1.0, 1.0, 1.0), [f for _, f in walls], servo_mass=servo_mass, delay=0.0)
+    peak = max((2 * math.pi * f * a * abs(v) for (a, f), v in zip(walls, u)), default=0.0)
+    return peak * nut_ratio(initial_pose)
 
 
 def certificates(gains, fc: float, kind: str = "butterworth", walls=((0.03, 0.4), (0.03, 0.1)),

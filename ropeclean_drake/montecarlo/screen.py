@@ -91,14 +91,15 @@ def nominal_score(design, mode: str, scenario_ref) -> float:
 def sine_scenarios(names) -> list:
     """Those of ``names`` whose wall is sines only (what ``nominal_score`` can predict)."""
     from ..scenarios import load_scenario
-    return [n for n in names if load_scenario(n).wall and all(c.kind == "sine" for c in load_scenario(n).wall)]
+    walls = {n: load_scenario(n).wall for n in names}
+    return [n for n in names if walls[n] and all(c.kind == "sine" for c in walls[n])]
 
 
 def score_candidate(design: dict, requirements, draws: dict, modes, nominal=()) -> dict:
     """One task: {certificates, scores {(scenario, mode): case_score}, nominal {(scenario, mode):
     nominal_score} for the scenarios ``nominal``}; no scores when uncertified."""
     from .space import design_certificates
-    cert = design_certificates(design, requirements) if requirements is not None else {"ok": True, "violations": {}}
+    cert = design_certificates(design, requirements)
     scores, nominal_scores = {}, {}
     if cert["ok"]:
         scores = {(scenario, mode): case_score(design, mode, scenario, sample)
@@ -120,7 +121,8 @@ def screen(client, trials: int, seed: int, requirements, draws: dict, modes, bas
     from .run import gather
     from .space import NOMINAL_TOLERANCE, design_from_params, suggest
     nominal = tuple(sine_scenarios(nominal))
-    base = score_candidate(baseline, None, draws, modes)["scores"]   # the baseline need not be certified
+    base = {(scenario, mode): case_score(baseline, mode, scenario, sample)   # the baseline need not be certified
+            for scenario, sample in draws.items() for mode in modes}
     base_nominal = {(sc, m): nominal_score(None, m, sc) for sc in nominal for m in modes}
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize",

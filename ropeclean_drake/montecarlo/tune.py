@@ -174,9 +174,11 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
                        "certificates": c["certificates"], "nominal_excess": excess,
                        "nominal": {case: (ours, base) for case, ours, base in zip(nominal_cases, mine[split:],
                                                                                   nominal_baseline)}})
-    trials = [{"number": r["number"], "screen": r["screen"], "feasible": r["certificates"]["ok"],
-               "simulated": r["number"] in simulated, "objective": simulated.get(r["number"], (math.nan,))[0],
-               "nominal_excess": simulated.get(r["number"], (None, math.nan))[1]} for r in screened]
+    trials = []
+    for r in screened:
+        objective, excess = simulated.get(r["number"], (math.nan, math.nan))
+        trials.append({"number": r["number"], "screen": r["screen"], "feasible": r["certificates"]["ok"],
+                       "simulated": r["number"] in simulated, "objective": objective, "nominal_excess": excess})
     ranked.sort(key=lambda c: (c["nominal_excess"] > 0, c["objective"]))   # no worse nominally first
     if verify_plant:
         best, table, ok = verify(client, ranked[:verify_top], verify_plant,
