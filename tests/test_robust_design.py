@@ -57,7 +57,7 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
     with dask_client(workers=2) as client:
         result = tune(budget=3, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
                       nominal_scenarios=[str(scenario)], verify_plant="linear", verify_top=2,
-                      verify_scenarios=[str(scenario)], screen=16, screen_draws=20)
+                      verify_scenarios=[str(scenario)], screen=16, screen_draws=20, stress=2)
     trials = result["trials"]
     assert len(trials) == 16 and sum(t["simulated"] for t in trials) == 3
     assert all(t["feasible"] for t in trials if t["simulated"]) and not all(t["feasible"] for t in trials)
@@ -65,6 +65,7 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
     certified = sorted(t["screen"] for t in trials if t["feasible"])
     assert sorted(t["screen"] for t in trials if t["simulated"]) == certified[:3]
     assert result["screen"] in certified[:3]
+    assert result["stress"] == 2 and len(result["p95"]) == 2
     assert design_certificates(result["design"])["ok"]
     smc = result["design"]["smc"]   # the layer's slope within SmcConfig's rule
     assert smc["switching_gain"] / smc["boundary_layer"] <= SmcConfig().layer_slope * (1 + 1e-9)
@@ -86,6 +87,23 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
     assert yaml.safe_load(path.read_text())["smc"]["c"] == 1.0
 
 
+def test_the_stress_draws_are_the_harshest_brushes_of_the_pool():
+    """ke x eccentricity x speed ranks a brushed scenario's draws; ke alone an unbrushed one's."""
+    from ropeclean_drake.montecarlo.distributions import draw, load_distributions
+    from ropeclean_drake.montecarlo.tune import brush_severity, stress_draws
+    dist = load_distributions("default")
+    brushed, bare = "sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm"
+    pool = {brushed: [draw(dist, 5, i, "general") for i in range(50)], bare: [draw(dist, 5, i) for i in range(50)]}
+    picked = stress_draws(pool, 5)
+    for scenario, is_brushed in ((brushed, True), (bare, False)):
+        severity = sorted((brush_severity(d, is_brushed) for d in pool[scenario]), reverse=True)
+        assert [brush_severity(d, is_brushed) for d in picked[scenario]] == severity[:5]
+    assert [d["ke_scale"] for d in picked[bare]] == sorted((d["ke_scale"] for d in pool[bare]), reverse=True)[:5]
+    top = picked[brushed][0]
+    assert top["ke_scale"] * top["brush_amplitude_scale"] * top["brush_rpm"] == pytest.approx(
+        max(d["ke_scale"] * d["brush_amplitude_scale"] * d["brush_rpm"] for d in pool[brushed]))
+
+
 def test_the_default_requirements_are_the_band_of_the_default_distributions():
     """The certificates' band is read from the Monte-Carlo's contact table, and the defaults match it."""
     from ropeclean_drake.analysis.robust_design import Requirements
@@ -102,6 +120,10 @@ def test_the_tuner_refuses_a_bad_budget(capsys):
         tune(budget=0)
     with pytest.raises(ConfigError, match="cannot exceed the screen"):
         tune(budget=20, screen=10)
+    with pytest.raises(ConfigError, match="stress draws"):
+        tune(stress=201, screen_draws=200)
+    with pytest.raises(ConfigError, match="stress"):
+        tune(stress=-1)
     assert main(["tune", "--budget", "0", "--out", "x.yaml"]) == 2
     assert "--budget" in capsys.readouterr().err
 

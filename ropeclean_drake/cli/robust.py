@@ -102,7 +102,10 @@ def add_tune_parser(sub, plants):
     p.add_argument("--screen-draws", type=int, default=200,
                    help="draws per scenario the screen predicts (default 200)")
     p.add_argument("--budget", type=int, default=8, help="best screened candidates simulated (default 8)")
-    p.add_argument("--draws", type=int, default=4, help="Monte-Carlo draws per scenario and mode (default 4)")
+    p.add_argument("--draws", type=int, default=4, help="random Monte-Carlo draws per scenario and mode (default 4)")
+    p.add_argument("--stress", type=int, default=12,
+                   help="and the screen's draws with the harshest brush (ke x eccentricity x speed), where the "
+                        "takeovers are, per scenario and mode (default 12)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sampler and the draws (default 0)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
@@ -125,7 +128,7 @@ def cmd_tune(args) -> int:
     result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
                   plant=args.plant, progress=not args.quiet,
                   verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top,
-                  screen=args.screen, screen_draws=args.screen_draws)
+                  screen=args.screen, screen_draws=args.screen_draws, stress=args.stress)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went

@@ -12,6 +12,13 @@ objective of a candidate is the worst, over the scenarios and the two DOB modes,
 over the draws divided by the thesis-tuned gains' p95 on the same draws: < 0.7 means at least
 30 % lower in every case.
 
+The simulated draws are ``draws`` random ones and ``stress`` from the tail: the screen's draws
+with the harshest brush (``brush_severity``). What fails in a run is a takeover (the supervisor's
+overload, from a limit cycle against the drives' speed limit), and takeovers come in a few per cent
+of the draws: a handful of random draws misses them about half the time, and the screen's steady,
+linear prediction does not see them (measured, README). The stress draws over-weight the tail on
+purpose, so a candidate scores well only when it takes over on few of them.
+
 Searched (SI; log-uniform): M, B, k0, kp, kd, ki, eta of (4.4)-(4.5), the Q filter's kind and
 cut-off, and the SMC's lambda, switching gain Ks and boundary layer phi (c = 1: only Ks c / phi and
 Ks matter, ``SmcConfig``).
@@ -30,6 +37,25 @@ from .space import NOMINAL_TOLERANCE
 TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
 TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
 BASELINE = "thesis-tuned"
+STRESS = 12
+
+
+def brush_severity(params: dict, brushed: bool) -> float:
+    """How hard a draw presses the loop: the brush's passive ripple rate ke e omega (as the product
+    of the drawn scales), or the contact stiffness alone without a brush. Over 200 draws of the
+    first robust design the takeovers were all within its top 31 % (+DOB+SMC) and 31 % (+DOB)."""
+    scale = params["brush_amplitude_scale"] * params["brush_rpm"] if brushed else 1.0
+    return params["ke_scale"] * scale
+
+
+def stress_draws(pool: dict, count: int) -> dict:
+    """The ``count`` draws of each scenario's ``pool`` with the largest ``brush_severity``."""
+    from ..scenarios import load_scenario
+    out = {}
+    for scenario, draws in pool.items():
+        brushed = load_scenario(scenario).brush != "none"
+        out[scenario] = sorted(draws, key=lambda d: -brush_severity(d, brushed))[:count]
+    return out
 
 def thesis_scenarios(kind: str | None = None) -> list[str]:
     """The scenarios with thesis values (the comparison table's), of ``kind`` (sim, exp) if given."""
@@ -114,10 +140,10 @@ def verify(client, candidates, plant: str, scenarios) -> tuple:
 def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=None, scheduler=None,
          plant: str = "linear", batch: int = 8, progress: bool = True, scenarios=TUNE_SCENARIOS,
          nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
-         verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS) -> dict:
+         verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS, stress: int = STRESS) -> dict:
     """Run the search (module docstring): ``screen`` candidates scored analytically over
     ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
-    ``draws`` draws and nominally; ``batch`` candidates are screened at a time. Returns {design, objective, screen, p95 (per case, ours and the
+    ``draws`` random and ``stress`` harshest draws and nominally; ``batch`` candidates are screened at a time. Returns {design, objective, screen, p95 (per case, ours and the
     baseline's), certificates, nominal and verified tables, trials (one per screened candidate:
     number, screen, feasible, simulated, objective, nominal_excess)}. ``nominal_scenarios``:
     default the simulated thesis scenarios; ``verify_scenarios``: default every thesis scenario;
@@ -129,27 +155,33 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     from .screen import screen as screen_candidates
 
     for name, value, low in (("the budget", budget, 1), ("draws", draws, 1), ("screen", screen, 1),
-                             ("screen_draws", screen_draws, 1)):
+                             ("screen_draws", screen_draws, 1), ("stress", stress, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ConfigError(f"tune: {name} must be a whole number of candidates or draws >= {low}, got {value!r}")
     if budget > screen:
         raise ConfigError(f"tune: the budget ({budget} simulated) cannot exceed the screen ({screen} candidates)")
+    if stress > screen_draws:
+        raise ConfigError(f"tune: the stress draws ({stress}) are chosen from the screen's {screen_draws}; "
+                          "raise --screen-draws or lower --stress")
     if client is None:
         with dask_client(workers, scheduler) as own:
             return tune(budget, seed, draws, own, plant=plant, batch=batch, progress=progress, scenarios=scenarios,
                         nominal_scenarios=nominal_scenarios, verify_plant=verify_plant, verify_top=verify_top,
-                        verify_scenarios=verify_scenarios, screen=screen, screen_draws=screen_draws)
+                        verify_scenarios=verify_scenarios, screen=screen, screen_draws=screen_draws, stress=stress)
     dist = load_distributions("default")
     req = Requirements.covering(dist)
     baseline_design = controller_overrides(BASELINE)
     nominal_scenarios = list(thesis_scenarios("sim") if nominal_scenarios is None else nominal_scenarios)
-    screened = screen_candidates(client, screen, seed, req, _draws(dist, seed + 1, screen_draws, scenarios),
-                                 TUNE_MODES, baseline_design, batch=batch, progress=progress, nominal=nominal_scenarios)
+    pool = _draws(dist, seed + 1, screen_draws, scenarios)
+    screened = screen_candidates(client, screen, seed, req, pool, TUNE_MODES, baseline_design, batch=batch,
+                                 progress=progress, nominal=nominal_scenarios)
     candidates = [r for r in screened if r["certificates"]["ok"]][:budget]
     if not candidates:
         raise RuntimeError(f"tune: none of the {screen} screened candidates passed the certificates; raise --screen")
 
     sample = _draws(dist, seed, draws, scenarios)
+    for scenario, tail in stress_draws(pool, stress).items():
+        sample[scenario] = sample[scenario] + tail
     baseline = _p95_per_case(gather(client, _calls(baseline_design, sample, plant, scenarios)))
     nominal_baseline = gather(client, _nominal_calls(None, plant, nominal_scenarios))
     if not all(math.isfinite(v) and v > 0 for v in list(baseline.values()) + nominal_baseline):
@@ -189,7 +221,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     best["baseline_p95"] = baseline
     best["trials"] = sorted(trials, key=lambda t: t["number"])
     best["draws"], best["seed"], best["plant"], best["scenarios"] = draws, seed, plant, list(scenarios)
-    best["screened"], best["screen_draws"] = screen, screen_draws
+    best["screened"], best["screen_draws"], best["stress"] = screen, screen_draws, stress
     return best
 
 
@@ -201,7 +233,7 @@ def write_design(result: dict, path) -> None:
     lines = ["# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective "
              "that the verification passed (module docstring of montecarlo/tune.py)",
              f"# objective {result['objective']:.3f} (the worst over {result['scenarios']} x {list(TUNE_MODES)} of p95 STD "
-             f"/ {BASELINE}'s, {result['draws']} draws, seed {result['seed']}, {result['plant']} station; "
+             f"/ {BASELINE}'s, {result['draws']} random and {result.get('stress', 0)} stress draws, seed {result['seed']}, {result['plant']} station; "
              f"{len(result['trials'])} candidates screened over {result['screen_draws']} predicted draws, "
              f"{sum(t['feasible'] for t in result['trials'])} certified, "
              f"{sum(t['simulated'] for t in result['trials'])} simulated; screen {result['screen']:.3f})"]
