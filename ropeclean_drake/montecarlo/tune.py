@@ -14,9 +14,10 @@ over the draws divided by the thesis-tuned gains' p95 on the same draws: < 0.7 m
 
 The simulated draws are ``draws`` random ones and ``stress`` from the tail: the screen's draws
 with the harshest brush (``brush_severity``). What fails in a run is a takeover (the supervisor's
-overload, from a limit cycle against the drives' speed limit), and takeovers come in a few per cent
-of the draws: a handful of random draws misses them about half the time, and the screen's steady,
-linear prediction does not see them (measured, README). The stress draws over-weight the tail on
+overload: the DOB resonating with the brush on a stiff, lightly damped contact, or the SMC's
+switching cycle; not the drives' speed, README), and takeovers come in a few per cent of the
+draws: a handful of random draws misses them about half the time, and the screen's steady, linear
+prediction does not see the SMC's cycle (measured, README). The stress draws over-weight the tail on
 purpose, so a candidate scores well only when it takes over on few of them.
 
 Searched (SI; log-uniform): M, B, k0, kp, kd, ki, eta of (4.4)-(4.5), the Q filter's kind and
@@ -144,7 +145,8 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
          verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS, stress: int = STRESS) -> dict:
     """Run the search (module docstring): ``screen`` candidates scored analytically over
     ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
-    ``draws`` random and ``stress`` harshest draws and nominally; ``batch`` candidates are screened at a time. Returns {design, objective, screen, p95 (per case, ours and the
+    ``draws`` random and ``stress`` harshest draws and nominally; ``batch`` candidates are
+    screened at a time. Returns {design, objective, screen, p95 (per case, ours and the
     baseline's), certificates, nominal and verified tables, trials (one per screened candidate:
     number, screen, feasible, simulated, objective, nominal_excess)}. ``nominal_scenarios``:
     default the simulated thesis scenarios; ``verify_scenarios``: default every thesis scenario;
@@ -234,7 +236,7 @@ def write_design(result: dict, path) -> None:
     lines = ["# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective "
              "that the verification passed (module docstring of montecarlo/tune.py)",
              f"# objective {result['objective']:.3f} (the worst over {result['scenarios']} x {list(TUNE_MODES)} of p95 STD "
-             f"/ {BASELINE}'s, {result['draws']} random and {result.get('stress', 0)} stress draws, seed {result['seed']}, {result['plant']} station; "
+             f"/ {BASELINE}'s, {result['draws']} random and {result['stress']} stress draws, seed {result['seed']}, {result['plant']} station; "
              f"{len(result['trials'])} candidates screened over {result['screen_draws']} predicted draws, "
              f"{sum(t['feasible'] for t in result['trials'])} certified, "
              f"{sum(t['simulated'] for t in result['trials'])} simulated; screen {result['screen']:.3f})"]
