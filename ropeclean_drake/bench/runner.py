@@ -309,7 +309,8 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     # the controller first: once the drives are up, they watch the master's heartbeat
     controller = builder.AddNamedSystem("controller", make_controller(
         ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
-                         max_nut_speed=bench.limits.max_nut_speed)))
+                         max_nut_speed=bench.limits.max_nut_speed,
+                         brush_rpm=scen.brush_rpm if scen.brush != "none" else 0.0)))
     station = builder.AddNamedSystem("station", make_station(station_config))
     io = station.GetSubsystemByName("can_io")
     log.note(describe_budget(io.budget))

@@ -43,12 +43,13 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=N
     return lines
 
 
-def print_certificates(gains, dob) -> bool:
-    """The robust-design certificates over the band (``analysis.robust_design``) at the design's Q."""
+def print_certificates(gains, dob, speeds: str = "") -> bool:
+    """The robust-design certificates over the band (``analysis.robust_design``) at the design's Q
+    (of the brush stage of ``speeds``, when the design has stages)."""
     from ..analysis.robust_design import Requirements, certificates
     req = Requirements()
     c = certificates(gains, dob.cutoff_hz, dob.kind, req=req)
-    print(f"\nCertificates over the band (issue 14), DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
+    print(f"\nCertificates over the band (issue 14){speeds}, DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
           f"b1 x {req.b1_scale}, ke x {req.ke_scale}")
     print(f"  Lambda(s) Hurwitz over the ke range: {'yes' if c['lambda_hurwitz'] else 'NO'}")
     print(f"  loop stable with every plant of the band: {c['band_plants'] - c['band_unstable']} of {c['band_plants']}")
@@ -62,10 +63,12 @@ def print_certificates(gains, dob) -> bool:
 
 def print_disturbance_response(design) -> None:
     """The worst force ripple and nut speed over the band on the 0.4 Hz, 30 mm wall with the
-    brush's largest drawn eccentricity at 100-300 rpm (``analysis.disturbance_response``)."""
+    brush's largest drawn eccentricity at 100-300 rpm (``analysis.disturbance_response``), each
+    brush stage of the design over its own speeds."""
     from ..analysis.disturbance_response import BRUSH_HZ, LOOP_DELAY, band_response
     from ..analysis.robust_design import Requirements, band_plants, nut_ratio
     from ..brush import BRUSH_PRESETS_M
+    from ..control.brush_schedule import stage_ranges
     from ..montecarlo import load_distributions
     from ..safety import SafetyConfig
     eccentricity = BRUSH_PRESETS_M["general"] * load_distributions("default").brush_amplitude_scale[1]
@@ -73,10 +76,13 @@ def print_disturbance_response(design) -> None:
     plants = [p[:3] for p in band_plants(Requirements())]
     print(f"\nPredicted over the band (linear loop, {LOOP_DELAY * 1e3:g} ms delay): 30 mm at 0.4 Hz plus a "
           f"{eccentricity * 1e3:.1f} mm brush at {BRUSH_HZ[0] * 60:.0f}-{BRUSH_HZ[1] * 60:.0f} rpm, peaks added")
-    for mode, smc in (("ftic+dob", None), ("ftic+dob+smc", design.smc)):
-        r = band_response(design.impedance_gains(), design.dob.cutoff_hz, design.dob.kind, plants, smc,
-                          eccentricity=eccentricity, nut_ratio=nut_ratio())
-        print(f"  {mode:13s} force ripple {r['force']:7.1f} N (the supervisor's margin {safety.force_limit - safety.force_reference:g} N) "
+    margin = safety.force_limit - safety.force_reference
+    cases = [(lo, hi, dob, mode, smc) for lo, hi, dob, stage_smc in stage_ranges(design, BRUSH_HZ[0] * 60, BRUSH_HZ[1] * 60)
+             for mode, smc in (("ftic+dob", None), ("ftic+dob+smc", stage_smc))]
+    for lo, hi, dob, mode, smc in cases:
+        r = band_response(design.impedance_gains(), dob.cutoff_hz, dob.kind, plants, smc,
+                          eccentricity=eccentricity, brush_hz=(lo / 60, hi / 60), nut_ratio=nut_ratio())
+        print(f"  {lo:3.0f}-{hi:3.0f} rpm {mode:13s} force ripple {r['force']:7.1f} N (the supervisor's margin {margin:g} N) "
               f"at a0, b1, ke x {tuple(round(v, 2) for v in r['force_plant'])}; nut speed {r['speed']:.3f} m/s "
               f"(limit {safety.max_nut_speed:g})")
 
@@ -140,7 +146,10 @@ def cmd_analyse(args) -> int:
                               / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
               for fc in (None, args.cutoff[0]))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
-    certified = print_certificates(gains, design.dob)
+    from ..control.brush_schedule import stage_ranges
+    stages = stage_ranges(design, 0.0, float("inf"))
+    certified = all([print_certificates(gains, dob, f", brush {lo:g}-{hi:g} rpm" if len(stages) > 1 else "")
+                     for lo, hi, dob, _ in stages])
     print_disturbance_response(design)
     for line in verdict_lines(gains, ke, args.cutoff, dob=design.dob, certified=certified):
         print(line)

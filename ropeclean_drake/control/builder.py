@@ -22,6 +22,7 @@ only sufficient, so this warns and does not refuse).
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from typing import Literal, Optional
 
@@ -36,6 +37,7 @@ from ..model.loops import check_gains, check_loop, robust_stability
 from ..model.units import CONTACT_STIFFNESS
 from ..config import ConfigError, load_dataclass
 from ..kinematics import Geometry
+from .brush_schedule import BrushStage, apply_stage, check_schedule, stage_for
 from .dob import DobConfig, dob_estimator_system
 from .impedance import FTIC_ROWS, adaptive_stiffness_system, ftic_law
 from .signals import (FORCE_STATE, POSITION_STATE, OperatingPoint, force_input_law, position_output_law,
@@ -54,7 +56,9 @@ _WARNED = set()
 
 def check_controller(config: "ControllerConfig") -> dict:
     """The verdicts ``make_controller`` acts on: Lambda(s) (4.14), the loop with Pn, and in the DOB
-    modes ||W2 T'||_inf away from DC at the configured cut-off (Eq. 4.46)."""
+    modes ||W2 T'||_inf away from DC at the configured cut-off (Eq. 4.46), for the brush stage in
+    force (``ControllerConfig.scheduled``)."""
+    config = config.scheduled()
     gains = config.impedance_gains()
     out = {"lambda": check_gains(gains, config.check_stiffness), "loop": check_loop(gains)}
     if config.mode != "ftic":
@@ -70,6 +74,8 @@ class ControllerConfig:
     ``thesis-initial``), a YAML file of SI gains, or a mapping of them.
     check_stiffness: the contact stiffness (N/m) at which the impedance loop must pass the exact
     Hurwitz test of Lambda(s), Eq. (4.14); ``allow_unstable_gains`` overrides the refusal.
+    brush_schedule: stages of other DOB and SMC settings above a brush speed (``brush_schedule``);
+    the one in force at ``brush_rpm`` is built (none known: the design's own, ``dob`` and ``smc``).
     """
 
     mode: Literal["ftic", "ftic+dob", "ftic+dob+smc"] = "ftic+dob+smc"
@@ -79,6 +85,8 @@ class ControllerConfig:
     max_nut_speed: float = 0.2         # m/s
     dob: DobConfig = dataclasses.field(default_factory=DobConfig)
     smc: SmcConfig = dataclasses.field(default_factory=SmcConfig)
+    brush_schedule: list[BrushStage] = dataclasses.field(default_factory=list)
+    brush_rpm: Optional[float] = None  # the brush's commanded speed: picks the stage in force
     geometry: Optional[str] = None
     hold_input: bool = False           # export ``controller.hold`` (for the safety supervisor)
     check_stiffness: float = CONTACT_STIFFNESS
@@ -98,6 +106,21 @@ class ControllerConfig:
                               f"gains, got {self.gains!r}")
         if not (0 < self.control_period <= 0.1 and self.force_ramp_rate > 0 and self.max_nut_speed > 0):
             raise ConfigError(f"controller: control_period in (0, 0.1], force_ramp_rate > 0, max_nut_speed > 0: {self}")
+        self.brush_schedule = [s if isinstance(s, BrushStage) else load_dataclass(BrushStage, s, "brush_schedule")
+                               for s in self.brush_schedule]
+        check_schedule(self.brush_schedule)
+        for i, stage in enumerate(self.brush_schedule):   # refuse a bad stage now, not when a brush picks it
+            apply_stage(self.dob, self.smc, stage, f"brush_schedule[{i}]")
+        if self.brush_rpm is not None and not (math.isfinite(self.brush_rpm) and self.brush_rpm >= 0):
+            raise ConfigError(f"controller.brush_rpm must be a speed >= 0 (rpm), got {self.brush_rpm!r}")
+
+    def scheduled(self) -> "ControllerConfig":
+        """This design with the stage in force at ``brush_rpm`` applied (and no schedule left)."""
+        if not self.brush_schedule:
+            return self
+        stage = stage_for(self.brush_schedule, self.brush_rpm or 0.0)
+        dob, smc = apply_stage(self.dob, self.smc, stage)
+        return dataclasses.replace(self, dob=dob, smc=smc, brush_schedule=[])
 
     @staticmethod
     def from_yaml(path_or_text) -> "ControllerConfig":
@@ -222,6 +245,7 @@ def make_controller(config: ControllerConfig | None = None):
     config = config or ControllerConfig()
     if not isinstance(config, ControllerConfig):
         config = ControllerConfig.from_yaml(config)
+    config = config.scheduled()
     gains = config.impedance_gains()
     _check_or_refuse(config, gains)
     geom = Geometry.from_yaml(config.geometry) if config.geometry else Geometry.default()

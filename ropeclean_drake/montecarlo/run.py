@@ -104,8 +104,10 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
     try:
         config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
                                                    **(controller_overrides or {})}, "controller")
-        row["stable"] = loop_is_stable(params, mode, config)
         drawn, station = run_arguments(scenario, params, plant)
+        brushed = "brush" in station and station["brush"]["amplitude"] > 0
+        config.brush_rpm = drawn.brush_rpm if brushed else 0.0   # picks the stage it runs (``run_scenario``)
+        row["stable"] = loop_is_stable(params, mode, config.scheduled())
         result = run_scenario(drawn, mode, plant, controller_overrides={**(controller_overrides or {}),
                                                                         "allow_unstable_gains": True},
                               station_overrides=station, supervised=supervised)

@@ -184,6 +184,8 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                                                            "hold_input": supervised,
                                                            **speed_limit_under(safety, controller_overrides),
                                                            **(controller_overrides or {})}, "controller")
+    if controller_config.brush_rpm is None:   # the brush's commanded speed picks the design's stage
+        controller_config.brush_rpm = scenario.brush_rpm if station_config.brush.active else 0.0
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(station_config, meshcat))
     controller = builder.AddNamedSystem("controller", make_controller(controller_config))

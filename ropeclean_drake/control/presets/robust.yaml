@@ -24,3 +24,14 @@ smc:
   lam: 7.0024839630299525
   switching_gain: 0.004377670379614513
   boundary_layer: 4.025340519227224
+# brush_schedule: not from the tuner. Added by hand (control/brush_schedule.py, README "The brush
+# schedule"): above 165 rpm of commanded brush speed the Q's cut-off drops from 3.8 to 2 Hz (the
+# DOB's sensitive band, about 0.85-1.1 of the cut-off, leaves the brush's 2.75-5 Hz) and the SMC's
+# layer widens from 4.0 to 12 N (its switching no longer chases the brush's ripple). Every thesis
+# scenario runs its brush at 100 rpm, so none of them sees the stage. Certified: analyse --gains.
+brush_schedule:
+- above_rpm: 165.0
+  dob:
+    cutoff_hz: 2.0
+  smc:
+    boundary_layer: 12.0
