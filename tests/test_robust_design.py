@@ -136,6 +136,29 @@ def test_analyse_prints_the_certificates_of_a_design(tmp_path, capsys):
     assert "loop stable with every plant of the band: 25 of 27" in out
 
 
+def test_analyse_certifies_each_brush_stage_of_the_robust_design(tmp_path, capsys):
+    from ropeclean_drake.cli import main
+    assert main(["analyse", "--gains", "robust", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    stages = [block for block in out.split("\nCertificates over the band")[1:]]
+    assert [block.split(",")[1].strip() for block in stages] == ["brush 0-165 rpm", "brush 165-inf rpm"]
+    assert all("certified: yes" in block for block in stages)
+    assert "DOB binomial 2 Hz" in stages[1]
+    assert "165-300 rpm ftic+dob+smc" in out and "over the plant band (issue 14): certified" in out
+
+
+def test_the_tune_commands_defaults_are_the_modules():
+    """The CLI writes its defaults out (its imports stay lazy so that --help is fast): pinned here."""
+    import argparse
+
+    from ropeclean_drake.cli import build_parser
+    from ropeclean_drake.montecarlo.screen import SCREEN_DRAWS
+    from ropeclean_drake.montecarlo.tune import STRESS
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    args = sub.choices["tune"].parse_args(["--out", "x.yaml"])
+    assert (args.stress, args.screen_draws) == (STRESS, SCREEN_DRAWS)
+
+
 def test_the_comparison_table_gains_the_robust_columns_only_when_asked():
     from types import SimpleNamespace
 
