@@ -85,14 +85,21 @@ def test_the_band_plant_is_the_linear_station_plant():
 
 def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, short_scenario):
     scenario = short_scenario
+    from ropeclean_drake.montecarlo.run import dask_client
     files = {}
     for workers in (1, 2):
-        rows = run_montecarlo(str(scenario), ["ftic+dob"], 3, seed=5, plant="linear", workers=workers,
-                              progress=False)
+        with dask_client(workers) as client:
+            rows = run_montecarlo(str(scenario), ["ftic+dob"], 3, seed=5, plant="linear", client=client,
+                                  progress=False)
+            if workers == 2:   # chosen draws, out of order: the same rows as the whole run's
+                picked = run_montecarlo(str(scenario), ["ftic+dob"], 1, seed=5, plant="linear", client=client,
+                                        progress=False, indices=[2, 0])
         assert [r["index"] for r in rows] == [0, 1, 2] and not any(r["error"] for r in rows)
         files[workers] = tmp_path / f"w{workers}.csv"
         write_csv(rows, files[workers])
     assert files[1].read_bytes() == files[2].read_bytes()
+    strip = [{k: v for k, v in r.items() if k != "wall_time"} for r in picked + rows]
+    assert strip[:2] == [strip[2], strip[4]]
     # the draws differ, so do the results; every loop of the default band is stable
     std = [r["std"] for r in rows]
     assert len(set(std)) == 3 and all(0 < s < 20 for s in std)
@@ -111,6 +118,9 @@ def test_the_cli_refuses_bad_samples_and_distributions(tmp_path, capsys):
     assert main(["montecarlo", "--scenario", "sim_sine_0.4hz_30mm", "--distributions", str(bad),
                  "--out", str(tmp_path)]) == 2
     assert "a0_scale" in capsys.readouterr().err
+    for indices in (["-1"], ["3", "3"]):
+        with pytest.raises(ConfigError, match="indices"):
+            run_montecarlo("sim_sine_0.4hz_30mm", ["ftic+dob"], 1, indices=[int(i) for i in indices], client=object())
 
 
 def test_a_drawn_brush_phase_starts_the_station_at_rest():

@@ -28,7 +28,11 @@ def add_montecarlo_parser(sub, modes, plants):
     p.add_argument("--scenario", required=True, help="scenario name (see `ropeclean scenarios`) or YAML file")
     p.add_argument("--mode", nargs="+", choices=modes, default=list(modes), dest="modes",
                    help="controller mode(s) (default: all three)")
-    p.add_argument("--samples", type=int, default=100, help="draws per mode (default 100)")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--samples", type=int, default=100, help="draws per mode (default 100)")
+    which.add_argument("--indices", type=int, nargs="+", metavar="I",
+                       help="run only the draws of these indices (for example the ones a larger run's CSV shows "
+                            "taken over): the same rows as there, for the same seed and distributions")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
     p.add_argument("--distributions", default="default",
                    help="packaged set (default, climbing) or a YAML file; keys it leaves out are default's")
@@ -58,12 +62,13 @@ def cmd_montecarlo(args) -> int:
     start = time.perf_counter()
     rows = run_montecarlo(args.scenario, args.modes, args.samples, args.seed, distributions, args.plant,
                           workers=args.workers, scheduler=args.scheduler, controller_overrides=overrides,
-                          progress=not args.quiet)
+                          progress=not args.quiet, indices=args.indices)
     elapsed = time.perf_counter() - start
     write_csv(rows, out / "montecarlo.csv")
     summary = summarise(rows)
     report.plot_montecarlo(rows, scenario, out / "montecarlo.png")
-    print(f"{scenario.name} on the {args.plant} station, {args.samples} draws per mode (seed {args.seed}, "
+    count = f"draws {args.indices}" if args.indices else f"{args.samples} draws per mode"
+    print(f"{scenario.name} on the {args.plant} station, {count} (seed {args.seed}, "
           f"distributions {args.distributions}):")
     print(f"{'mode':14s} {'p50 STD':>9s} {'p95 STD':>9s} {'worst':>9s} {'thesis':>8s}  unstable  took over  failed")
     for mode, s in summary.items():

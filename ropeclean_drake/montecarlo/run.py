@@ -179,15 +179,22 @@ def gather(client, calls, progress: bool = False, desc: str = "runs") -> list:
 
 def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="default", plant: str = "linear",
                    client=None, workers: int | None = None, scheduler: str | None = None,
-                   controller_overrides=None, progress: bool = True) -> list[dict]:
+                   controller_overrides=None, progress: bool = True, indices=None) -> list[dict]:
     """Rows of ``run_draw`` for ``samples`` draws x ``modes``, on ``client`` (or a new one, see
-    ``dask_client``); the same draws in every mode. Sorted by (mode, index)."""
+    ``dask_client``); the same draws in every mode. Sorted by (mode, index). ``indices``: run the
+    draws of these indices instead of the first ``samples`` (a draw depends only on seed and index,
+    so these are the rows a larger run has for them)."""
     from ..scenarios import load_scenario
 
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"montecarlo: samples must be a whole number >= 1, got {samples!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"montecarlo: seed must be a whole number >= 0, got {seed!r}")
+    if indices is not None:
+        indices = list(indices)
+        if not indices or any(isinstance(i, bool) or not isinstance(i, int) or i < 0 for i in indices) \
+                or len(set(indices)) != len(indices):
+            raise ConfigError(f"montecarlo: indices must be distinct whole numbers >= 0, got {indices!r}")
     dist = distributions if isinstance(distributions, Distributions) else load_distributions(distributions)
     scenario_obj = load_scenario(scenario)
     from ..config import load_dataclass
@@ -197,12 +204,12 @@ def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="
                                           "allow_unstable_gains": True}, "controller")
     ref = scenario if isinstance(scenario, str) else scenario_obj
     brush = scenario_obj.brush if scenario_obj.brush != "none" else None
-    draws = [draw(dist, seed, i, brush) for i in range(samples)]
+    draws = [draw(dist, seed, i, brush) for i in (range(samples) if indices is None else indices)]
     tasks = [(mode, params) for mode in modes for params in draws]
     if client is None:
         with dask_client(workers, scheduler) as own:
             return run_montecarlo(ref, modes, samples, seed, dist, plant, own, controller_overrides=controller_overrides,
-                                  progress=progress)
+                                  progress=progress, indices=indices)
     rows = gather(client, [(run_draw, ref, mode, plant, params, controller_overrides) for mode, params in tasks],
                   progress, f"montecarlo {plant}")
     order = {mode: k for k, mode in enumerate(modes)}
