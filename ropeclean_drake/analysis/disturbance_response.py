@@ -60,7 +60,7 @@ def wall_response(gains, fc: float, kind: str, plant_scales, freqs_hz, smc=None,
     num, den = disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass,
                                     kes * CONTACT_STIFFNESS, bes * thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
     Pd = np.polyval(num, s) / np.polyval(den, s)
-    inner = 1 - Q + Q * P / Pn
+    inner = loops.dob_inner_loop(Q, P, Pn)
     loop = P / inner * controller_response(gains, s, smc) * np.exp(-s * delay)
     force = (1 - Q) / inner * Pd / (1 + loop)
     return force, (force - Pd) / P

@@ -60,12 +60,6 @@ def band_plants(req: Requirements) -> list:
             for b in three(*req.b1_scale) for k in three(*req.ke_scale)]
 
 
-def _effective_plant(P, fc, kind):
-    import control
-    Q = loops.q_filter(fc, kind)
-    return control.minreal(P / (1 - Q + Q * P / loops.nominal_plant()), verbose=False)
-
-
 def nut_ratio(initial_pose=(0.275, 0.0)) -> float:
     """The largest row sum of |dq/dh| at ``initial_pose``: nut speed per pad speed, worst case."""
     from .. import kinematics
@@ -97,7 +91,7 @@ def certificates(gains, fc: float, kind: str = "butterworth", walls=((0.03, 0.4)
         if not loops.loop_stable(gains, P, fc, kind):
             unstable += 1
             continue
-        m = loops.margins(gains, _effective_plant(P, fc, kind))
+        m = loops.margins(gains, loops.effective_plant(P, fc, kind))
         g = m["gain_margin"]
         gm_db = min(gm_db, 20 * math.log10(g) if g > 0 and math.isfinite(g) else (math.inf if g == math.inf else -math.inf))
         p = m["phase_margin_deg"]

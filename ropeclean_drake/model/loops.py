@@ -232,6 +232,18 @@ def complementary_with_dob(gains: "ImpedanceGains", fc: float, kind: str = "butt
     return control.minreal(-(L + Q) / (L + 1), verbose=False)
 
 
+def dob_inner_loop(Q, P, Pn):
+    """1 - Q + Q P/Pn: what a DOB designed on Pn (Fig. 4.20) divides the plant P by, so that the
+    FTIC sees P_eff = P / (1 - Q + Q P/Pn) (= P when P = Pn) and the disturbance reaches the force
+    through (1 - Q) / (1 - Q + Q P/Pn). Transfer functions or their values at the same points."""
+    return 1 - Q + Q * P / Pn
+
+
+def effective_plant(P, fc: float, kind: str = "butterworth") -> control.TransferFunction:
+    """P_eff = P / ``dob_inner_loop``: the plant the FTIC sees through a DOB of cut-off ``fc``."""
+    return control.minreal(P / dob_inner_loop(q_filter(fc, kind), P, nominal_plant()), verbose=False)
+
+
 def closed_loop_from_reference(gains: "ImpedanceGains", fc: float | None = None, kind: str = "butterworth",
                                plant=None) -> control.TransferFunction:
     """F / F_ref with FTIC (and a DOB of cut-off ``fc`` when given), P = Pn unless ``plant``.
@@ -241,8 +253,7 @@ def closed_loop_from_reference(gains: "ImpedanceGains", fc: float | None = None,
     P = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
     Cp = -impedance_controller(gains)
     if fc is not None:
-        Q = q_filter(fc, kind)
-        P = control.minreal(P / (1 - Q + Q * P / nominal_plant()), verbose=False)
+        P = effective_plant(P, fc, kind)
     L = P * Cp
     return control.minreal(L / (1 + L), verbose=False)
 
