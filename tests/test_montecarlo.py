@@ -38,6 +38,11 @@ def test_the_drawn_wall_has_the_drawn_peak_to_peak():
     t = np.arange(1.0, 21.0, 1e-3)
     total = sum(c.evaluate(t) for c in comps)
     assert np.ptp(total) * 1e3 == pytest.approx(params["wall_peak_to_peak_mm"], rel=1e-9)
+    # it starts from where the wall was: no jump at its start (it jumped by 11 mm in this draw)
+    around = np.arange(0.99, 1.01, 1e-3)
+    wall = sum(c.evaluate(around) for c in comps)
+    assert np.max(np.abs(np.diff(wall))) < 1e-3 * 2 * np.pi * 2.0 * params["wall_peak_to_peak_mm"] * 1e-3
+    assert abs(wall[around < 1.0]).max() == 0.0
 
 
 @pytest.mark.parametrize("bad, where", [

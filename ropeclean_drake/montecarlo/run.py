@@ -36,11 +36,16 @@ RESULT_COLUMNS = ("mode", "plant", "scenario", "std", "max_min", "stable", "took
 
 def wall_from_draw(params: dict, duration: float, start: float = 1.0) -> list:
     """The drawn multisine as sine components from ``start``, scaled to the drawn peak-to-peak over
-    the run (sampled at 1 ms)."""
+    the run (sampled at 1 ms), and a step at ``start`` that cancels their sum there: the wall starts
+    moving from where it was (with the drawn phases alone it jumped by the sum of a_k sin(phase_k),
+    tens of mm, within one sample at ``start``)."""
     from ..disturbances import DisturbanceComponent
     lines = sorted(int(k[6:-3]) for k in params if k.startswith("wall_f") and k.endswith("_hz"))
     comps = [DisturbanceComponent(kind="sine", amplitude=params[f"wall_a{k}"], frequency=params[f"wall_f{k}_hz"],
                                   phase=params[f"wall_phase{k}"], start=start) for k in lines]
+    at_start = sum(float(c.evaluate(np.array([start]))[0]) for c in comps)
+    if comps:
+        comps.append(DisturbanceComponent(kind="step", amplitude=-at_start, start=start, rise_time=0.0))
     t = np.arange(start, duration, 1e-3)
     total = sum(c.evaluate(t) for c in comps)
     span = float(np.ptp(total)) if len(comps) else 0.0
