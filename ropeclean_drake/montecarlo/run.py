@@ -110,8 +110,9 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
         config = load_dataclass(ControllerConfig, {"mode": mode, "gains": scenario.gains,
                                                    **(controller_overrides or {})}, "controller")
         drawn, station = run_arguments(scenario, params, plant)
-        brushed = "brush" in station and station["brush"]["amplitude"] > 0
-        config.brush_rpm = drawn.brush_rpm if brushed else 0.0   # picks the stage it runs (``run_scenario``)
+        if config.brush_rpm is None:   # the stage the run will be built with (as ``run_scenario`` picks it)
+            brushed = "brush" in station and station["brush"]["amplitude"] > 0
+            config.brush_rpm = drawn.brush_rpm if brushed else 0.0
         row["stable"] = loop_is_stable(params, mode, config.scheduled())
         result = run_scenario(drawn, mode, plant, controller_overrides={**(controller_overrides or {}),
                                                                         "allow_unstable_gains": True},
