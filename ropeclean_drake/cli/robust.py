@@ -67,7 +67,11 @@ def cmd_montecarlo(args) -> int:
     write_csv(rows, out / "montecarlo.csv")
     summary = summarise(rows)
     report.plot_montecarlo(rows, scenario, out / "montecarlo.png")
-    count = f"draws {args.indices}" if args.indices else f"{args.samples} draws per mode"
+    if args.indices:
+        shown = args.indices if len(args.indices) <= 8 else args.indices[:3] + ["..."] + args.indices[-2:]
+        count = f"{len(args.indices)} chosen draws [{', '.join(map(str, shown))}]"
+    else:
+        count = f"{args.samples} draws per mode"
     print(f"{scenario.name} on the {args.plant} station, {count} (seed {args.seed}, "
           f"distributions {args.distributions}):")
     print(f"{'mode':14s} {'p50 STD':>9s} {'p95 STD':>9s} {'worst':>9s} {'thesis':>8s}  unstable  took over  failed")
