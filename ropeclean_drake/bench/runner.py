@@ -291,7 +291,7 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     from pydrake.systems.framework import DiagramBuilder
 
     from ..hardware.pdo import describe_budget
-    from ..scenarios.run import closed_loop
+    from ..scenarios.run import closed_loop, commanded_brush_rpm
     from ..control import ControllerConfig, make_controller
     from ..safety import SafetyConfig
     from ..station import StationConfig, make_station
@@ -310,7 +310,7 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     controller = builder.AddNamedSystem("controller", make_controller(
         ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
                          max_nut_speed=bench.limits.max_nut_speed,
-                         brush_rpm=scen.brush_rpm if scen.brush != "none" else 0.0)))
+                         brush_rpm=commanded_brush_rpm(scen, station_config.brush))))
     station = builder.AddNamedSystem("station", make_station(station_config))
     io = station.GetSubsystemByName("can_io")
     log.note(describe_budget(io.budget))

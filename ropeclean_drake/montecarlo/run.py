@@ -100,7 +100,9 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
 
     from ..config import load_dataclass
     from ..control import ControllerConfig
+    from ..brush import BrushConfig
     from ..scenarios import load_scenario, run_scenario
+    from ..scenarios.run import commanded_brush_rpm
 
     start = time.perf_counter()
     scenario = load_scenario(scenario_ref)
@@ -111,8 +113,8 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
                                                    **(controller_overrides or {})}, "controller")
         drawn, station = run_arguments(scenario, params, plant)
         if config.brush_rpm is None:   # the stage the run will be built with (as ``run_scenario`` picks it)
-            brushed = "brush" in station and station["brush"]["amplitude"] > 0
-            config.brush_rpm = drawn.brush_rpm if brushed else 0.0
+            brush = load_dataclass(BrushConfig, station["brush"]) if "brush" in station else BrushConfig(drawn.brush)
+            config.brush_rpm = commanded_brush_rpm(drawn, brush)
         row["stable"] = loop_is_stable(params, mode, config.scheduled())
         result = run_scenario(drawn, mode, plant, controller_overrides={**(controller_overrides or {}),
                                                                         "allow_unstable_gains": True},

@@ -151,6 +151,13 @@ def speed_limit_under(safety, controller_overrides=None) -> dict:
     return {"max_nut_speed": safety.max_nut_speed}
 
 
+def commanded_brush_rpm(scenario, brush) -> float:
+    """The brush speed a controller is built for (it picks the design's ``brush_schedule`` stage):
+    the scenario's commanded speed when the run's ``brush`` (a ``BrushConfig``) is active, else 0.
+    The one rule of ``run_scenario``, ``montecarlo.run.run_draw`` and the bench runner."""
+    return float(scenario.brush_rpm) if brush.active else 0.0
+
+
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
                  meshcat=None, supervised: bool = False, operator_schedule=None,
@@ -185,7 +192,7 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                                                            **speed_limit_under(safety, controller_overrides),
                                                            **(controller_overrides or {})}, "controller")
     if controller_config.brush_rpm is None:   # the brush's commanded speed picks the design's stage
-        controller_config.brush_rpm = scenario.brush_rpm if station_config.brush.active else 0.0
+        controller_config.brush_rpm = commanded_brush_rpm(scenario, station_config.brush)
     builder = DiagramBuilder()
     station = builder.AddNamedSystem("station", make_station(station_config, meshcat))
     controller = builder.AddNamedSystem("controller", make_controller(controller_config))
