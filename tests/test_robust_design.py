@@ -90,7 +90,7 @@ def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_contro
 def test_the_stress_draws_are_the_harshest_brushes_of_the_pool():
     """ke x eccentricity x speed ranks a brushed scenario's draws; ke alone an unbrushed one's."""
     from ropeclean_drake.montecarlo.distributions import draw, load_distributions
-    from ropeclean_drake.montecarlo.tune import brush_severity, stress_draws
+    from ropeclean_drake.montecarlo.sample import brush_severity, stress_draws
     dist = load_distributions("default")
     brushed, bare = "sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm"
     pool = {brushed: [draw(dist, 5, i, "general") for i in range(50)], bare: [draw(dist, 5, i) for i in range(50)]}
@@ -153,10 +153,15 @@ def test_the_tune_commands_defaults_are_the_modules():
 
     from ropeclean_drake.cli import build_parser
     from ropeclean_drake.montecarlo.screen import SCREEN_DRAWS
+    from ropeclean_drake.montecarlo.stage_search import STAGE_DRAWS, STAGE_TRIALS
     from ropeclean_drake.montecarlo.tune import STRESS
     sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
     args = sub.choices["tune"].parse_args(["--out", "x.yaml"])
     assert (args.stress, args.screen_draws) == (STRESS, SCREEN_DRAWS)
+    assert (args.stage_trials, args.stage_draws) == (STAGE_TRIALS, STAGE_DRAWS)
+    import inspect
+    from ropeclean_drake.montecarlo.tune import tune
+    assert inspect.signature(tune).parameters["stage_draws"].default == STAGE_DRAWS
 
 
 def test_the_comparison_table_gains_the_robust_columns_only_when_asked():

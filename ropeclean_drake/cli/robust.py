@@ -104,6 +104,11 @@ def add_tune_parser(sub, plants):
                                    "SMC's layer slope within its rule; and be no worse than the thesis's own "
                                    "gains on any simulated thesis scenario. The best few are then run on every "
                                    "thesis scenario on --verify-plant, and the best no worse there is written. "
+                                   "Then (--stage-trials, default 20) it searches the design's brush stage: "
+                                   "above which commanded brush speed (from the thesis scenarios' 100 rpm) the Q "
+                                   "cut-off and the SMC's layer change, each candidate simulated under the "
+                                   "supervisor on draws stratified by brush severity; --base searches only the "
+                                   "stage of a given design. "
                                    "Runs on the Dask client of `montecarlo`. "
                                    "Writes a controller YAML that --gains of simulate, montecarlo and analyse "
                                    "accept.")
@@ -123,21 +128,69 @@ def add_tune_parser(sub, plants):
                    help="station on which the best candidates are checked against the thesis's gains on every "
                         "thesis scenario (default multibody; none skips)")
     p.add_argument("--verify-top", type=int, default=3, help="candidates verified, best first (default 3)")
+    p.add_argument("--stage-trials", type=int, default=20,
+                   help="brush stages searched for the chosen design, each simulated (default 20; 0: no stage)")
+    p.add_argument("--stage-draws", type=int, default=32,
+                   help="random draws below the stress stratum the stage search simulates per mode (default 32)")
+    p.add_argument("--base", metavar="DESIGN",
+                   help="skip the screen and the simulated search: search only the brush stage of this controller "
+                        "design (robust, or a controller YAML; a stage it has is replaced)")
     p.add_argument("--out", required=True, metavar="FILE", help="controller YAML to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_tune)
 
 
+def cmd_tune_stage(args) -> int:
+    """``tune --base DESIGN``: the stage search alone; the base's own header comments are kept."""
+    import yaml
+
+    from ..control.presets import PRESET_DIR, controller_presets, controller_overrides
+    from ..montecarlo.run import dask_client
+    from ..montecarlo.stage_search import search_stage, stage_lines
+    from ..montecarlo.tune import BASELINE
+
+    check_counts(stage_trials=args.stage_trials, stage_draws=args.stage_draws, workers=args.workers)
+    base = controller_overrides(args.base)
+    if not all(k in base for k in ("gains", "dob", "smc")) or isinstance(base["gains"], str):
+        from ..config import ConfigError
+        raise ConfigError(f"--base {args.base}: need a controller design with gains, dob and smc mappings")
+    source = PRESET_DIR / f"{args.base}.yaml" if args.base in controller_presets() else Path(args.base)
+    header = []
+    for line in source.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        header.append(line)
+    start = time.perf_counter()
+    with dask_client(args.workers, args.scheduler) as client:
+        found = search_stage(client, base, args.seed, args.stage_trials, args.stage_draws, args.stress,
+                             args.screen_draws, args.plant, progress=not args.quiet)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    lines = header + [f"# base design: {args.base} (the lines above are its own)"] + stage_lines(found)
+    Path(args.out).write_text("\n".join(lines) + "\n" + yaml.safe_dump(found["design"], sort_keys=False))
+    print(f"{len(found['trials'])} stages searched in {time.perf_counter() - start:.0f} s; objective "
+          f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the worst case's "
+          f"weighted p95 STD relative to {BASELINE}'s)")
+    for case, (p95, took) in sorted(found["scores"].items()):
+        base_p95, base_took = found["baseline"][case]
+        print(f"  {case[0]:28s} {case[1]:14s} weighted p95 {p95:7.3f} N ({took} taken over)   "
+              f"{BASELINE} {base_p95:7.3f} N ({base_took})")
+    print(f"stage: {found['stage']}; design: {args.out}")
+    return 0
+
+
 def cmd_tune(args) -> int:
     from ..montecarlo.tune import BASELINE, tune, write_design
 
+    if args.base:
+        return cmd_tune_stage(args)
     check_counts(budget=args.budget, draws=args.draws, verify_top=args.verify_top, workers=args.workers,
                  screen=args.screen, screen_draws=args.screen_draws)
     start = time.perf_counter()
     result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
                   plant=args.plant, progress=not args.quiet,
                   verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top,
-                  screen=args.screen, screen_draws=args.screen_draws, stress=args.stress)
+                  screen=args.screen, screen_draws=args.screen_draws, stress=args.stress,
+                  stage_trials=args.stage_trials, stage_draws=args.stage_draws)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went
@@ -159,5 +212,8 @@ def cmd_tune(args) -> int:
         (scenario, mode), (ours, base) = max(result["verified"].items(), key=lambda kv: kv[1][0] / kv[1][1])
         print(f"verified ({args.verify_plant}, every thesis scenario): worst {scenario} {mode} STD {ours:.3f} N "
               f"against {base:.3f} N (no worse: {result['verified_ok']})")
+    if result.get("stage_search"):
+        print(f"brush stage: {result['stage_search']['stage']} (objective {result['stage_search']['objective']:.3f}, "
+              f"without it {result['stage_search']['unstaged']['objective']:.3f})")
     print(f"design: {args.out}; every candidate: {trials}")
     return 0

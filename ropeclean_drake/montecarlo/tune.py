@@ -2,7 +2,7 @@
 over the thesis's sinusoidal scenarios and a Monte-Carlo draw, among the designs that pass every
 certificate of ``analysis.robust_design`` (checked before any simulation).
 
-Two stages. **Screen** (``montecarlo.screen``): Optuna's TPE sampler (seeded), the certificates'
+Two phases, and a third when asked. **Screen** (``montecarlo.screen``): Optuna's TPE sampler (seeded), the certificates'
 violations as its constraints, searches ``--screen`` candidates scored by the linear loop's
 prediction of a Monte-Carlo draw (cheap: no simulation), in which a predicted overload or a nut
 speed beyond the supervisor's limit weighs as what it does in a run. **Simulate**: the best
@@ -20,6 +20,9 @@ draws: a handful of random draws misses them about half the time, and the screen
 prediction does not see the SMC's cycle (measured, README). The stress draws over-weight the tail on
 purpose, so a candidate scores well only when it takes over on few of them.
 
+**Brush stage** (``--stage-trials``, ``montecarlo.stage_search``): the chosen design's stage
+above a commanded brush speed, simulated on a sample stratified by brush severity.
+
 Searched (SI; log-uniform): M, B, k0, kp, kd, ki, eta of (4.4)-(4.5), the Q filter's kind and
 cut-off, and the SMC's lambda, switching gain Ks and boundary layer phi (c = 1: only Ks c / phi and
 Ks matter, ``SmcConfig``).
@@ -34,35 +37,10 @@ import numpy as np
 from ..config import ConfigError
 from .screen import SCREEN_DRAWS
 from .space import NOMINAL_TOLERANCE
+from .sample import (BASELINE, TUNE_MODES, TUNE_SCENARIOS, scenario_draws, stress_draws, supervised_calls,
+                     thesis_scenarios)
 
-TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
-TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
-BASELINE = "thesis-tuned"
 STRESS = 12
-
-
-def brush_severity(params: dict, brushed: bool) -> float:
-    """How hard a draw presses the loop: the brush's passive ripple rate ke e omega (as the product
-    of the drawn scales), or the contact stiffness alone without a brush. Over 200 draws (seed 21)
-    of the ``robust`` preset, every takeover was a draw in the top 32 % by it, in both DOB modes,
-    and 7 (+DOB) and 8 (+DOB+SMC) of the 12 harshest were takeovers (README)."""
-    scale = params["brush_amplitude_scale"] * params["brush_rpm"] if brushed else 1.0
-    return params["ke_scale"] * scale
-
-
-def stress_draws(pool: dict, count: int) -> dict:
-    """The ``count`` draws of each scenario's ``pool`` with the largest ``brush_severity``."""
-    from ..scenarios import load_scenario
-    out = {}
-    for scenario, draws in pool.items():
-        brushed = load_scenario(scenario).brush != "none"
-        out[scenario] = sorted(draws, key=lambda d: -brush_severity(d, brushed))[:count]
-    return out
-
-def thesis_scenarios(kind: str | None = None) -> list[str]:
-    """The scenarios with thesis values (the comparison table's), of ``kind`` (sim, exp) if given."""
-    from ..scenarios import list_scenarios, load_scenario
-    return [n for n in list_scenarios() if load_scenario(n).thesis and (kind is None or n.startswith(kind + "_"))]
 
 
 def nominal_std(scenario, mode: str, plant: str, design=None) -> float:
@@ -95,24 +73,6 @@ def _p95_per_case(rows) -> dict:
     return {k: (float(np.percentile(v, 95)) if np.all(np.isfinite(v)) else math.inf) for k, v in cases.items()}
 
 
-def _calls(design, draws, plant, scenarios) -> list:
-    """Supervised runs of every (scenario, mode, draw); ``draws`` maps a scenario to its draws."""
-    from .run import run_draw
-    return [(run_draw, scenario, mode, plant, params, design, True)
-            for scenario in scenarios for mode in TUNE_MODES for params in draws[scenario]]
-
-
-def _draws(dist, seed: int, count: int, scenarios) -> dict:
-    """Each scenario's draws, with the scenario's brush (as ``run_montecarlo`` draws them)."""
-    from ..scenarios import load_scenario
-    from .distributions import draw
-    out = {}
-    for scenario in scenarios:
-        brush = load_scenario(scenario).brush
-        out[scenario] = [draw(dist, seed, i, brush if brush != "none" else None) for i in range(count)]
-    return out
-
-
 def verify(client, candidates, plant: str, scenarios) -> tuple:
     """(chosen candidate, its cases {(scenario, mode): (ours, baseline)}, whether it is no worse on
     every case): ``candidates`` in order of preference, each run nominally on ``plant`` on every
@@ -142,7 +102,8 @@ def verify(client, candidates, plant: str, scenarios) -> tuple:
 def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=None, scheduler=None,
          plant: str = "linear", batch: int = 8, progress: bool = True, scenarios=TUNE_SCENARIOS,
          nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
-         verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS, stress: int = STRESS) -> dict:
+         verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS, stress: int = STRESS,
+         stage_trials: int = 0, stage_draws: int = 32) -> dict:
     """Run the search (module docstring): ``screen`` candidates scored analytically over
     ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
     ``draws`` random and ``stress`` harshest draws and nominally; ``batch`` candidates are
@@ -150,7 +111,9 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     baseline's), certificates, nominal and verified tables, trials (one per screened candidate:
     number, screen, feasible, simulated, objective, nominal_excess)}. ``nominal_scenarios``:
     default the simulated thesis scenarios; ``verify_scenarios``: default every thesis scenario;
-    ``verify_plant`` None skips the verification."""
+    ``verify_plant`` None skips the verification. ``stage_trials`` > 0: then search the chosen
+    design's brush stage (``montecarlo.stage_search``, ``stage_draws`` random draws; under the key
+    ``stage_search``, and the design gets the stage found)."""
     from ..analysis.robust_design import Requirements
     from ..control.presets import controller_overrides
     from .distributions import load_distributions
@@ -161,6 +124,12 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
                              ("screen_draws", screen_draws, 1), ("stress", stress, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ConfigError(f"tune: {name} must be a whole number of candidates or draws >= {low}, got {value!r}")
+    if isinstance(stage_trials, bool) or not isinstance(stage_trials, int) or stage_trials < 0:
+        raise ConfigError(f"tune: the stage trials must be a whole number >= 0, got {stage_trials!r}")
+    if stage_trials:
+        from ..scenarios import load_scenario
+        if all(load_scenario(s).brush == "none" for s in scenarios):
+            raise ConfigError("tune: a brush stage needs a tuning scenario with a brush; use --stage-trials 0")
     if budget > screen:
         raise ConfigError(f"tune: the budget ({budget} simulated) cannot exceed the screen ({screen} candidates)")
     if stress > screen_draws:
@@ -170,28 +139,29 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
         with dask_client(workers, scheduler) as own:
             return tune(budget, seed, draws, own, plant=plant, batch=batch, progress=progress, scenarios=scenarios,
                         nominal_scenarios=nominal_scenarios, verify_plant=verify_plant, verify_top=verify_top,
-                        verify_scenarios=verify_scenarios, screen=screen, screen_draws=screen_draws, stress=stress)
+                        verify_scenarios=verify_scenarios, screen=screen, screen_draws=screen_draws, stress=stress,
+                        stage_trials=stage_trials, stage_draws=stage_draws)
     dist = load_distributions("default")
     req = Requirements.covering(dist)
     baseline_design = controller_overrides(BASELINE)
     nominal_scenarios = list(thesis_scenarios("sim") if nominal_scenarios is None else nominal_scenarios)
-    pool = _draws(dist, seed + 1, screen_draws, scenarios)
+    pool = scenario_draws(dist, seed + 1, screen_draws, scenarios)
     screened = screen_candidates(client, screen, seed, req, pool, TUNE_MODES, baseline_design, batch=batch,
                                  progress=progress, nominal=nominal_scenarios)
     candidates = [r for r in screened if r["certificates"]["ok"]][:budget]
     if not candidates:
         raise RuntimeError(f"tune: none of the {screen} screened candidates passed the certificates; raise --screen")
 
-    sample = _draws(dist, seed, draws, scenarios)
+    sample = scenario_draws(dist, seed, draws, scenarios)
     for scenario, tail in stress_draws(pool, stress).items():
         sample[scenario] = sample[scenario] + tail
-    baseline = _p95_per_case(gather(client, _calls(baseline_design, sample, plant, scenarios)))
+    baseline = _p95_per_case(gather(client, supervised_calls(baseline_design, sample, plant, scenarios)))
     nominal_baseline = gather(client, _nominal_calls(None, plant, nominal_scenarios))
     if not all(math.isfinite(v) and v > 0 for v in list(baseline.values()) + nominal_baseline):
         raise RuntimeError(f"tune: the baselines did not run on every case: {baseline}, {nominal_baseline}")
     calls, spans = [], []
     for c in candidates:
-        mine = _calls(c["design"], sample, plant, scenarios) + _nominal_calls(c["design"], plant, nominal_scenarios)
+        mine = supervised_calls(c["design"], sample, plant, scenarios) + _nominal_calls(c["design"], plant, nominal_scenarios)
         spans.append(slice(len(calls), len(calls) + len(mine)))
         calls += mine
     rows = gather(client, calls, progress=progress, desc="simulate")
@@ -225,6 +195,11 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     best["trials"] = sorted(trials, key=lambda t: t["number"])
     best["draws"], best["seed"], best["plant"], best["scenarios"] = draws, seed, plant, list(scenarios)
     best["screened"], best["screen_draws"], best["stress"] = screen, screen_draws, stress
+    if stage_trials:
+        from .stage_search import search_stage
+        found = search_stage(client, best["design"], seed, stage_trials, stage_draws, stress, screen_draws, plant,
+                             scenarios, progress=progress, requirements=req)
+        best["design"], best["stage_search"] = found["design"], found
     return best
 
 
@@ -257,4 +232,7 @@ def write_design(result: dict, path) -> None:
         (scenario, mode), (ours, base) = max(result["verified"].items(), key=lambda kv: kv[1][0] / kv[1][1])
         lines.append(f"# verified on the {result['verify_plant']} station, every thesis scenario: no worse "
                      f"{result['verified_ok']}; worst {scenario} {mode} {ours:.3f} N against {base:.3f} N")
+    if result.get("stage_search"):
+        from .stage_search import stage_lines
+        lines += stage_lines(result["stage_search"])
     Path(path).write_text("\n".join(lines) + "\n" + yaml.safe_dump(result["design"], sort_keys=False))

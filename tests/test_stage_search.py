@@ -1,0 +1,96 @@
+"""The tuner's brush-stage search (issue 14, ``montecarlo.stage_search``)."""
+
+import numpy as np
+import pytest
+
+from ropeclean_drake.config import ConfigError
+
+SHORT_BRUSHED = """
+name: short_brush
+duration: 3.0
+window: [1.0, 3.0]
+brush: general
+brush_rpm: 100.0
+wall:
+  - {kind: sine, amplitude: 0.02, frequency: 0.4, start: 1.0}
+"""
+
+
+def test_the_weighted_percentile_is_numpys_with_equal_weights_and_follows_the_weights():
+    from ropeclean_drake.montecarlo.stage_search import weighted_percentile
+    rng = np.random.default_rng(3)
+    for n in (1, 7, 36, 101):
+        x = rng.normal(size=n)
+        for q in (50, 90, 95):
+            assert weighted_percentile(x, np.ones(n), q) == np.percentile(x, q, method="inverted_cdf")
+    # nine light values below one that carries 6 % of the weight: p95 is that one, p93 is not
+    values, weights = [1.0] * 9 + [30.0], [0.94 / 9] * 9 + [0.06]
+    assert weighted_percentile(values, weights, 95) == 30.0 and weighted_percentile(values, weights, 93) == 1.0
+    assert weighted_percentile([1.0, np.inf], [0.5, 0.5], 95) == np.inf   # a failed run reached: inf
+    assert weighted_percentile([1.0, np.nan], [0.97, 0.03], 95) == 1.0    # not reached: the number
+    for bad in (([1.0, 2.0], [1.0]), ([1.0], [-1.0]), ([], [])):
+        with pytest.raises(ValueError):
+            weighted_percentile(*bad, 95)
+
+
+def test_the_stratified_sample_weighs_the_harshest_draws_by_their_share_of_the_pool():
+    from ropeclean_drake.montecarlo.distributions import load_distributions
+    from ropeclean_drake.montecarlo.stage_search import stratified_sample
+    from ropeclean_drake.montecarlo.sample import brush_severity, scenario_draws
+    dist, scenario = load_distributions("default"), "sim_sine_0.4hz_30mm_brush"
+    (draws, weights), = stratified_sample(dist, 7, 30, 5, 50, [scenario]).values()
+    pool = sorted((brush_severity(d, True) for d in scenario_draws(dist, 8, 50, [scenario])[scenario]), reverse=True)
+    severity = [brush_severity(d, True) for d in draws]
+    assert severity[:5] == pool[:5] and weights[:5] == [1 / 50] * 5
+    assert all(s < pool[4] for s in severity[5:]) and 25 <= len(draws) - 5 <= 30
+    assert sum(weights) == pytest.approx(1.0) and len(set(weights[5:])) == 1
+
+
+def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_its_reuse_is_exact(tmp_path):
+    """A candidate reuses the base design's rows at or below its speed; here the best candidate's
+    scores are recomputed from every draw simulated afresh, and agree to the last digit."""
+    from ropeclean_drake.config import load_dataclass
+    from ropeclean_drake.control import ControllerConfig
+    from ropeclean_drake.control.presets import controller_overrides
+    from ropeclean_drake.montecarlo.distributions import load_distributions
+    from ropeclean_drake.montecarlo.run import dask_client, gather
+    from ropeclean_drake.montecarlo.stage_search import TOP_RPM, case_scores, search_stage, staged, stratified_sample
+    from ropeclean_drake.montecarlo.sample import supervised_calls
+
+    scenario = tmp_path / "short_brush.yaml"
+    scenario.write_text(SHORT_BRUSHED)
+    base = controller_overrides("robust")
+    with dask_client(workers=2) as client:
+        found = search_stage(client, base, seed=1, trials=4, draws=4, stress=2, pool=20, scenarios=[str(scenario)],
+                             progress=False)
+        assert len(found["trials"]) == 4 and found["rpm_range"] == (100.0, TOP_RPM)
+        for t in found["trials"]:
+            assert 100.0 < t["stage"]["above_rpm"] <= TOP_RPM
+            assert t["feasible"] == t["certificates"]["ok"] and (t["scores"] is not None) == t["feasible"]
+        assert found["objective"] <= found["unstaged"]["objective"]
+        assert found["stage"] is not None   # on this sample a stage beats none (measured: 0.96 against 1.89)
+        sample = stratified_sample(load_distributions("default"), 1, 4, 2, 20, [str(scenario)])
+        fresh = gather(client, supervised_calls(found["design"], {s: d for s, (d, _) in sample.items()}, "linear",
+                                      [str(scenario)]))
+    assert case_scores(fresh, sample) == found["scores"]
+    config = load_dataclass(ControllerConfig, found["design"], "design")
+    assert [s.above_rpm for s in config.brush_schedule] == [found["stage"]["above_rpm"]]
+    assert staged(found["design"], None) == staged(base, None)   # the base's own settings are untouched
+
+
+def test_the_stage_search_and_tune_refuse_what_cannot_be_staged(short_scenario, capsys):
+    from ropeclean_drake.cli import main
+    from ropeclean_drake.montecarlo.stage_search import search_stage
+    from ropeclean_drake.montecarlo.tune import tune
+    with pytest.raises(ConfigError, match="with a brush"):
+        tune(stage_trials=2, scenarios=[str(short_scenario)])
+    with pytest.raises(ConfigError, match="stage trials"):
+        tune(stage_trials=-1)
+    with pytest.raises(ConfigError, match="fewer than the pool"):
+        search_stage(None, {}, stress=20, pool=20)
+    with pytest.raises(ConfigError, match="with a brush"):
+        search_stage(None, {}, scenarios=[str(short_scenario)])
+    assert main(["tune", "--base", "thesis-tuned", "--out", "x.yaml"]) == 2
+    assert "gains, dob and smc" in capsys.readouterr().err
+    assert main(["tune", "--base", "robust", "--stage-trials", "0", "--out", "x.yaml"]) == 2
+    assert "--stage-trials" in capsys.readouterr().err
