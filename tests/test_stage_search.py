@@ -54,7 +54,8 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
     from ropeclean_drake.control.presets import controller_overrides
     from ropeclean_drake.montecarlo.distributions import load_distributions
     from ropeclean_drake.montecarlo.run import dask_client, gather
-    from ropeclean_drake.montecarlo.stage_search import TOP_RPM, case_scores, search_stage, staged, stratified_sample
+    from ropeclean_drake.montecarlo.stage_search import (TOP_RPM, case_scores, search_stage, stage_trial_rows,
+                                                              staged, stratified_sample)
     from ropeclean_drake.montecarlo.sample import supervised_calls
 
     scenario = tmp_path / "short_brush.yaml"
@@ -73,6 +74,9 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
         fresh = gather(client, supervised_calls(found["design"], {s: d for s, (d, _) in sample.items()}, "linear",
                                       [str(scenario)]))
     assert case_scores(fresh, sample) == found["scores"]
+    rows = stage_trial_rows(found)   # the CLI's FILE.stage_trials.csv
+    assert len(rows) == 4 and len({tuple(r) for r in rows}) == 1
+    assert min(r["objective"] for r in rows) == found["objective"]
     config = load_dataclass(ControllerConfig, found["design"], "design")
     assert [s.above_rpm for s in config.brush_schedule] == [found["stage"]["above_rpm"]]
     assert staged(found["design"], None) == staged(base, None)   # the base's own settings are untouched

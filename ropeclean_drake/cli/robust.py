@@ -146,7 +146,7 @@ def cmd_tune_stage(args) -> int:
 
     from ..control.presets import PRESET_DIR, controller_presets, controller_overrides
     from ..montecarlo.run import dask_client
-    from ..montecarlo.stage_search import search_stage, stage_lines
+    from ..montecarlo.stage_search import search_stage, stage_lines, stage_trial_rows
     from ..montecarlo.tune import BASELINE
 
     check_counts(stage_trials=args.stage_trials, stage_draws=args.stage_draws, workers=args.workers)
@@ -167,6 +167,9 @@ def cmd_tune_stage(args) -> int:
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     lines = header + [f"# base design: {args.base} (the lines above are its own)"] + stage_lines(found)
     Path(args.out).write_text("\n".join(lines) + "\n" + yaml.safe_dump(found["design"], sort_keys=False))
+    from .. import report
+    trials = Path(args.out).with_suffix(".stage_trials.csv")   # every stage searched, to see how the search went
+    report.write_csv(stage_trial_rows(found), trials)
     print(f"{len(found['trials'])} stages searched in {time.perf_counter() - start:.0f} s; objective "
           f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the worst case's "
           f"weighted p95 STD relative to {BASELINE}'s)")
@@ -174,7 +177,7 @@ def cmd_tune_stage(args) -> int:
         base_p95, base_took = found["baseline"][case]
         print(f"  {case[0]:28s} {case[1]:14s} weighted p95 {p95:7.3f} N ({took} taken over)   "
               f"{BASELINE} {base_p95:7.3f} N ({base_took})")
-    print(f"stage: {found['stage']}; design: {args.out}")
+    print(f"stage: {found['stage']}; design: {args.out}; every stage: {trials}")
     return 0
 
 
@@ -213,6 +216,8 @@ def cmd_tune(args) -> int:
         print(f"verified ({args.verify_plant}, every thesis scenario): worst {scenario} {mode} STD {ours:.3f} N "
               f"against {base:.3f} N (no worse: {result['verified_ok']})")
     if result.get("stage_search"):
+        from ..montecarlo.stage_search import stage_trial_rows
+        report.write_csv(stage_trial_rows(result["stage_search"]), Path(args.out).with_suffix(".stage_trials.csv"))
         print(f"brush stage: {result['stage_search']['stage']} (objective {result['stage_search']['objective']:.3f}, "
               f"without it {result['stage_search']['unstaged']['objective']:.3f})")
     print(f"design: {args.out}; every candidate: {trials}")

@@ -237,3 +237,18 @@ def stage_lines(found: dict) -> list:
                      f"||W2 T'|| {c['wt_inf']:.3f}, nut speed {c['nut_speed']:.3f} m/s; no thesis scenario runs its "
                      f"brush above {found['rpm_range'][0]:g} rpm, so none sees it")
     return lines
+
+
+def stage_trial_rows(found: dict) -> list:
+    """One row per searched stage (``search_stage``'s trials): its numbers, whether it was
+    certified, its objective and, per case, its weighted p95 and takeovers."""
+    rows = []
+    for t in found["trials"]:
+        row = {"number": t["number"], "above_rpm": t["stage"]["above_rpm"], "cutoff_hz": t["stage"]["dob"]["cutoff_hz"],
+               "boundary_layer": t["stage"]["smc"]["boundary_layer"], "feasible": t["feasible"],
+               "objective": t["objective"]}
+        for case in found["baseline"]:   # every row has every column; nan where not simulated
+            p95, took = (t["scores"] or {}).get(case, (math.nan, math.nan))
+            row[f"{case[0]}_{case[1]}_p95"], row[f"{case[0]}_{case[1]}_took_over"] = p95, took
+        rows.append(row)
+    return rows
