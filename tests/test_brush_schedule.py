@@ -85,3 +85,28 @@ def test_the_robust_stage_prevents_a_takeover_on_a_stiff_wall_under_a_fast_brush
         assert (without["error"], scheduled["error"]) == ("", "")
         assert without["took_over"] is True and scheduled["took_over"] is False, mode
         assert scheduled["std"] < 0.25 * without["std"], mode
+
+
+def test_the_bench_runs_a_design_with_the_stage_of_its_brush_speed(tmp_path):
+    """``bench --gains robust``: under a 200 rpm brush the emulated bench's controller is built with
+    the stage's DOB and SMC (its log says so), under the thesis's 100 rpm with the design's own; a
+    bad design is refused before the bus is opened."""
+    import yaml
+
+    from ropeclean_drake.bench.runner import run_bench
+    design = controller_overrides("robust")
+    stage = design["brush_schedule"][0]
+    for rpm, dob, smc in ((200.0, stage["dob"], {**design["smc"], **stage["smc"]}), (100.0, design["dob"], design["smc"])):
+        scenario = tmp_path / f"brush_{rpm:g}.yaml"
+        scenario.write_text(yaml.safe_dump({"name": "bench_brush", "duration": 0.3, "brush": "general",
+                                            "brush_rpm": rpm, "wall": []}))
+        result = run_bench(scenario=str(scenario), mode="ftic+dob+smc", realtime=False, log_path=tmp_path / "log.csv",
+                           controller_overrides=design)
+        assert result.exit_code == 0, result.stopped_by
+        line = next(l for l in (tmp_path / "log.csv").read_text().splitlines() if l.startswith("# controller"))
+        assert f"DOB binomial {dob['cutoff_hz']:.3g} Hz" in line and f"layer {smc['boundary_layer']:.3g} N" in line
+        assert f"brush schedule at {rpm:g} rpm" in line
+    with pytest.raises(ConfigError, match="smc"):
+        run_bench(scenario=str(scenario), controller_overrides={**design, "smc": {"boundary_layer": -1.0}},
+                  log_path=tmp_path / "bad.csv")
+    assert not (tmp_path / "bad.csv").exists()

@@ -193,8 +193,12 @@ class BenchResult:
 
 def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", mode="ftic+dob",
               emulate: bool = True, realtime: bool = True, duration: float | None = None,
-              log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None) -> BenchResult:
+              log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None,
+              controller_overrides=None) -> BenchResult:
     """Run ``scenario``'s force reference with controller ``mode`` on the bench; see the module doc.
+    ``controller_overrides``: a controller design (``control.presets.controller_overrides``: gains,
+    dob, smc, a brush schedule) instead of the scenario's gains; the bench's own period, input hold
+    and nut-speed limit stay the bench's.
 
     Configuration mistakes (bad YAML, unknown scenario) raise before anything is opened; from then
     on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code."""
@@ -206,6 +210,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     if control_rate is not None:
         bench = dataclasses.replace(bench, control_rate=control_rate)
     scen = load_scenario(scenario)
+    design = bench_controller(scen, mode, bench, controller_overrides)   # a bad design is refused here
     duration = scen.duration if duration is None else duration
     log_path = Path(log_path)
     log_path.parent.mkdir(parents=True, exist_ok=True)
@@ -225,7 +230,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
         sys.setswitchinterval(0.001)
     start = time.perf_counter()
     try:
-        simulator, station = _build(bench, to_dict, scen, mode, emulate, realtime, log, started)
+        simulator, station = _build(bench, to_dict, scen, design, emulate, realtime, log, started)
         io = started["io"]
         t = 0.0
         while t < duration - 1e-9:
@@ -282,7 +287,35 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     return result
 
 
-def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
+def bench_controller(scen, mode: str, bench, controller_overrides=None):
+    """The ``ControllerConfig`` the bench runs: the design given (or the scenario's gains) in
+    ``mode``, built for the scenario's commanded brush speed (its stage, if it has a schedule), at
+    the bench's period, holding its last input, within the bench's nut-speed limit."""
+    from ..brush import BrushConfig
+    from ..config import load_dataclass
+    from ..control import ControllerConfig
+    from ..scenarios.run import commanded_brush_rpm
+    return load_dataclass(ControllerConfig, {"gains": scen.gains, **(controller_overrides or {}), "mode": mode,
+                                             "control_period": bench.period, "hold_input": True,
+                                             "max_nut_speed": bench.limits.max_nut_speed,
+                                             "brush_rpm": commanded_brush_rpm(scen, BrushConfig(scen.brush))},
+                          "controller")
+
+
+def describe_controller(config) -> str:
+    """One log line: the mode, the DOB and SMC settings in force, and the brush speed that chose them."""
+    run = config.scheduled()
+    text = f"controller {run.mode}: gains kp {run.impedance_gains().kp:.3g}, ki {run.impedance_gains().ki:.3g}"
+    if "dob" in run.mode:
+        text += f", DOB {run.dob.kind} {run.dob.cutoff_hz:.3g} Hz"
+    if "smc" in run.mode:
+        text += f", SMC Ks {run.smc.switching_gain * 1e3:.3g} mm, layer {run.smc.boundary_layer:.3g} N"
+    if config.brush_schedule:
+        text += f" (brush schedule at {config.brush_rpm:g} rpm)"
+    return text
+
+
+def _build(bench, to_dict, scen, design, emulate, realtime, log, started: dict):
     """Start-up: the station (drives brought up), controller, supervisor and log in one Simulator.
 
     ``started`` receives ``io`` and ``geom`` as soon as the drives are up, so that an interrupt or
@@ -291,13 +324,12 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     from pydrake.systems.framework import DiagramBuilder
 
     from ..hardware.pdo import describe_budget
-    from ..scenarios.run import closed_loop, commanded_brush_rpm
-    from ..control import ControllerConfig, make_controller
+    from ..scenarios.run import closed_loop
+    from ..control import make_controller
     from ..safety import SafetyConfig
     from ..station import StationConfig, make_station
     from ..station_config import HardwareStationConfig
 
-    period = bench.period
     if realtime:      # a full collection of a big heap stalls every thread (the master's heartbeat too)
         gc.collect()
         gc.freeze()
@@ -307,10 +339,8 @@ def _build(bench, to_dict, scen, mode, emulate, realtime, log, started: dict):
     station_config.brush.preset = scen.brush
     builder = DiagramBuilder()
     # the controller first: once the drives are up, they watch the master's heartbeat
-    controller = builder.AddNamedSystem("controller", make_controller(
-        ControllerConfig(mode=mode, gains=scen.gains, control_period=period, hold_input=True,
-                         max_nut_speed=bench.limits.max_nut_speed,
-                         brush_rpm=commanded_brush_rpm(scen, station_config.brush))))
+    controller = builder.AddNamedSystem("controller", make_controller(design))
+    log.note(describe_controller(design))
     station = builder.AddNamedSystem("station", make_station(station_config))
     io = station.GetSubsystemByName("can_io")
     log.note(describe_budget(io.budget))

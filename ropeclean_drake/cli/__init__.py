@@ -103,6 +103,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "
                    "emulated bench; on a real bench only its force reference and brush speed are used)")
     p.add_argument("--mode", choices=MODES, default="ftic+dob")
+    p.add_argument("--gains", help="a gain preset (thesis-tuned, ...), a controller design (robust: its brush stage "
+                   "is chosen by the scenario's brush speed) or a controller YAML (default: the scenario's gains); "
+                   "the bench's period and nut-speed limit still apply")
     p.add_argument("--duration", type=float, default=None, help="s (default: the scenario's)")
     p.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
     p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")

@@ -16,8 +16,10 @@ def cmd_bench(args) -> int:
     from ..bench.runner import run_bench
     if args.reset_faults:
         return reset_faults(args.config)
+    from ..control.presets import controller_overrides
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
-                       duration=args.duration, log_path=args.log, control_rate=args.rate)
+                       duration=args.duration, log_path=args.log, control_rate=args.rate,
+                       controller_overrides=controller_overrides(args.gains) if args.gains else None)
     if result.cause == "unreachable":
         print(f"ropeclean bench: {result.stopped_by.split(': ', 1)[1]} (log: {result.log})", file=sys.stderr)
         return result.exit_code
