@@ -138,13 +138,16 @@ def test_analyse_prints_the_certificates_of_a_design(tmp_path, capsys):
 
 def test_analyse_certifies_each_brush_stage_of_the_robust_design(tmp_path, capsys):
     from ropeclean_drake.cli import main
+    from ropeclean_drake.control.presets import controller_overrides
+    stage = controller_overrides("robust")["brush_schedule"][0]
+    rpm = stage["above_rpm"]
     assert main(["analyse", "--gains", "robust", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     stages = [block for block in out.split("\nCertificates over the band")[1:]]
-    assert [block.split(",")[1].strip() for block in stages] == ["brush 0-165 rpm", "brush 165-inf rpm"]
+    assert [block.split(",")[1].strip() for block in stages] == [f"brush 0-{rpm:g} rpm", f"brush {rpm:g}-inf rpm"]
     assert all("certified: yes" in block for block in stages)
-    assert "DOB binomial 2 Hz" in stages[1]
-    assert "165-300 rpm ftic+dob+smc" in out and "over the plant band (issue 14): certified" in out
+    assert f"DOB binomial {stage['dob']['cutoff_hz']:g} Hz" in stages[1]
+    assert f"{rpm:3.0f}-300 rpm ftic+dob+smc" in out and "over the plant band (issue 14): certified" in out
 
 
 def test_the_tune_commands_defaults_are_the_modules():

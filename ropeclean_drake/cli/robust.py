@@ -165,12 +165,16 @@ def cmd_tune_stage(args) -> int:
         found = search_stage(client, base, args.seed, args.stage_trials, args.stage_draws, args.stress,
                              args.screen_draws, args.plant, progress=not args.quiet)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    lines = header + [f"# base design: {args.base} (the lines above are its own)"] + stage_lines(found)
+    elapsed = time.perf_counter() - start
+    lines = header + [f"# base design: {args.base} (the lines above are its own; a stage it had is replaced)",
+                      f"# ropeclean tune --base {args.base} --seed {args.seed} --stage-trials {args.stage_trials} "
+                      f"--stage-draws {args.stage_draws} --stress {args.stress} --screen-draws {args.screen_draws} "
+                      f"--plant {args.plant} ({elapsed:.0f} s)"] + stage_lines(found)
     Path(args.out).write_text("\n".join(lines) + "\n" + yaml.safe_dump(found["design"], sort_keys=False))
     from .. import report
     trials = Path(args.out).with_suffix(".stage_trials.csv")   # every stage searched, to see how the search went
     report.write_csv(stage_trial_rows(found), trials)
-    print(f"{len(found['trials'])} stages searched in {time.perf_counter() - start:.0f} s; objective "
+    print(f"{len(found['trials'])} stages searched in {elapsed:.0f} s; objective "
           f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the worst case's "
           f"weighted p95 STD relative to {BASELINE}'s)")
     for case, (p95, took) in sorted(found["scores"].items()):
