@@ -69,7 +69,7 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
             assert 100.0 < t["stage"]["above_rpm"] <= TOP_RPM
             assert t["feasible"] == t["certificates"]["ok"] and (t["scores"] is not None) == t["feasible"]
         assert found["objective"] <= found["unstaged"]["objective"]
-        assert found["stage"] is not None   # on this sample a stage beats none (measured: 0.96 against 1.89)
+        assert found["stage"] is not None   # on this sample a stage beats none (measured: 0.61 against 1.51)
         sample = stratified_sample(load_distributions("default"), 1, 4, 2, 20, [str(scenario)])
         fresh = gather(client, supervised_calls(found["design"], {s: d for s, (d, _) in sample.items()}, "linear",
                                       [str(scenario)]))

@@ -156,8 +156,8 @@ def cmd_tune_stage(args) -> int:
         raise ConfigError(f"--base {args.base}: need a controller design with gains, dob and smc mappings")
     source = PRESET_DIR / f"{args.base}.yaml" if args.base in controller_presets() else Path(args.base)
     header = []
-    for line in source.read_text().splitlines():
-        if not line.startswith("#"):
+    for line in source.read_text().splitlines():   # the base's own provenance, not that of a stage it had
+        if not line.startswith("#") or line.startswith("# base design:"):
             break
         header.append(line)
     start = time.perf_counter()
@@ -175,7 +175,7 @@ def cmd_tune_stage(args) -> int:
     trials = Path(args.out).with_suffix(".stage_trials.csv")   # every stage searched, to see how the search went
     report.write_csv(stage_trial_rows(found), trials)
     print(f"{len(found['trials'])} stages searched in {elapsed:.0f} s; objective "
-          f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the worst case's "
+          f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the mean over the cases of the "
           f"weighted p95 STD relative to {BASELINE}'s)")
     for case, (p95, took) in sorted(found["scores"].items()):
         base_p95, base_took = found["baseline"][case]

@@ -18,9 +18,13 @@ are without over-weighting it:
 A case's score is the weighted 95th percentile of the STD over the sample (``weighted_percentile``).
 Over 1000 draws, the p95 is set by whether more than 5 % of the draws are taken over: 9 % for the
 design without its stage, 2.5 % with the hand-chosen one (README). A plain percentile of a sample
-built to over-weight the tail would measure only the stress draws. The objective is phase 1's form:
-the worst over the cases of the candidate's score divided by the thesis-tuned gains' score on the
-same sample.
+built to over-weight the tail would measure only the stress draws. The objective is the mean over
+the cases (the DOB modes) of the candidate's score divided by the thesis-tuned gains' score on the
+same sample. Not phase 1's worst case: the speed and the cut-off act on both modes, the layer only
+on the SMC's, so a worst-case objective leaves the layer free whenever the DOB's case is the worse.
+The first search did just that: it chose a 50 N layer (the DOB's case set its objective), whose
+SMC was worse than the hand-chosen 12 N's over 1000 linear draws and missed the 30 % line on the
+multibody station (README).
 
 A candidate changes only the draws above its speed. The others run as the base design runs them,
 so the base's rows are reused and only the draws above are simulated. The speed is searched from
@@ -98,8 +102,8 @@ def case_scores(rows, sample: dict) -> dict:
 
 
 def objective(scores: dict, baseline: dict) -> float:
-    """The worst case's weighted p95 relative to the baseline's (phase 1's form)."""
-    value = max(scores[k][0] / baseline[k][0] for k in baseline)
+    """The mean over the cases of the weighted p95 relative to the baseline's (module docstring)."""
+    value = sum(scores[k][0] / baseline[k][0] for k in baseline) / len(baseline)
     return float(value) if math.isfinite(value) else 1e3
 
 
@@ -221,7 +225,7 @@ def stage_lines(found: dict) -> list:
              f"{found['rpm_range'][1]:g} rpm; draws stratified by brush severity ({found['stress']} harshest of "
              f"{found['pool']}, {found['draws']} random; {sizes} simulated per mode), seed {found['seed']}, "
              f"{found['plant']} station, under the supervisor",
-             f"# objective {found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}): the worst "
+             f"# objective {found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}): the mean "
              f"over the DOB modes of the weighted p95 STD / {BASELINE}'s"]
     for case, (p95, took) in sorted(found["scores"].items()):
         base, base_took = found["baseline"][case]
