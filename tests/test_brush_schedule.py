@@ -67,10 +67,10 @@ def test_the_controller_is_built_with_the_stages_observer():
 def test_the_robust_stage_prevents_a_takeover_on_a_stiff_wall_under_a_fast_brush():
     """Draw 470 of seed 21 (0.4 Hz 30 mm sine, general brush at 215 rpm, ke x 1.58, be x 0.34): with
     the DOB's 3.8 Hz cut-off the linear loop predicts a force peak above the supervisor's 30 N margin
-    (35.6 N) and the supervisor takes over; the tuner's stage (2.2 Hz) brings the prediction under
-    it (25.3 N), and the run through. The SMC's switching cycle is not in the linear prediction
-    (README), only in the run. (Draw 180, the test of the hand-chosen 2 Hz stage, is still taken
-    over with the DOB at 2.2 Hz, in both modes: one of the 32 and 26 takeovers of 1000, README.)"""
+    (35.6 N) and the supervisor takes over; the stage's 2 Hz brings the prediction under it
+    (25.6 N), and the run through. The SMC's switching cycle is not in the linear prediction
+    (README), only in the run. (The stage the tuner's first search chose, 2.2 Hz above 162 rpm,
+    takes this draw through too; it lost draw 180, this test's draw before, in both modes.)"""
     params = draw(load_distributions(), 21, 470, "general")
     robust = controller_overrides("robust")
     assert params["brush_rpm"] > robust["brush_schedule"][0]["above_rpm"]

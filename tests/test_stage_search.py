@@ -98,3 +98,32 @@ def test_the_stage_search_and_tune_refuse_what_cannot_be_staged(short_scenario, 
     assert "gains, dob and smc" in capsys.readouterr().err
     assert main(["tune", "--base", "robust", "--stage-trials", "0", "--out", "x.yaml"]) == 2
     assert "--stage-trials" in capsys.readouterr().err
+
+
+def test_tune_with_a_stage_step_writes_the_stage_it_found(tmp_path):
+    """The whole tuner with its fifth step on a short brushed scenario: the written YAML carries the
+    stage found (or none, when none beat the design without one), with the search in its comments,
+    and loads."""
+    import yaml
+
+    from ropeclean_drake.config import load_dataclass
+    from ropeclean_drake.control import ControllerConfig
+    from ropeclean_drake.montecarlo.run import dask_client
+    from ropeclean_drake.montecarlo.tune import tune, write_design
+
+    scenario = tmp_path / "short_brush.yaml"
+    scenario.write_text(SHORT_BRUSHED)
+    with dask_client(workers=2) as client:
+        result = tune(budget=1, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
+                      nominal_scenarios=[str(scenario)], verify_plant=None, screen=8, screen_draws=12, stress=1,
+                      stage_trials=2, stage_draws=3)
+    found = result["stage_search"]
+    assert len(found["trials"]) == 2
+    path = tmp_path / "tuned.yaml"
+    write_design(result, path)
+    text = path.read_text()
+    assert "# brush stage: ropeclean tune's stage search" in text
+    written = yaml.safe_load(text)
+    assert written.get("brush_schedule", [None])[0] == found["stage"]
+    config = load_dataclass(ControllerConfig, written, "design")
+    assert len(config.brush_schedule) == (found["stage"] is not None)
