@@ -129,7 +129,9 @@ def add_tune_parser(sub, plants):
                         "thesis scenario (default multibody; none skips)")
     p.add_argument("--verify-top", type=int, default=3, help="candidates verified, best first (default 3)")
     p.add_argument("--stage-trials", type=int, default=20,
-                   help="brush stages searched for the chosen design, each simulated (default 20; 0: no stage)")
+                   help="brush stages searched for the chosen design, each simulated on --plant (default 20; 0: "
+                        "no stage). The stage is not run on --verify-plant: check it with `montecarlo --plant "
+                        "multibody` (the README measures two searched stages there)")
     p.add_argument("--stage-draws", type=int, default=32,
                    help="random draws below the stress stratum the stage search simulates per mode (default 32)")
     p.add_argument("--base", metavar="DESIGN",
