@@ -177,8 +177,8 @@ def cmd_tune_stage(args) -> int:
     trials = Path(args.out).with_suffix(".stage_trials.csv")   # every stage searched, to see how the search went
     report.write_csv(stage_trial_rows(found), trials)
     print(f"{len(found['trials'])} stages searched in {elapsed:.0f} s; objective "
-          f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the mean over the cases of the "
-          f"weighted p95 STD relative to {BASELINE}'s)")
+          f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the mean over the cases "
+          f"of the weighted p95 STD relative to {BASELINE}'s)")
     for case, (p95, took) in sorted(found["scores"].items()):
         base_p95, base_took = found["baseline"][case]
         print(f"  {case[0]:28s} {case[1]:14s} weighted p95 {p95:7.3f} N ({took} taken over)   "

@@ -7,6 +7,7 @@ from __future__ import annotations
 TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
 TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
 BASELINE = "thesis-tuned"
+STRESS = 12   # the harshest draws of the pool that the simulated phases add (``stress_draws``)
 
 
 def brush_severity(params: dict, brushed: bool) -> float:

@@ -44,9 +44,10 @@ import sys
 import numpy as np
 
 from ..config import ConfigError
+from .screen import SCREEN_DRAWS
 from .space import SPACE, design_certificates
-from .sample import (BASELINE, TUNE_MODES, TUNE_SCENARIOS, brush_severity, scenario_draws, stress_draws,
-                     supervised_calls, thesis_scenarios)
+from .sample import (BASELINE, STRESS, TUNE_MODES, TUNE_SCENARIOS, brush_severity, scenario_draws,
+                     stress_draws, supervised_calls, thesis_scenarios)
 
 STAGE_TRIALS = 20
 STAGE_DRAWS = 32
@@ -79,7 +80,8 @@ def stratified_sample(dist, seed: int, draws: int, stress: int, pool: int, scena
         brushed = load_scenario(scenario).brush != "none"
         top = tails[scenario]
         threshold = min((brush_severity(d, brushed) for d in top), default=math.inf)
-        rest = [d for d in scenario_draws(dist, seed + 2, draws, [scenario])[scenario] if brush_severity(d, brushed) < threshold]
+        drawn = scenario_draws(dist, seed + 2, draws, [scenario])[scenario]
+        rest = [d for d in drawn if brush_severity(d, brushed) < threshold]
         if not rest:
             raise ConfigError(f"stage search: none of the {draws} random draws of {scenario} lies below the stress "
                               "stratum; raise the draws")
@@ -135,8 +137,8 @@ def _merged_calls(design, base_rows, sample, plant, above_rpm):
 
 
 def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, draws: int = STAGE_DRAWS,
-                 stress: int = 12, pool: int = 200, plant: str = "linear", scenarios=TUNE_SCENARIOS, batch: int = 4,
-                 progress: bool = True, requirements=None) -> dict:
+                 stress: int = STRESS, pool: int = SCREEN_DRAWS, plant: str = "linear", scenarios=TUNE_SCENARIOS,
+                 batch: int = 4, progress: bool = True, requirements=None) -> dict:
     """Search ``trials`` stages of ``base`` (module docstring). Returns {stage (None: none beat the
     design without one), design (base with it), objective, scores {case: (weighted p95, takeovers)},
     baseline (the thesis-tuned gains' scores), unstaged (base's scores and objective), rpm_range,

@@ -37,10 +37,8 @@ import numpy as np
 from ..config import ConfigError
 from .screen import SCREEN_DRAWS
 from .space import NOMINAL_TOLERANCE
-from .sample import (BASELINE, TUNE_MODES, TUNE_SCENARIOS, scenario_draws, stress_draws, supervised_calls,
-                     thesis_scenarios)
-
-STRESS = 12
+from .sample import (BASELINE, STRESS, TUNE_MODES, TUNE_SCENARIOS, scenario_draws, stress_draws,
+                     supervised_calls, thesis_scenarios)
 
 
 def nominal_std(scenario, mode: str, plant: str, design=None) -> float:
@@ -161,7 +159,8 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
         raise RuntimeError(f"tune: the baselines did not run on every case: {baseline}, {nominal_baseline}")
     calls, spans = [], []
     for c in candidates:
-        mine = supervised_calls(c["design"], sample, plant, scenarios) + _nominal_calls(c["design"], plant, nominal_scenarios)
+        mine = (supervised_calls(c["design"], sample, plant, scenarios)
+                + _nominal_calls(c["design"], plant, nominal_scenarios))
         spans.append(slice(len(calls), len(calls) + len(mine)))
         calls += mine
     rows = gather(client, calls, progress=progress, desc="simulate")
