@@ -146,7 +146,7 @@ def cmd_tune_stage(args) -> int:
     """``tune --base DESIGN``: the stage search alone; the base's own header comments are kept."""
     import yaml
 
-    from ..control.presets import PRESET_DIR, controller_presets, controller_overrides
+    from ..control.presets import controller_design_path, controller_overrides
     from ..montecarlo.run import dask_client
     from ..montecarlo.stage_search import search_stage, stage_lines, stage_trial_rows
     from ..montecarlo.tune import BASELINE
@@ -156,7 +156,7 @@ def cmd_tune_stage(args) -> int:
     if not all(k in base for k in ("gains", "dob", "smc")) or isinstance(base["gains"], str):
         from ..config import ConfigError
         raise ConfigError(f"--base {args.base}: need a controller design with gains, dob and smc mappings")
-    source = PRESET_DIR / f"{args.base}.yaml" if args.base in controller_presets() else Path(args.base)
+    source = controller_design_path(args.base)
     header = []
     for line in source.read_text().splitlines():   # the base's own provenance, not that of a stage it had
         if not line.startswith("#") or line.startswith("# base design:"):

@@ -38,6 +38,7 @@ written.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 
@@ -55,17 +56,14 @@ TOP_RPM = 250.0   # a stage above it would act on a sixth of the drawn speeds (1
 
 
 def weighted_percentile(values, weights, q: float) -> float:
-    """The smallest value whose cumulative weight (values sorted) reaches q % of the total: the
-    lower percentile of a weighted sample, ``np.percentile(..., method="inverted_cdf")`` when the
-    weights are equal. inf when a value is not finite and reached."""
+    """numpy's weighted percentile (``method="inverted_cdf"``, the only one numpy weights): the
+    smallest value whose cumulative weight reaches q % of the total. A NaN (a run that gave no
+    number) counts as inf, so it is reached only where the weights put it."""
     values, weights = np.asarray(values, float), np.asarray(weights, float)
     if values.shape != weights.shape or values.size == 0 or np.any(weights < 0) or weights.sum() <= 0:
         raise ValueError("weighted_percentile: need as many weights >= 0 as values, and a positive total")
-    order = np.argsort(np.where(np.isfinite(values), values, np.inf), kind="stable")
-    cumulative = np.cumsum(weights[order]) / weights.sum()
-    k = int(np.searchsorted(cumulative, q / 100.0 - 1e-12))
-    value = values[order][min(k, values.size - 1)]
-    return float(value) if np.isfinite(value) else math.inf
+    return float(np.percentile(np.where(np.isnan(values), np.inf, values), q, weights=weights,
+                               method="inverted_cdf"))
 
 
 def stratified_sample(dist, seed: int, draws: int, stress: int, pool: int, scenarios) -> dict:
@@ -124,8 +122,13 @@ def staged(base: dict, stage) -> dict:
 
 
 def stage_certificates(base: dict, stage: dict, requirements=None) -> dict:
-    """The certificates over the band of the design in force above the stage's speed."""
-    return design_certificates({**staged(base, None), "dob": {**base["dob"], **stage["dob"]}}, requirements)
+    """The certificates over the band of the design in force above the stage's speed (the design
+    built for a brush 1 rpm faster, ``ControllerConfig.scheduled``)."""
+    from ..config import load_dataclass
+    from ..control import ControllerConfig
+    config = load_dataclass(ControllerConfig, {**staged(base, stage), "allow_unstable_gains": True,
+                                               "brush_rpm": stage["above_rpm"] + 1.0}, "design").scheduled()
+    return design_certificates({**staged(base, None), "dob": dataclasses.asdict(config.dob)}, requirements)
 
 
 def _merged_calls(design, base_rows, sample, plant, above_rpm):

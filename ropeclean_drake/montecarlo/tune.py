@@ -37,6 +37,7 @@ import numpy as np
 from ..config import ConfigError
 from .screen import SCREEN_DRAWS
 from .space import NOMINAL_TOLERANCE
+from .stage_search import STAGE_DRAWS, search_stage
 from .sample import (BASELINE, STRESS, TUNE_MODES, TUNE_SCENARIOS, scenario_draws, stress_draws,
                      supervised_calls, thesis_scenarios)
 
@@ -101,7 +102,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
          plant: str = "linear", batch: int = 8, progress: bool = True, scenarios=TUNE_SCENARIOS,
          nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
          verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS, stress: int = STRESS,
-         stage_trials: int = 0, stage_draws: int = 32) -> dict:
+         stage_trials: int = 0, stage_draws: int = STAGE_DRAWS) -> dict:
     """Run the search (module docstring): ``screen`` candidates scored analytically over
     ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
     ``draws`` random and ``stress`` harshest draws and nominally; ``batch`` candidates are
@@ -195,7 +196,6 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     best["draws"], best["seed"], best["plant"], best["scenarios"] = draws, seed, plant, list(scenarios)
     best["screened"], best["screen_draws"], best["stress"] = screen, screen_draws, stress
     if stage_trials:
-        from .stage_search import search_stage
         found = search_stage(client, best["design"], seed, stage_trials, stage_draws, stress, screen_draws, plant,
                              scenarios, progress=progress, requirements=req)
         best["design"], best["stage_search"] = found["design"], found

@@ -18,6 +18,11 @@ def controller_presets() -> list[str]:
     return sorted(p.stem for p in PRESET_DIR.glob("*.yaml"))
 
 
+def controller_design_path(spec) -> Path:
+    """The YAML file of a packaged controller design (``robust``), or ``spec`` as a path."""
+    return PRESET_DIR / f"{spec}.yaml" if spec in controller_presets() else Path(spec)
+
+
 def controller_overrides(spec) -> dict:
     """``controller_overrides`` for a gain preset (``thesis-tuned``), a packaged controller design
     (``robust``), a controller YAML (with a ``gains`` key) or a gains YAML."""
@@ -31,7 +36,7 @@ def controller_overrides(spec) -> dict:
         return dict(spec)
     if spec in PRESETS:
         return {"gains": spec}
-    path = PRESET_DIR / f"{spec}.yaml" if spec in controller_presets() else Path(spec)
+    path = controller_design_path(spec)
     if path.suffix not in (".yaml", ".yml") or not path.is_file():
         raise ConfigError(f"unknown gains {spec!r}: a gain preset {sorted(PRESETS)}, a controller design "
                           f"{controller_presets()} or a YAML file")
