@@ -47,15 +47,17 @@ def test_the_stratified_sample_weighs_the_harshest_draws_by_their_share_of_the_p
 
 
 def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_its_reuse_is_exact(tmp_path):
-    """A candidate reuses the base design's rows at or below its speed; here the best candidate's
-    scores are recomputed from every draw simulated afresh, and agree to the last digit."""
+    """A candidate reuses the base design's rows at or below its speed; here the chosen candidate's
+    scores are recomputed from every draw simulated afresh, on both stations, and agree to the last
+    digit. The base's own stage is the first candidate, and the best two by the objective are scored
+    again on the multibody station, where the better is chosen."""
     from ropeclean_drake.config import load_dataclass
     from ropeclean_drake.control import ControllerConfig
     from ropeclean_drake.control.presets import controller_overrides
     from ropeclean_drake.montecarlo.distributions import load_distributions
     from ropeclean_drake.montecarlo.run import dask_client, gather
-    from ropeclean_drake.montecarlo.stage_search import (TOP_RPM, case_scores, search_stage, stage_trial_rows,
-                                                              staged, stratified_sample)
+    from ropeclean_drake.montecarlo.stage_search import (TOP_RPM, case_scores, objective, search_stage,
+                                                         stage_trial_rows, staged, stratified_sample)
     from ropeclean_drake.montecarlo.sample import supervised_calls
 
     scenario = tmp_path / "short_brush.yaml"
@@ -63,23 +65,46 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
     base = controller_overrides("robust")
     with dask_client(workers=2) as client:
         found = search_stage(client, base, seed=1, trials=4, draws=4, stress=2, pool=20, scenarios=[str(scenario)],
-                             progress=False)
+                             progress=False, verify_plant="multibody", verify_top=2)
         assert len(found["trials"]) == 4 and found["rpm_range"] == (100.0, TOP_RPM)
         for t in found["trials"]:
             assert 100.0 < t["stage"]["above_rpm"] <= TOP_RPM
             assert t["feasible"] == t["certificates"]["ok"] and (t["scores"] is not None) == t["feasible"]
-        assert found["objective"] <= found["unstaged"]["objective"]
-        assert found["stage"] is not None   # on this sample a stage beats none (measured: 0.61 against 1.51)
+        own, first = base["brush_schedule"][0], found["trials"][0]["stage"]
+        assert first["above_rpm"] == own["above_rpm"] and first["dob"] == own["dob"]
+        assert first["smc"]["boundary_layer"] == pytest.approx(own["smc"]["boundary_layer"], rel=1e-12)
+        # the two best by the objective (the design without a stage among the candidates) were scored again
+        ranked = sorted([found["unstaged"]["objective"]] + [t["objective"] for t in found["trials"] if t["feasible"]])
+        assert [c["objective"] for c in found["verified"]] == ranked[:2] and found["verify_plant"] == "multibody"
+        chosen = min(found["verified"], key=lambda c: c["verified_objective"])
+        assert found["stage"] == chosen["stage"] and found["objective"] == chosen["objective"]
+        assert found["stage"] is not None   # on this sample a stage beats none
         sample = stratified_sample(load_distributions("default"), 1, 4, 2, 20, [str(scenario)])
-        fresh = gather(client, supervised_calls(found["design"], {s: d for s, (d, _) in sample.items()}, "linear",
-                                      [str(scenario)]))
-    assert case_scores(fresh, sample) == found["scores"]
+        full = {s: d for s, (d, _) in sample.items()}
+        fresh = gather(client, supervised_calls(found["design"], full, "linear", [str(scenario)])
+                       + supervised_calls(found["design"], full, "multibody", [str(scenario)]))
+    half = len(fresh) // 2
+    assert case_scores(fresh[:half], sample) == found["scores"]
+    assert case_scores(fresh[half:], sample) == chosen["verified_scores"]
+    assert objective(chosen["verified_scores"], found["baseline"]) == chosen["verified_objective"]
     rows = stage_trial_rows(found)   # the CLI's FILE.stage_trials.csv
-    assert len(rows) == 4 and len({tuple(r) for r in rows}) == 1
-    assert min(r["objective"] for r in rows) == found["objective"]
+    assert len(rows) == 4 and len({tuple(r) for r in rows}) == 1 and f"{scenario}_ftic+dob+smc_p50" in rows[0]
+    assert min(r["objective"] for r in rows) == min(ranked)
+    assert sum(r["verified_objective"] == r["verified_objective"] for r in rows) \
+        == sum(c["stage"] is not None for c in found["verified"])   # nan where not scored again
     config = load_dataclass(ControllerConfig, found["design"], "design")
     assert [s.above_rpm for s in config.brush_schedule] == [found["stage"]["above_rpm"]]
     assert staged(found["design"], None) == staged(base, None)   # the base's own settings are untouched
+
+
+def test_the_stage_objective_prices_the_median_beside_the_p95():
+    from ropeclean_drake.montecarlo.stage_search import CaseScore, objective
+    baseline = {("s", "a"): CaseScore(80.0, 10.0, 9), ("s", "b"): CaseScore(40.0, 5.0, 3)}
+    same_tail = {("s", "a"): CaseScore(12.0, 6.0, 1), ("s", "b"): CaseScore(12.0, 6.0, 1)}
+    wider_bulk = {("s", "a"): CaseScore(12.0, 6.0, 1), ("s", "b"): CaseScore(12.0, 8.0, 1)}
+    assert objective(same_tail, baseline) == pytest.approx(((12 + 6) / 160 + (12 + 6) / 80) / 2)
+    assert objective(wider_bulk, baseline) > objective(same_tail, baseline)   # same p95, a worse median
+    assert objective({k: CaseScore(np.inf, 1.0, 0) for k in baseline}, baseline) == 1e3
 
 
 def test_the_stage_search_and_tune_refuse_what_cannot_be_staged(short_scenario, capsys):

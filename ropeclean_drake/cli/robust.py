@@ -130,13 +130,13 @@ def add_tune_parser(sub, plants):
     p.add_argument("--verify-top", type=int, default=3, help="candidates verified, best first (default 3)")
     p.add_argument("--stage-trials", type=int, default=20,
                    help="brush stages searched for the chosen design, each simulated on --plant (default 20; 0: "
-                        "no stage). The stage is not run on --verify-plant: check it with `montecarlo --plant "
-                        "multibody` (the README measures two searched stages there)")
+                        "no stage); the best --verify-top are scored again on --verify-plant on the same draws, "
+                        "and the best there is written")
     p.add_argument("--stage-draws", type=int, default=32,
                    help="random draws below the stress stratum the stage search simulates per mode (default 32)")
     p.add_argument("--base", metavar="DESIGN",
                    help="skip the screen and the simulated search: search only the brush stage of this controller "
-                        "design (robust, or a controller YAML; a stage it has is replaced)")
+                        "design (robust, or a controller YAML; a stage it has is the first candidate)")
     p.add_argument("--out", required=True, metavar="FILE", help="controller YAML to write")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_tune)
@@ -149,9 +149,9 @@ def cmd_tune_stage(args) -> int:
     from ..control.presets import controller_design_path, controller_overrides
     from ..montecarlo.run import dask_client
     from ..montecarlo.stage_search import search_stage, stage_lines, stage_trial_rows
-    from ..montecarlo.tune import BASELINE
 
-    check_counts(stage_trials=args.stage_trials, stage_draws=args.stage_draws, workers=args.workers)
+    check_counts(stage_trials=args.stage_trials, stage_draws=args.stage_draws, verify_top=args.verify_top,
+                 workers=args.workers)
     base = controller_overrides(args.base)
     if not all(k in base for k in ("gains", "dob", "smc")) or isinstance(base["gains"], str):
         from ..config import ConfigError
@@ -165,24 +165,22 @@ def cmd_tune_stage(args) -> int:
     start = time.perf_counter()
     with dask_client(args.workers, args.scheduler) as client:
         found = search_stage(client, base, args.seed, args.stage_trials, args.stage_draws, args.stress,
-                             args.screen_draws, args.plant, progress=not args.quiet)
+                             args.screen_draws, args.plant, progress=not args.quiet,
+                             verify_plant=None if args.verify_plant == "none" else args.verify_plant,
+                             verify_top=args.verify_top)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     elapsed = time.perf_counter() - start
-    lines = header + [f"# base design: {args.base} (the lines above are its own; a stage it had is replaced)",
+    lines = header + [f"# base design: {args.base} (the lines above are its own; a stage it had was the first candidate)",
                       f"# ropeclean tune --base {args.base} --seed {args.seed} --stage-trials {args.stage_trials} "
                       f"--stage-draws {args.stage_draws} --stress {args.stress} --screen-draws {args.screen_draws} "
-                      f"--plant {args.plant} ({elapsed:.0f} s)"] + stage_lines(found)
+                      f"--plant {args.plant} --verify-plant {args.verify_plant} --verify-top {args.verify_top} "
+                      f"({elapsed:.0f} s)"] + stage_lines(found)
     Path(args.out).write_text("\n".join(lines) + "\n" + yaml.safe_dump(found["design"], sort_keys=False))
     from .. import report
     trials = Path(args.out).with_suffix(".stage_trials.csv")   # every stage searched, to see how the search went
     report.write_csv(stage_trial_rows(found), trials)
-    print(f"{len(found['trials'])} stages searched in {elapsed:.0f} s; objective "
-          f"{found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}; the mean over the cases "
-          f"of the weighted p95 STD relative to {BASELINE}'s)")
-    for case, (p95, took) in sorted(found["scores"].items()):
-        base_p95, base_took = found["baseline"][case]
-        print(f"  {case[0]:28s} {case[1]:14s} weighted p95 {p95:7.3f} N ({took} taken over)   "
-              f"{BASELINE} {base_p95:7.3f} N ({base_took})")
+    print("\n".join(line[2:] for line in stage_lines(found)))
+    print(f"{len(found['trials'])} stages searched in {elapsed:.0f} s")
     print(f"stage: {found['stage']}; design: {args.out}; every stage: {trials}")
     return 0
 

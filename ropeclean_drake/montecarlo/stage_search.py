@@ -15,16 +15,27 @@ are without over-weighting it:
 - the rest of the population is represented by ``draws`` random draws below that stratum's
   threshold.
 
-A case's score is the weighted 95th percentile of the STD over the sample (``weighted_percentile``).
-Over 1000 draws, the p95 is set by whether more than 5 % of the draws are taken over: 9 % for the
-design without its stage, 2.5 % with the hand-chosen one (README). A plain percentile of a sample
-built to over-weight the tail would measure only the stress draws. The objective is the mean over
-the cases (the DOB modes) of the candidate's score divided by the thesis-tuned gains' score on the
-same sample. Not phase 1's worst case: the speed and the cut-off act on both modes, the layer only
-on the SMC's, so a worst-case objective leaves the layer free whenever the DOB's case is the worse.
-The first search did just that: it chose a 50 N layer (the DOB's case set its objective), whose
-SMC was worse than the hand-chosen 12 N's over 1000 linear draws and missed the 30 % line on the
-multibody station (README).
+A case's score is the weighted median and 95th percentile of the STD over the sample
+(``weighted_percentile``), ``CaseScore``. Over 1000 draws, the p95 is set by whether more than 5 %
+of the draws are taken over: 9 % for the design without its stage, 2.5 % with the hand-chosen one
+(README). A plain percentile of a sample built to over-weight the tail would measure only the stress
+draws. The objective is the mean over the cases (the DOB modes) of (p50 + p95) / 2 divided by the
+thesis-tuned gains' p95 on the same sample:
+- The mean over the modes, not phase 1's worst case: the speed and the cut-off act on both modes,
+  the layer only on the SMC's, so a worst-case objective leaves the layer free whenever the DOB's
+  case is the worse. The first search did just that (a 50 N layer, README).
+- The median beside the p95: the top stratum carries 6 % of the weight, so the weighted p95 falls
+  at the stratum's edge and sees little of the bulk of the draws above the stage's speed, where a
+  wider layer costs (the SMC's median over 1000 linear draws: 7.9 N with a 50 N layer against 6.5 N
+  with 12 N). Resampling those 1000 draws as the search samples them, the objective ranks the
+  12 N stage first in 77 % of 400 samples, the p95 alone in 72 % (README).
+
+The best ``verify_top`` by the objective are then scored again on ``verify_plant`` (the multibody
+station) on the same sample, and the best there is chosen. On the linear station the stages of the
+last two searches and the hand-chosen one tied within 3 %; on 200 multibody draws they differed by
+8 points of the 30 % line (README). The base design's own stage, if it has one inside the
+searched ranges, is the first candidate (Optuna's ``enqueue_trial``), so the search replaces it
+only with a stage that scores better.
 
 A candidate changes only the draws above its speed. The others run as the base design runs them,
 so the base's rows are reused and only the draws above are simulated. The speed is searched from
@@ -41,6 +52,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from typing import NamedTuple
 
 import numpy as np
 
@@ -88,22 +100,31 @@ def stratified_sample(dist, seed: int, draws: int, stress: int, pool: int, scena
     return out
 
 
+class CaseScore(NamedTuple):
+    """One case's score over a weighted sample: the weighted p95 and median STD (N), the takeovers."""
+    p95: float
+    p50: float
+    took_over: int
+
+
 def case_scores(rows, sample: dict) -> dict:
-    """{(scenario, mode): (weighted p95 of the STD, takeovers)} of ``rows`` (in ``supervised_calls``' order
-    over ``sample``); a failed run counts as inf."""
+    """{(scenario, mode): CaseScore} of ``rows`` (in ``supervised_calls``' order over ``sample``); a
+    failed run counts as inf."""
     out, k = {}, 0
     for scenario, (draws, weights) in sample.items():
         for mode in TUNE_MODES:
             mine = rows[k:k + len(draws)]
             k += len(draws)
             stds = [r["std"] if not r["error"] else math.inf for r in mine]
-            out[(scenario, mode)] = (weighted_percentile(stds, weights, 95), sum(r["took_over"] is True for r in mine))
+            out[(scenario, mode)] = CaseScore(weighted_percentile(stds, weights, 95),
+                                              weighted_percentile(stds, weights, 50),
+                                              sum(r["took_over"] is True for r in mine))
     return out
 
 
 def objective(scores: dict, baseline: dict) -> float:
-    """The mean over the cases of the weighted p95 relative to the baseline's (module docstring)."""
-    value = sum(scores[k][0] / baseline[k][0] for k in baseline) / len(baseline)
+    """The mean over the cases of (p50 + p95) / 2 relative to the baseline's p95 (module docstring)."""
+    value = sum((scores[k].p50 + scores[k].p95) / (2.0 * baseline[k].p95) for k in baseline) / len(baseline)
     return float(value) if math.isfinite(value) else 1e3
 
 
@@ -131,21 +152,54 @@ def stage_certificates(base: dict, stage: dict, requirements=None) -> dict:
     return design_certificates({**staged(base, None), "dob": dataclasses.asdict(config.dob)}, requirements)
 
 
-def _merged_calls(design, base_rows, sample, plant, above_rpm):
-    """(calls for the rows above ``above_rpm``, their positions in ``base_rows``)."""
+def _staged_scores(client, base: dict, stages, base_rows, sample, plant) -> list:
+    """The ``case_scores`` of ``base`` with each of ``stages`` (None: without one) on ``plant``: only
+    the draws above a stage's speed are run, the others are ``base_rows`` (the base's own, on
+    ``plant``), reused."""
+    from .run import gather
     full = {s: draws for s, (draws, _) in sample.items()}
-    calls = supervised_calls(design, full, plant, list(sample))
-    keep = [k for k, r in enumerate(base_rows) if r["brush_rpm"] > above_rpm]
-    return [calls[k] for k in keep], keep
+    calls, spans = [], []
+    for stage in stages:
+        keep = [] if stage is None else [k for k, r in enumerate(base_rows) if r["brush_rpm"] > stage["above_rpm"]]
+        mine = supervised_calls(staged(base, stage), full, plant, list(sample)) if keep else []
+        spans.append((slice(len(calls), len(calls) + len(keep)), keep))
+        calls += [mine[k] for k in keep]
+    rows = gather(client, calls) if calls else []
+    out = []
+    for span, keep in spans:
+        merged = list(base_rows)
+        for k, row in zip(keep, rows[span]):
+            merged[k] = row
+        out.append(case_scores(merged, sample))
+    return out
+
+
+def _first_candidate(base: dict, low_rpm: float):
+    """Optuna's point of the base design's own stage, if it has exactly one inside the searched
+    ranges, else None."""
+    schedule = base.get("brush_schedule") or []
+    if len(schedule) != 1:
+        return None
+    stage = schedule[0]
+    point = {"above_rpm": float(stage.get("above_rpm", math.nan)),
+             "cutoff_hz": float(stage.get("dob", {}).get("cutoff_hz", base["dob"]["cutoff_hz"])),
+             "layer_slope": base["smc"]["switching_gain"] * base["smc"].get("c", 1.0)
+             / float(stage.get("smc", {}).get("boundary_layer", base["smc"]["boundary_layer"]))}
+    ranges = {"above_rpm": (low_rpm, TOP_RPM), "cutoff_hz": SPACE["cutoff_hz"], "layer_slope": SPACE["layer_slope"]}
+    return point if all(ranges[k][0] <= v <= ranges[k][1] for k, v in point.items()) else None
 
 
 def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, draws: int = STAGE_DRAWS,
                  stress: int = STRESS, pool: int = SCREEN_DRAWS, plant: str = "linear", scenarios=TUNE_SCENARIOS,
-                 batch: int = 4, progress: bool = True, requirements=None) -> dict:
+                 batch: int = 4, progress: bool = True, requirements=None, verify_plant: str | None = None,
+                 verify_top: int = 3) -> dict:
     """Search ``trials`` stages of ``base`` (module docstring). Returns {stage (None: none beat the
-    design without one), design (base with it), objective, scores {case: (weighted p95, takeovers)},
-    baseline (the thesis-tuned gains' scores), unstaged (base's scores and objective), rpm_range,
-    trials: one record per candidate (number, stage, feasible, objective, scores)}."""
+    design without one), design (base with it), objective, scores {case: CaseScore}, baseline (the
+    thesis-tuned gains' scores), unstaged (base's scores and objective), rpm_range, trials: one
+    record per candidate (number, stage, feasible, objective, scores), verified: one record per
+    candidate scored again on ``verify_plant`` (stage, objective, scores, verified_objective,
+    verified_scores), empty when ``verify_plant`` is None}. ``objective`` and ``scores`` are those
+    on ``plant``."""
     import optuna
     from tqdm import tqdm
 
@@ -155,7 +209,8 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     from .distributions import load_distributions
     from .run import gather
 
-    for name, value, low in (("trials", trials, 1), ("draws", draws, 1), ("stress", stress, 0), ("pool", pool, 1)):
+    for name, value, low in (("trials", trials, 1), ("draws", draws, 1), ("stress", stress, 0), ("pool", pool, 1),
+                             ("verify_top", verify_top, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ConfigError(f"stage search: {name} must be a whole number >= {low}, got {value!r}")
     if stress >= pool:
@@ -163,9 +218,10 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     scenarios = [s for s in scenarios if load_scenario(s).brush != "none"]
     if not scenarios:
         raise ConfigError("stage search: a brush stage needs a tuning scenario with a brush")
-    base = staged(base, None)
     low_rpm = max((load_scenario(s).brush_rpm for s in thesis_scenarios() if load_scenario(s).brush != "none"),
                   default=0.0)
+    first = _first_candidate(base, low_rpm)
+    base = staged(base, None)
     dist = load_distributions("default")
     req = requirements or Requirements.covering(dist)
     sample = stratified_sample(dist, seed, draws, stress, pool, scenarios)
@@ -174,13 +230,14 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
                   + supervised_calls(base, full, plant, scenarios), progress=progress, desc="stage: baselines")
     baseline_rows, base_rows = runs[:len(runs) // 2], runs[len(runs) // 2:]
     baseline, unstaged = case_scores(baseline_rows, sample), case_scores(base_rows, sample)
-    if not all(math.isfinite(v[0]) and v[0] > 0 for v in baseline.values()):
+    if not all(math.isfinite(v.p95) and v.p95 > 0 for v in baseline.values()):
         raise RuntimeError(f"stage search: the {BASELINE} gains did not run on every case: {baseline}")
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     study = optuna.create_study(direction="minimize", sampler=optuna.samplers.TPESampler(
         seed=seed, n_startup_trials=min(8, trials), multivariate=True))
-    best = {"stage": None, "objective": objective(unstaged, baseline), "scores": unstaged}
+    if first is not None:
+        study.enqueue_trial(first)
     records = []
     bar = tqdm(total=trials, desc="stage", file=sys.stderr, disable=not progress)
     while len(records) < trials:
@@ -190,35 +247,45 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
                    "layer_slope": t.suggest_float("layer_slope", *SPACE["layer_slope"], log=True)} for t in asked]
         stages = [stage_of(p, base) for p in points]
         certs = [stage_certificates(base, s, req) for s in stages]
-        calls, spans = [], []
-        for stage, cert in zip(stages, certs):
-            mine, keep = _merged_calls(staged(base, stage), base_rows, sample, plant, stage["above_rpm"]) \
-                if cert["ok"] else ([], [])
-            spans.append((slice(len(calls), len(calls) + len(mine)), keep))
-            calls += mine
-        rows = gather(client, calls)
-        for trial, stage, cert, (span, keep) in zip(asked, stages, certs, spans):
+        simulated = iter(_staged_scores(client, base, [s for s, c in zip(stages, certs) if c["ok"]], base_rows,
+                                        sample, plant))
+        for trial, stage, cert in zip(asked, stages, certs):
             for key, value in cert["violations"].items():   # > 0: violated
                 trial.set_constraint(key, float(value))
             scores, value = None, 1e3 + sum(max(v, 0.0) for v in cert["violations"].values())
             if cert["ok"]:
-                merged = list(base_rows)
-                for k, row in zip(keep, rows[span]):
-                    merged[k] = row
-                scores = case_scores(merged, sample)
+                scores = next(simulated)
                 value = objective(scores, baseline)
-                if value < best["objective"]:
-                    best = {"stage": stage, "objective": value, "scores": scores}
             study.tell(trial, value)
             records.append({"number": trial.number, "stage": stage, "feasible": cert["ok"], "objective": value,
                             "scores": scores, "certificates": cert})
             bar.update(1)
     bar.close()
+    ranked = sorted([{"stage": None, "objective": objective(unstaged, baseline), "scores": unstaged}]
+                    + [{k: t[k] for k in ("stage", "objective", "scores")} for t in records if t["feasible"]],
+                    key=lambda c: c["objective"])
+    best, verified = ranked[0], []
+    if verify_plant:
+        top = ranked[:verify_top]
+        verify_base = gather(client, supervised_calls(base, full, verify_plant, scenarios), progress=progress,
+                             desc=f"stage: {verify_plant}")
+        for c, scores in zip(top, _staged_scores(client, base, [c["stage"] for c in top], verify_base, sample,
+                                                 verify_plant)):
+            verified.append(dict(c, verified_scores=scores, verified_objective=objective(scores, baseline)))
+        best = min(verified, key=lambda c: c["verified_objective"])
     return dict(best, design=staged(base, best["stage"]), baseline=baseline,
                 unstaged={"objective": objective(unstaged, baseline), "scores": unstaged},
                 rpm_range=(low_rpm, TOP_RPM), trials=records, sample_sizes={s: len(d) for s, (d, _) in sample.items()},
                 certificates=None if best["stage"] is None else stage_certificates(base, best["stage"], req),
-                seed=seed, draws=draws, stress=stress, pool=pool, plant=plant)
+                seed=seed, draws=draws, stress=stress, pool=pool, plant=plant, verified=verified,
+                verify_plant=verify_plant, first_candidate=first)
+
+
+def _stage_text(stage) -> str:
+    if stage is None:
+        return "no stage"
+    return (f"above {stage['above_rpm']:.1f} rpm, Q {stage['dob']['cutoff_hz']:.2f} Hz, layer "
+            f"{stage['smc']['boundary_layer']:.1f} N")
 
 
 def stage_lines(found: dict) -> list:
@@ -229,14 +296,22 @@ def stage_lines(found: dict) -> list:
              f"candidates ({feasible} certified and simulated), above {found['rpm_range'][0]:g}-"
              f"{found['rpm_range'][1]:g} rpm; draws stratified by brush severity ({found['stress']} harshest of "
              f"{found['pool']}, {found['draws']} random; {sizes} simulated per mode), seed {found['seed']}, "
-             f"{found['plant']} station, under the supervisor",
-             f"# objective {found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}): the mean "
-             f"over the DOB modes of the weighted p95 STD / {BASELINE}'s"]
-    for case, (p95, took) in sorted(found["scores"].items()):
-        base, base_took = found["baseline"][case]
-        un, un_took = found["unstaged"]["scores"][case]
-        lines.append(f"#   {case[0]} {case[1]}: weighted p95 {p95:.3f} N, {took} taken over (without a stage "
-                     f"{un:.3f} N, {un_took}; {BASELINE} {base:.3f} N, {base_took})")
+             f"{found['plant']} station, under the supervisor"]
+    if found.get("first_candidate"):
+        lines.append("# the first candidate was the base design's own stage")
+    lines.append(f"# objective {found['objective']:.3f} (without a stage {found['unstaged']['objective']:.3f}): the "
+                 f"mean over the DOB modes of (weighted p50 + p95) / 2 over {BASELINE}'s p95")
+    for case, score in sorted(found["scores"].items()):
+        base, un = found["baseline"][case], found["unstaged"]["scores"][case]
+        lines.append(f"#   {case[0]} {case[1]}: weighted p95 {score.p95:.3f} N, p50 {score.p50:.3f} N, "
+                     f"{score.took_over} taken over (without a stage {un.p95:.3f} / {un.p50:.3f} N, {un.took_over}; "
+                     f"{BASELINE} {base.p95:.3f} / {base.p50:.3f} N, {base.took_over})")
+    if found.get("verified"):
+        lines.append(f"# the best {len(found['verified'])} scored again on the {found['verify_plant']} station, same "
+                     "draws (objective there, on the search's station):")
+        for c in found["verified"]:
+            mark = "  <- chosen" if c["stage"] == found["stage"] else ""
+            lines.append(f"#   {_stage_text(c['stage'])}: {c['verified_objective']:.3f} ({c['objective']:.3f}){mark}")
     if found["stage"] is None:
         lines.append("# no stage beat the design without one: none written")
     else:
@@ -250,14 +325,19 @@ def stage_lines(found: dict) -> list:
 
 def stage_trial_rows(found: dict) -> list:
     """One row per searched stage (``search_stage``'s trials): its numbers, whether it was
-    certified, its objective and, per case, its weighted p95 and takeovers."""
+    certified, its objective (and on the verify plant, where scored again) and, per case, its
+    weighted p95, p50 and takeovers."""
     rows = []
+    again = [c for c in found.get("verified", []) if c["stage"] is not None]
     for t in found["trials"]:
         row = {"number": t["number"], "above_rpm": t["stage"]["above_rpm"], "cutoff_hz": t["stage"]["dob"]["cutoff_hz"],
                "boundary_layer": t["stage"]["smc"]["boundary_layer"], "feasible": t["feasible"],
-               "objective": t["objective"]}
+               "objective": t["objective"],
+               "verified_objective": next((c["verified_objective"] for c in again if c["stage"] == t["stage"]),
+                                          math.nan)}
         for case in found["baseline"]:   # every row has every column; nan where not simulated
-            p95, took = (t["scores"] or {}).get(case, (math.nan, math.nan))
-            row[f"{case[0]}_{case[1]}_p95"], row[f"{case[0]}_{case[1]}_took_over"] = p95, took
+            score = (t["scores"] or {}).get(case, CaseScore(math.nan, math.nan, math.nan))
+            for key, value in score._asdict().items():
+                row[f"{case[0]}_{case[1]}_{key}"] = value
         rows.append(row)
     return rows

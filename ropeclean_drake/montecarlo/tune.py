@@ -197,7 +197,8 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     best["screened"], best["screen_draws"], best["stress"] = screen, screen_draws, stress
     if stage_trials:
         found = search_stage(client, best["design"], seed, stage_trials, stage_draws, stress, screen_draws, plant,
-                             scenarios, progress=progress, requirements=req)
+                             scenarios, progress=progress, requirements=req, verify_plant=verify_plant,
+                             verify_top=verify_top)
         best["design"], best["stage_search"] = found["design"], found
     return best
 
