@@ -50,7 +50,7 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
     """A candidate reuses the base design's rows at or below its speed; here the chosen candidate's
     scores are recomputed from every draw simulated afresh, on both stations, and agree to the last
     digit. The base's own stage is the first candidate, and the best two by the objective are scored
-    again on the multibody station, where the better is chosen."""
+    again on the multibody station; the one with the lower of the larger of its two objectives is chosen."""
     from ropeclean_drake.config import load_dataclass
     from ropeclean_drake.control import ControllerConfig
     from ropeclean_drake.control.presets import controller_overrides
@@ -76,7 +76,7 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
         # the two best by the objective (the design without a stage among the candidates) were scored again
         ranked = sorted([found["unstaged"]["objective"]] + [t["objective"] for t in found["trials"] if t["feasible"]])
         assert [c["objective"] for c in found["verified"]] == ranked[:2] and found["verify_plant"] == "multibody"
-        chosen = min(found["verified"], key=lambda c: c["verified_objective"])
+        chosen = min(found["verified"], key=lambda c: max(c["objective"], c["verified_objective"]))
         assert found["stage"] == chosen["stage"] and found["objective"] == chosen["objective"]
         assert found["stage"] is not None   # on this sample a stage beats none
         sample = stratified_sample(load_distributions("default"), 1, 4, 2, 20, [str(scenario)])

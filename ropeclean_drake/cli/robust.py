@@ -131,7 +131,7 @@ def add_tune_parser(sub, plants):
     p.add_argument("--stage-trials", type=int, default=20,
                    help="brush stages searched for the chosen design, each simulated on --plant (default 20; 0: "
                         "no stage); the best --verify-top are scored again on --verify-plant on the same draws, "
-                        "and the best there is written")
+                        "and the one whose worse objective of the two stations is the lowest is written")
     p.add_argument("--stage-draws", type=int, default=32,
                    help="random draws below the stress stratum the stage search simulates per mode (default 32)")
     p.add_argument("--base", metavar="DESIGN",

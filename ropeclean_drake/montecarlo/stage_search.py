@@ -31,9 +31,12 @@ thesis-tuned gains' p95 on the same sample:
   12 N stage first in 77 % of 400 samples, the p95 alone in 72 % (README).
 
 The best ``verify_top`` by the objective are then scored again on ``verify_plant`` (the multibody
-station) on the same sample, and the best there is chosen. On the linear station the stages of the
-last two searches and the hand-chosen one tied within 3 %; on 200 multibody draws they differed by
-8 points of the 30 % line (README). The base design's own stage, if it has one inside the
+station) on the same sample, and the one whose worse objective of the two stations is the lowest is
+chosen: the p95 line is asked on both. On the linear station the stages of the last two searches
+and the hand-chosen one tied within 3 %; on 200 multibody draws they differed by 7.5 points of the
+30 % line. And the multibody sample alone would choose a stage that is bad on the linear one (above
+228 rpm: objective 0.140 there, 0.327 on the linear station, against 0.145 and 0.142 for the
+hand-chosen stage; README). The base design's own stage, if it has one inside the
 searched ranges, is the first candidate (Optuna's ``enqueue_trial``), so the search replaces it
 only with a stage that scores better.
 
@@ -198,7 +201,8 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     thesis-tuned gains' scores), unstaged (base's scores and objective), rpm_range, trials: one
     record per candidate (number, stage, feasible, objective, scores), verified: one record per
     candidate scored again on ``verify_plant`` (stage, objective, scores, verified_objective,
-    verified_scores), empty when ``verify_plant`` is None}. ``objective`` and ``scores`` are those
+    verified_scores), empty when ``verify_plant`` is None; the chosen one has the lowest of the
+    larger of its two objectives}. ``objective`` and ``scores`` are those
     on ``plant``."""
     import optuna
     from tqdm import tqdm
@@ -272,7 +276,7 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
         for c, scores in zip(top, _staged_scores(client, base, [c["stage"] for c in top], verify_base, sample,
                                                  verify_plant)):
             verified.append(dict(c, verified_scores=scores, verified_objective=objective(scores, baseline)))
-        best = min(verified, key=lambda c: c["verified_objective"])
+        best = min(verified, key=lambda c: max(c["objective"], c["verified_objective"]))
     return dict(best, design=staged(base, best["stage"]), baseline=baseline,
                 unstaged={"objective": objective(unstaged, baseline), "scores": unstaged},
                 rpm_range=(low_rpm, TOP_RPM), trials=records, sample_sizes={s: len(d) for s, (d, _) in sample.items()},
@@ -308,7 +312,7 @@ def stage_lines(found: dict) -> list:
                      f"{BASELINE} {base.p95:.3f} / {base.p50:.3f} N, {base.took_over})")
     if found.get("verified"):
         lines.append(f"# the best {len(found['verified'])} scored again on the {found['verify_plant']} station, same "
-                     "draws (objective there, on the search's station):")
+                     "draws (objective there, on the search's station; chosen: the lowest of the larger):")
         for c in found["verified"]:
             mark = "  <- chosen" if c["stage"] == found["stage"] else ""
             lines.append(f"#   {_stage_text(c['stage'])}: {c['verified_objective']:.3f} ({c['objective']:.3f}){mark}")
