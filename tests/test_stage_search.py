@@ -152,3 +152,34 @@ def test_tune_with_a_stage_step_writes_the_stage_it_found(tmp_path):
     assert written.get("brush_schedule", [None])[0] == found["stage"]
     config = load_dataclass(ControllerConfig, written, "design")
     assert len(config.brush_schedule) == (found["stage"] is not None)
+
+
+def test_the_resampling_script_ranks_a_uniformly_better_design_first_every_time(tmp_path):
+    """``scripts/stage_objective_resampling.py`` on two made-up runs of the same 60 draws, B 1 N
+    worse than A on every draw: A is ranked first in every resample, by both statistics; runs of
+    different draws are refused."""
+    import csv
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    rng = np.random.default_rng(5)
+    fields = ["mode", "index", "std", "error", "ke_scale", "brush_amplitude_scale", "brush_rpm"]
+    draws = [{"ke_scale": rng.uniform(0.5, 1.5), "brush_amplitude_scale": rng.uniform(0.5, 1.5),
+              "brush_rpm": rng.uniform(100, 300)} for _ in range(60)]
+    for name, offset, n in (("a", 0.0, 60), ("b", 1.0, 60), ("c", 0.0, 50)):
+        with open(tmp_path / f"{name}.csv", "w", newline="") as f:
+            w = csv.DictWriter(f, fields)
+            w.writeheader()
+            for mode in ("ftic+dob", "ftic+dob+smc"):
+                for i, d in enumerate(draws[:n]):
+                    std = 5.0 + 10.0 * d["ke_scale"] * d["brush_amplitude_scale"] * d["brush_rpm"] / 300 + offset
+                    w.writerow({"mode": mode, "index": i, "std": std, "error": "", **d})
+    script = Path(__file__).resolve().parents[1] / "scripts" / "stage_objective_resampling.py"
+    args = ["--scale", "80", "70", "--pool", "40", "--stress", "4", "--draws", "16", "--resamples", "20"]
+    out = subprocess.run([sys.executable, str(script), str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), *args],
+                         capture_output=True, text=True, check=True).stdout
+    assert "A ranked below B in 100 % by (p50 + p95) / 2 (the objective), 100 % by p95 alone" in out
+    bad = subprocess.run([sys.executable, str(script), str(tmp_path / "a.csv"), str(tmp_path / "c.csv"), *args],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "same draws" in bad.stderr

@@ -178,12 +178,15 @@ def _staged_scores(client, base: dict, stages, base_rows, sample, plant) -> list
 
 
 def _first_candidate(base: dict, low_rpm: float):
-    """Optuna's point of the base design's own stage, if it has exactly one inside the searched
-    ranges, else None."""
+    """Optuna's point of the base design's own stage, if it has exactly one, of only the searched
+    settings, inside the searched ranges; else None."""
     schedule = base.get("brush_schedule") or []
     if len(schedule) != 1:
         return None
     stage = schedule[0]
+    if not (set(stage) <= {"above_rpm", "dob", "smc"} and set(stage.get("dob", {})) <= {"cutoff_hz"}
+            and set(stage.get("smc", {})) <= {"boundary_layer"}):
+        return None
     point = {"above_rpm": float(stage.get("above_rpm", math.nan)),
              "cutoff_hz": float(stage.get("dob", {}).get("cutoff_hz", base["dob"]["cutoff_hz"])),
              "layer_slope": base["smc"]["switching_gain"] * base["smc"].get("c", 1.0)

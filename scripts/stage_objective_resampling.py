@@ -12,7 +12,7 @@ and the p95 alone (its objective before 2026-12-18). Each is scaled per mode by 
 thesis-tuned gains' p95 over the same draws), as the search scales by the thesis-tuned gains'
 p95 on its sample.
 
-    python benchmarks/stage_objective_resampling.py A.csv B.csv --scale 85.6 76.3
+    python scripts/stage_objective_resampling.py A.csv B.csv --scale 85.6 76.3
 """
 
 import argparse
