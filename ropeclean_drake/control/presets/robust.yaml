@@ -8,6 +8,18 @@
 # certificates: Lambda Hurwitz True, 27 band plants all stable, min gain margin 18.4 dB, min phase margin 114.1 deg, ||W2 T'|| 0.821, nut speed 0.059 m/s
 # nominal (linear): no worse than the scenarios' own gains within 2%: True; worst sim_step_30mm_brush ftic+dob+smc 5.886 N against 5.960 N
 # verified on the multibody station, every thesis scenario: no worse True; worst sim_step_30mm_brush ftic+dob+smc 10.115 N against 9.989 N
+# base design: robust (the lines above are its own; a stage it had was the first candidate)
+# ropeclean tune --base robust --seed 4 --stage-trials 20 --stage-draws 32 --stress 12 --screen-draws 200 --plant linear --verify-plant multibody --verify-top 3 (1894 s)
+# brush stage: ropeclean tune's stage search (montecarlo/stage_search.py), 20 candidates (19 certified and simulated), above 100-250 rpm; draws stratified by brush severity (12 harshest of 200, 32 random; sim_sine_0.4hz_30mm_brush 43 simulated per mode), seed 4, linear station, under the supervisor
+# the first candidate was the base design's own stage
+# objective 0.142 (without a stage 0.531): the mean over the DOB modes of (weighted p50 + p95) / 2 over thesis-tuned's p95
+#   sim_sine_0.4hz_30mm_brush ftic+dob: weighted p95 14.129 N, p50 11.084 N, 2 taken over (without a stage 79.633 / 6.170 N, 13; thesis-tuned 78.883 / 15.157 N, 17)
+#   sim_sine_0.4hz_30mm_brush ftic+dob+smc: weighted p95 13.335 N, p50 6.100 N, 3 taken over (without a stage 78.376 / 2.433 N, 13; thesis-tuned 77.948 / 3.728 N, 11)
+# the best 3 scored again on the multibody station, same draws (objective there, on the search's station; chosen: the lowest of the larger):
+#   above 129.3 rpm, Q 2.34 Hz, layer 45.9 N: 0.156 (0.142)
+#   above 165.0 rpm, Q 2.00 Hz, layer 12.0 N: 0.145 (0.142)  <- chosen
+#   above 228.4 rpm, Q 2.46 Hz, layer 48.5 N: 0.140 (0.327)
+# the stage's certificates: 27 band plants all stable, min gain margin 21.4 dB, min phase margin 114.1 deg, ||W2 T'|| 0.533, nut speed 0.067 m/s; no thesis scenario runs its brush above 100 rpm, so none sees it
 gains:
   M: 288.60971193741193
   B: 256809.26616099966
@@ -24,11 +36,6 @@ smc:
   lam: 7.0024839630299525
   switching_gain: 0.004377670379614513
   boundary_layer: 4.025340519227224
-# brush_schedule: not from the tuner. Added by hand (control/brush_schedule.py, README "The brush
-# schedule"): above 165 rpm of commanded brush speed the Q's cut-off drops from 3.8 to 2 Hz (the
-# DOB's sensitive band, about 0.85-1.1 of the cut-off, leaves the brush's 2.75-5 Hz) and the SMC's
-# layer widens from 4.0 to 12 N (its switching no longer chases the brush's ripple). Every thesis
-# scenario runs its brush at 100 rpm, so none of them sees the stage. Certified: analyse --gains.
 brush_schedule:
 - above_rpm: 165.0
   dob:
