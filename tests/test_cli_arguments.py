@@ -73,3 +73,17 @@ def test_paths_in_a_scenario_file_are_relative_to_it(tmp_path, monkeypatch):
     assert scenario.gains == str(folder / "gains.yaml")
     r = run_scenario(scenario, "ftic", "linear")
     assert r.t[-1] == 2.0 and np.isfinite(r.metrics["std"])
+
+
+def test_every_commands_help_renders_without_escapes_left_in():
+    """argparse %-formats an argument's help but prints a description as written, so a "%%" there
+    shows as "%%" (it did in `calibrate --help`)."""
+    import argparse
+
+    from ropeclean_drake.cli import build_parser
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, command in sub.choices.items():
+        text = command.format_help()
+        assert "%%" not in text and "%(" not in text, name
+    assert "%%" not in parser.format_help()

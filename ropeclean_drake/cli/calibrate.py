@@ -15,8 +15,8 @@ def add_calibrate_parser(sub, plants):
                                    "step's rise time and contact damping to the FTIC cells of Tables 5.2 and 5.6 "
                                    "(scipy least_squares, bounded; the runs in parallel on Dask). With those fixed "
                                    "it predicts the FTIC+DOB and FTIC+DOB+SMC cells of the same tables and Tables "
-                                   "5.11 and 5.12, and checks the thesis's claims (the DOB's 58 %% and 66 %% cuts, the "
-                                   "SMC's 65 %% and 71 %%, the step's 62 %%). Writes DIR/calibration.csv, "
+                                   "5.11 and 5.12, and checks the thesis's claims (the DOB's 58 % and 66 % cuts, the "
+                                   "SMC's 65 % and 71 %, the step's 62 %). Writes DIR/calibration.csv, "
                                    "DIR/parameters.csv and DIR/calibration.png.")
     p.add_argument("--plant", choices=plants, default="linear",
                    help="station (default linear: a fit is a few hundred runs; on the multibody station about 1 h "
