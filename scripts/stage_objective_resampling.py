@@ -21,7 +21,7 @@ import csv
 import numpy as np
 
 from ropeclean_drake.montecarlo.sample import TUNE_MODES, brush_severity
-from ropeclean_drake.montecarlo.stage_search import CaseScore, objective, weighted_percentile
+from ropeclean_drake.montecarlo.stage_search import CaseScore, objective, stratum_weights, weighted_percentile
 
 
 def read(path) -> dict:
@@ -82,7 +82,7 @@ def main():
             drawn = rng.choice(n, draws, replace=False)
             rest = drawn[severity[drawn] < severity[top].min()]
             sel = np.concatenate([top, rest])
-            weights = np.r_[np.full(len(top), 1 / args.pool), np.full(len(rest), (1 - len(top) / args.pool) / len(rest))]
+            weights = np.array(stratum_weights(len(top), len(rest), args.pool))
             sa, sb = scores(a, sel, weights), scores(b, sel, weights)
             for name, f in statistics.items():
                 wins[name] += f(sa) < f(sb)

@@ -305,7 +305,8 @@ def bench_controller(scen, mode: str, bench, controller_overrides=None):
 def describe_controller(config) -> str:
     """One log line: the mode, the DOB and SMC settings in force, and the brush speed that chose them."""
     run = config.scheduled()
-    text = f"controller {run.mode}: gains kp {run.impedance_gains().kp:.3g}, ki {run.impedance_gains().ki:.3g}"
+    gains = run.impedance_gains()
+    text = f"controller {run.mode}: gains kp {gains.kp:.3g}, ki {gains.ki:.3g}"
     if "dob" in run.mode:
         text += f", DOB {run.dob.kind} {run.dob.cutoff_hz:.3g} Hz"
     if "smc" in run.mode:

@@ -32,7 +32,8 @@ thesis-tuned gains' p95 on the same sample:
 
 The best ``verify_top`` by the objective are then scored again on ``verify_plant`` (the multibody
 station) on the same sample, and the one whose worse objective of the two stations is the lowest is
-chosen: the p95 line is asked on both. On the linear station the stages of the last two searches
+chosen: the p95 line is asked on both. There the objective keeps the search's scale, the thesis-tuned
+gains' p95 on the search's station (they are not run again). On the linear station the stages of the last two searches
 and the hand-chosen one tied within 3 %; on 200 multibody draws they differed by 7.5 points of the
 30 % line. And the multibody sample alone would choose a stage that is bad on the linear one (above
 228 rpm: objective 0.140 there, 0.327 on the linear station, against 0.145 and 0.142 for the
@@ -81,6 +82,12 @@ def weighted_percentile(values, weights, q: float) -> float:
                                method="inverted_cdf"))
 
 
+def stratum_weights(top: int, rest: int, pool: int) -> list:
+    """The weights of ``top`` draws of the top stratum (the harshest of a pool of ``pool``, each
+    1 / pool of the population) followed by ``rest`` draws sharing the remaining 1 - top / pool."""
+    return [1.0 / pool] * top + [(1.0 - top / pool) / rest] * rest
+
+
 def stratified_sample(dist, seed: int, draws: int, stress: int, pool: int, scenarios) -> dict:
     """{scenario: (draws, weights)}: the ``stress`` harshest of a pool of ``pool`` draws (seed + 1,
     the screen's pool), weight 1 / pool each, and ``draws`` random draws (seed + 2) below their
@@ -98,7 +105,7 @@ def stratified_sample(dist, seed: int, draws: int, stress: int, pool: int, scena
         if not rest:
             raise ConfigError(f"stage search: none of the {draws} random draws of {scenario} lies below the stress "
                               "stratum; raise the draws")
-        weights = [1.0 / pool] * len(top) + [(1.0 - len(top) / pool) / len(rest)] * len(rest)
+        weights = stratum_weights(len(top), len(rest), pool)
         out[scenario] = (top + rest, weights)
     return out
 
@@ -268,9 +275,10 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
                             "scores": scores, "certificates": cert})
             bar.update(1)
     bar.close()
-    ranked = sorted([{"stage": None, "objective": objective(unstaged, baseline), "scores": unstaged}]
-                    + [{k: t[k] for k in ("stage", "objective", "scores")} for t in records if t["feasible"]],
-                    key=lambda c: c["objective"])
+    ranked = sorted([{"stage": None, "objective": objective(unstaged, baseline), "scores": unstaged,
+                      "certificates": None}]
+                    + [{k: t[k] for k in ("stage", "objective", "scores", "certificates")}
+                       for t in records if t["feasible"]], key=lambda c: c["objective"])
     best, verified = ranked[0], []
     if verify_plant:
         top = ranked[:verify_top]
@@ -283,7 +291,6 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     return dict(best, design=staged(base, best["stage"]), baseline=baseline,
                 unstaged={"objective": objective(unstaged, baseline), "scores": unstaged},
                 rpm_range=(low_rpm, TOP_RPM), trials=records, sample_sizes={s: len(d) for s, (d, _) in sample.items()},
-                certificates=None if best["stage"] is None else stage_certificates(base, best["stage"], req),
                 seed=seed, draws=draws, stress=stress, pool=pool, plant=plant, verified=verified,
                 verify_plant=verify_plant, first_candidate=first)
 
