@@ -7,7 +7,7 @@ import pytest
 
 from ropeclean_drake.calibration import CLAIMS, table_cells
 from ropeclean_drake.calibration.cells import BENCH_SINES
-from ropeclean_drake.calibration.fit import Unknown, fit_group, predict, run_parameters
+from ropeclean_drake.calibration.fit import Unknown, brush_unknowns, fit_group, noise_bound, predict, run_parameters
 from ropeclean_drake.cli import main
 
 
@@ -25,11 +25,47 @@ def test_the_cells_are_the_tables_and_the_claims_are_the_thesis_s_own_numbers():
 
 
 def test_the_parameters_go_to_the_runs_they_describe():
-    theta = {"ke_spiral": 0.5, "amplitude_spiral": 2.0, "ke_general": 0.7, "rise_time": 0.1, "be_step": 1.5}
-    assert run_parameters("exp_sine_0.1hz_spiral", theta) == {"ke": 0.5, "amplitude": 2.0}
-    assert run_parameters("exp_step_50mm", theta) == {"ke": 0.7, "rise_time": 0.1}
-    assert run_parameters("sim_step_30mm", theta) == {"be": 1.5, "rise_time": 0.1}
+    theta = {"ke_spiral": 0.5, "amplitude_spiral": 2.0, "noise_spiral": 0.2, "ke_general": 0.7, "rise_time": 0.1,
+             "be_step": 1.5, "window": 1.2, "wall_scale": 0.5}
+    assert run_parameters("exp_sine_0.1hz_spiral", theta) == {"ke": 0.5, "amplitude": 2.0, "noise": 0.2,
+                                                              "wall_scale": 0.5}
+    # the wall scale is of the bench's sines only: a step's 50 mm and the angle's +-3.5 deg are unambiguous
+    assert run_parameters("exp_step_50mm", theta) == {"ke": 0.7, "rise_time": 0.1, "window": 1.2}
+    assert "wall_scale" not in run_parameters("exp_angle_3.5deg", theta)
+    assert run_parameters("sim_step_30mm", theta) == {"be": 1.5, "rise_time": 0.1, "window": 1.2}
     assert run_parameters("sim_sine_0.1hz_30mm", theta) == {}
+    # the noise may not exceed what the brush's quietest reading allows: Table 5.10's spiral DOB+SMC
+    # row spans 2.7 N, which a white noise of sigma spans 7.8 sigma of over 2 x 10^4 samples
+    assert noise_bound("spiral") == pytest.approx(2.7 / 7.8)
+    assert {u.name: u.high for u in brush_unknowns("general")}["noise_general"] == pytest.approx(5.2 / 7.8)
+
+
+def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_fitted_one():
+    """What ``run_cell`` returns is the metrics of the same run read as the thesis read it: a bench
+    scenario's of the measured forces, with the noise and the sine's amplitude asked for; a step's
+    over the window asked for."""
+    import dataclasses
+
+    from ropeclean_drake.analysis.metrics import force_metrics
+    from ropeclean_drake.calibration.fit import run_cell
+    from ropeclean_drake.scenarios import load_scenario, run_scenario
+
+    sc = load_scenario("exp_sine_0.4hz_spiral")
+    cell = run_cell(sc.name, "ftic", "linear", None, {"noise": 0.3, "wall_scale": 0.5})
+    sc = dataclasses.replace(sc, wall=[dataclasses.replace(sc.wall[0], amplitude=0.015)])
+    run = run_scenario(sc, "ftic", "linear", station_overrides={"load_cell": {"noise_std": 0.3}})
+    read = force_metrics(run.t, run.force_measured, sc.force_reference, sc.metrics_window)
+    assert cell == pytest.approx({m: read[m] for m in ("max_min", "std")}, rel=1e-9)
+    # a 0.3 N noise widens the reading's max-min by more than 1.5 N and its STD by less than 0.1 N
+    assert cell["max_min"] - run.metrics["max_min"] > 1.5 and abs(cell["std"] - run.metrics["std"]) < 0.1
+
+    step = load_scenario("sim_step_30mm")
+    cell = run_cell(step.name, "ftic", "linear", None, {"window": 1.0})
+    run = run_scenario(step, "ftic", "linear")
+    start = step.metrics_window[0]
+    over = force_metrics(run.t, run.force, step.force_reference, (start, start + 1.0))
+    assert cell == pytest.approx({m: over[m] for m in ("max_min", "std")}, rel=1e-9)
+    assert cell["std"] > 2.0 * run.metrics["std"]   # the step's 1 s after it against the whole 10 s
 
 
 def test_the_fit_recovers_known_parameters_from_cells_the_model_made():

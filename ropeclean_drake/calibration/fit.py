@@ -2,19 +2,24 @@
 
 The unknowns (``UNKNOWNS``, each bounded to a physical range the README justifies):
 
-- per brush (general, spiral, V): the contact stiffness ke and damping be (scales of the identified
-  2.29 N/mm and 0.062 N s/mm, Sec. 4.2.1.1), the brush's eccentricity (a scale of its amplitude,
-  ``brush.BRUSH_PRESETS_M``) and the phase of side 2's brush behind side 1's;
-- the simulated step's rise time and contact damping (Tables 5.2 and 5.6);
+- of the test bench: the amplitude of its sines as a scale of the stated 30 mm (``WALL_SCALE``: the
+  thesis's "magnitude" may be peak to peak, and the bench's mount is compliant; its own bench FTIC
+  is 2.5 x better than its simulated FTIC at the same stated disturbance, Tables 5.4 and 5.10);
+- per brush (general, spiral, V): the contact stiffness ke (a scale of the identified 2.29 N/mm,
+  Sec. 4.2.1.1), the brush's eccentricity (a scale of its amplitude, ``brush.BRUSH_PRESETS_M``) and
+  the white noise the load cells read on top of the contact force while it turns (the bench's cells
+  are readings, and a noise widens a max-min much more than it raises an STD; bounded above by
+  ``noise_bound``); be and the side phase nominal (``BENCH_FIXED``);
+- the simulated step's rise time, contact damping and metrics window (Tables 5.2 and 5.6; the
+  thesis states none of them);
 - which gains the bench ran: a choice among ``BENCH_GAINS``, each fitted, the best kept; with
   ``joint``, also a scale of that preset's kp and ki (one controller for every brush).
 
-Each group of unknowns is fitted to its own cells (a brush: its two sines' FTIC max-min and STD;
-the step: the two simulated steps' FTIC cells; with ``joint``, one group of the gain scales and each
-brush's ke and eccentricity over all of Table 5.10's FTIC cells, be and the phase nominal) by
-``scipy.optimize.least_squares`` (trust region
-with bounds) on the residuals log(ours / thesis), over log-scaled unknowns (the phase linear). The
-Jacobian is by forward differences, its columns run in parallel on the Dask client.
+Two groups are fitted, each to its own cells: the bench's (``bench_unknowns``) to all of Table
+5.10's FTIC cells, the step's to the two simulated steps' FTIC cells, by
+``scipy.optimize.least_squares`` (trust region with bounds) on the residuals log(ours / thesis),
+over log-scaled unknowns. The Jacobian is by forward differences, its columns run in parallel on
+the Dask client.
 
 Uncertainty: cov = s^2 (J^T J)^+ at the solution, s = ``CELL_UNCERTAINTY`` (the relative
 uncertainty assumed for a thesis cell: one run each, no repeat given) or the residuals' own scatter
@@ -47,58 +52,92 @@ class Unknown:
     log: bool = True   # fitted in log (a positive scale) or linearly (a phase)
 
 
+NOISE_LOW = 0.05          # N, the station's nominal load-cell noise (``sensors.LoadCellConfig``)
+NOISE_RANGE_SIGMAS = 7.8  # the expected range of 2 x 10^4 standard-normal samples (two cells, 10 s at 1 kHz)
+
+
+def noise_bound(brush: str) -> float:
+    """The largest load-cell noise (N, white, per sample) the thesis's readings with ``brush`` allow: the
+    smallest max-min of that brush's rows of Table 5.10, in any mode, over ``NOISE_RANGE_SIGMAS`` (a noise
+    spans at least that much of the reading whatever the controller does)."""
+    from .cells import table_cells
+    return min(c.thesis for c in table_cells() if c.scenario in BENCH_SINES[brush] and c.metric == "max_min") \
+        / NOISE_RANGE_SIGMAS
+
+
 def brush_unknowns(brush: str) -> tuple:
+    """(ke, amplitude, noise) of ``brush``: its contact stiffness, its eccentricity, and what the load
+    cells read on top of the contact force while it turns. Its contact damping and side phase stay
+    nominal (``BENCH_FIXED``): fitted per brush (an earlier model), the data pinned neither."""
     return (Unknown(f"ke_{brush}", 0.2, 2.0, 1.0, "x 2.29 N/mm"),
-            Unknown(f"be_{brush}", 0.1, 2.0, 1.0, "x 0.062 N s/mm"),
             Unknown(f"amplitude_{brush}", 0.3, 3.0, 1.0, "x the brush's eccentricity"),
-            Unknown(f"phase_{brush}", 0.0, math.pi, 0.5 * math.pi, "rad, side 2 behind side 1", log=False))
+            Unknown(f"noise_{brush}", NOISE_LOW, noise_bound(brush), 0.1, "N, load-cell reading noise"))
 
 
 GAIN_UNKNOWNS = (Unknown("kp_scale", 0.25, 4.0, 1.0, "x the preset's kp"),
                  Unknown("ki_scale", 0.25, 4.0, 1.0, "x the preset's ki"))
+WALL_SCALE = Unknown("wall_scale", 0.25, 1.0, 0.5, "x the stated 30 mm amplitude of the bench's sines")
 
 
-def joint_unknowns() -> tuple:
-    """The bench's gain scales and each brush's ke and eccentricity (``joint`` calibration)."""
-    return GAIN_UNKNOWNS + tuple(u for b in BENCH_SINES for u in brush_unknowns(b)[:1] + brush_unknowns(b)[2:3])
+def bench_unknowns(joint: bool = False) -> tuple:
+    """The bench group, fitted to all of Table 5.10's FTIC cells at once: the sines' wall scale (one
+    test bench), each brush's ``brush_unknowns``, and with ``joint`` the scales of the bench preset's
+    kp and ki (one controller for every brush)."""
+    return (GAIN_UNKNOWNS if joint else ()) + (WALL_SCALE,) + tuple(u for b in BENCH_SINES for u in brush_unknowns(b))
 
 
-JOINT_FIXED = {f"{k}_{b}": v for b in BENCH_SINES for k, v in (("be", 1.0), ("phase", 0.5 * math.pi))}
+BENCH_FIXED = {f"{k}_{b}": v for b in BENCH_SINES for k, v in (("be", 1.0), ("phase", 0.5 * math.pi))}
 STEP_UNKNOWNS = (Unknown("rise_time", 0.005, 0.5, 0.02, "s"),
-                 Unknown("be_step", 0.1, 2.0, 1.0, "x 0.062 N s/mm"))
-UNKNOWNS = tuple(u for b in BENCH_SINES for u in brush_unknowns(b)) + STEP_UNKNOWNS
+                 Unknown("be_step", 0.1, 2.0, 1.0, "x 0.062 N s/mm"),
+                 Unknown("window", 0.5, 10.0, 2.0, "s of the metrics window from the step's start"))
+UNKNOWNS = bench_unknowns(joint=True) + STEP_UNKNOWNS
 
 
 def run_parameters(scenario: str, theta: dict) -> dict:
-    """The run parameters (ke, be, amplitude, phase, rise_time) of ``scenario`` under ``theta``: a
-    bench scenario takes its brush's contact and eccentricity (and the step's rise time, if it has
-    a step), a simulated step the step's; what ``theta`` does not give stays nominal."""
+    """The run parameters (ke, be, amplitude, phase, noise, rise_time, window) of ``scenario`` under
+    ``theta``: a bench scenario takes its brush's contact, eccentricity and noise (and the step's rise
+    time and window, if it has a step), a simulated step the step's; what ``theta`` does not give stays
+    nominal."""
     from ..scenarios import load_scenario
     sc = load_scenario(scenario)
     out = {}
     if sc.kind == "experiment":
-        for key in ("ke", "be", "amplitude", "phase"):
+        for key in ("ke", "be", "amplitude", "phase", "noise"):
             if f"{key}_{sc.brush}" in theta:
                 out[key] = theta[f"{key}_{sc.brush}"]
         out.update({k: theta[k] for k in ("kp_scale", "ki_scale") if k in theta})
+        if "wall_scale" in theta and any(c.kind == "sine" and c.channel == "offset" for c in sc.wall):
+            out["wall_scale"] = theta["wall_scale"]
     elif "be_step" in theta and any(c.kind == "step" for c in sc.wall):
         out["be"] = theta["be_step"]
-    if "rise_time" in theta and any(c.kind == "step" for c in sc.wall):
-        out["rise_time"] = theta["rise_time"]
+    for key in ("rise_time", "window"):
+        if key in theta and any(c.kind == "step" for c in sc.wall):
+            out[key] = theta[key]
     return out
 
 
 def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     """One Dask task: ``scenario`` in ``mode`` with the run parameters ``params`` (and the bench's
-    ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised."""
+    ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised.
+
+    A bench scenario's metrics are of the load cells' readings (what the thesis's bench recorded),
+    a simulation's of the true contact force; ``window`` (s) ends the metrics window that long after
+    its start (the step's)."""
+    from ..analysis.metrics import force_metrics
     from ..brush import BRUSH_PRESETS_M
     from ..montecarlo.run import contact_overrides
     from ..scenarios import load_scenario, run_scenario
     sc = load_scenario(scenario)
     changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
-    if "rise_time" in params:
-        changes["wall"] = [dataclasses.replace(c, rise_time=params["rise_time"]) if c.kind == "step" else c
+    if "rise_time" in params or "wall_scale" in params:
+        changes["wall"] = [dataclasses.replace(c, rise_time=params["rise_time"]) if c.kind == "step" and
+                           "rise_time" in params else
+                           dataclasses.replace(c, amplitude=c.amplitude * params["wall_scale"])
+                           if c.kind == "sine" and c.channel == "offset" and "wall_scale" in params else c
                            for c in sc.wall]
+    if "window" in params:
+        start = sc.metrics_window[0]
+        changes["window"] = (start, min(start + params["window"], sc.duration))
     sc = dataclasses.replace(sc, **changes)
     controller = None
     if "kp_scale" in params or "ki_scale" in params:   # the preset's gains with kp, ki scaled
@@ -110,8 +149,12 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     if sc.brush != "none":
         station["brush"] = {"preset": sc.brush, "amplitude": params.get("amplitude", 1.0) * BRUSH_PRESETS_M[sc.brush],
                             "side_phase": (0.0, params.get("phase", 0.0))}
+    if "noise" in params:
+        station["load_cell"] = {"noise_std": params["noise"]}
     try:
-        metrics = run_scenario(sc, mode, plant, controller_overrides=controller, station_overrides=station).metrics
+        result = run_scenario(sc, mode, plant, controller_overrides=controller, station_overrides=station)
+        metrics = result.metrics if sc.kind != "experiment" else \
+            force_metrics(result.t, result.force_measured, sc.force_reference, sc.metrics_window)
     except Exception:   # noqa: BLE001 - a point of the search that breaks the run scores NaN (inf cost)
         return {m: math.nan for m in METRICS}
     return {m: float(metrics[m]) for m in METRICS}
@@ -193,9 +236,9 @@ def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_n
 
 def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS, max_nfev: int = 30,
               joint: bool = False, progress=print) -> dict:
-    """Fit every group (each brush, or with ``joint`` all of them and the gain scales, for each
-    candidate of the bench's gains; and the step), keep the gains with the lowest total cost over
-    Table 5.10; returns {gains, theta, groups (name: (fit, unknowns)), costs}."""
+    """Fit the bench group (``bench_unknowns``) for each candidate of the bench's gains and the step's
+    group, keep the gains with the lowest cost over Table 5.10; returns {gains, theta, groups
+    (name: (fit, unknowns)), kept, costs}."""
     unknown = set(gains_candidates) - set(BENCH_GAINS)
     if unknown or not gains_candidates:
         raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
@@ -203,21 +246,17 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     bench = [c for c in fit if c.scenario.startswith("exp_") and c.mode == FIT_MODE]
     groups, costs = {}, {}
     for gains in gains_candidates:
-        if joint:
-            plan = [("bench", joint_unknowns(), bench, JOINT_FIXED)]
-        else:
-            plan = [(b, brush_unknowns(b), [c for c in bench if c.scenario in s], {}) for b, s in BENCH_SINES.items()]
-        for name, unknowns, mine, fixed in plan:
-            result = fit_group(client, unknowns, mine, plant, gains, fixed=fixed, max_nfev=max_nfev)
-            groups[(gains, name)] = (result, unknowns)
-            progress(f"  {gains:14s} {name:8s} cost {result['cost']:.4f} ({result['nfev']} iterations)")
-        costs[gains] = sum(groups[(gains, name)][0]["cost"] for name, *_ in plan)
+        unknowns = bench_unknowns(joint)
+        result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev)
+        groups[(gains, "bench")] = (result, unknowns)
+        costs[gains] = result["cost"]
+        progress(f"  {gains:14s} bench    cost {result['cost']:.4f} ({result['nfev']} iterations)")
     best = min(costs, key=costs.get)
     step = [c for c in fit if c.scenario in SIM_STEPS]
     groups["step"] = (fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev), STEP_UNKNOWNS)
     progress(f"  step           cost {groups['step'][0]['cost']:.4f} ({groups['step'][0]['nfev']} iterations)")
     kept = {k: v for k, v in groups.items() if k == "step" or k[0] == best}
-    theta = dict(JOINT_FIXED) if joint else {}
+    theta = dict(BENCH_FIXED)
     for result, _ in kept.values():
         theta.update(result["theta"])
     return {"gains": best, "theta": theta, "groups": groups, "kept": kept, "costs": costs}

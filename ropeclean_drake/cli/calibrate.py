@@ -9,10 +9,10 @@ from pathlib import Path
 def add_calibrate_parser(sub, plants):
     p = sub.add_parser("calibrate", help="fit the bench's unknowns to the thesis's FTIC cells, predict the DOB and "
                        "SMC cells",
-                       description="Fits, per brush, the contact stiffness and damping, the brush's eccentricity "
-                                   "and its phase to the FTIC cells of Table 5.10 (max-min and STD at 0.1 and 0.4 "
+                       description="Fits, per brush, the contact stiffness and damping, the brush's eccentricity, "
+                                   "its phase and the load cells' reading noise to the FTIC cells of Table 5.10 (max-min and STD at 0.1 and 0.4 "
                                    "Hz), for each candidate of the gains the bench ran (the best is kept), and the "
-                                   "step's rise time and contact damping to the FTIC cells of Tables 5.2 and 5.6 "
+                                   "step's rise time, contact damping and metrics window to the FTIC cells of Tables 5.2 and 5.6 "
                                    "(scipy least_squares, bounded; the runs in parallel on Dask). With those fixed "
                                    "it predicts the FTIC+DOB and FTIC+DOB+SMC cells of the same tables and Tables "
                                    "5.11 and 5.12, and checks the thesis's claims (the DOB's 58 % and 66 % cuts, the "
@@ -25,7 +25,7 @@ def add_calibrate_parser(sub, plants):
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
     p.add_argument("--joint", action="store_true",
                    help="fit one controller for every brush: a scale of the preset's kp and ki with each brush's "
-                        "ke and eccentricity, over all of Table 5.10's FTIC cells (be and the phase nominal)")
+                        "ke, eccentricity and noise, over all of Table 5.10's FTIC cells (be and the phase nominal)")
     p.add_argument("--max-evals", type=int, default=30, help="least-squares iterations per group (default 30)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
