@@ -94,6 +94,29 @@ def test_the_fit_recovers_known_parameters_from_cells_the_model_made():
         assert fitted["values"][c.key] == pytest.approx(c.thesis, rel=0.01)
 
 
+def test_the_brush_s_share_of_a_reading_and_the_thesis_s_bound_on_it():
+    """The thesis's own simulations say its DOB amplifies its brush 1.82 x (Tables 5.3 / 5.7: the
+    brush adds 1.70 N of STD under FTIC, 3.09 N under FTIC+DOB), so a bench DOB cell bounds the
+    brush's share of the FTIC reading. Ours, measured by removing the brush, scales as a linear loop
+    says: with the eccentricity doubled the brush's variance is about four times as large."""
+    from ropeclean_drake.calibration.cells import thesis_brush_share_bounds, thesis_dob_brush_gain
+    from ropeclean_drake.calibration.fit import brush_shares
+    from ropeclean_drake.montecarlo.run import dask_client
+
+    assert thesis_dob_brush_gain() == pytest.approx(((3.78 ** 2 - 2.18 ** 2) / (12.07 ** 2 - 11.95 ** 2)) ** 0.5)
+    assert thesis_brush_share_bounds()["exp_sine_0.1hz_spiral"] == pytest.approx((0.65 / 1.8189) ** 2 / 4.13 ** 2,
+                                                                                 rel=1e-3)   # 0.75 %
+    theta = {"amplitude_spiral": 1.0, "phase_spiral": 0.0}
+    with dask_client(workers=2) as client:
+        one = brush_shares(client, theta, "thesis-sim", scenarios=["exp_sine_0.4hz_spiral"])["exp_sine_0.4hz_spiral"]
+        two = brush_shares(client, {**theta, "amplitude_spiral": 2.0}, "thesis-sim",
+                           scenarios=["exp_sine_0.4hz_spiral"])["exp_sine_0.4hz_spiral"]
+    assert 0.0 < one < 1.0
+    # measured 0.023 and 0.075 against 0.086 for exact scaling: over 10 s the brush's ripple and the
+    # wall's error are not quite uncorrelated
+    assert two == pytest.approx(4 * one / (4 * one + 1 - one), rel=0.15)
+
+
 def test_calibrate_refuses_bad_arguments(capsys):
     assert main(["calibrate", "--max-evals", "0", "--out", "x"]) == 2
     assert "--max-evals" in capsys.readouterr().err

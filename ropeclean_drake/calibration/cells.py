@@ -81,3 +81,32 @@ CLAIMS = (
           "ftic+dob+smc", 62.0),
 )
 CLAIM_TOLERANCE = 10.0   # percentage points: a claim is reproduced when our cut is this close to the thesis's
+
+# The thesis's simulated sines without and with its 3 mm, 100 rpm brush (Tables 5.3 / 5.7, 5.4 / 5.8)
+SIM_BRUSH_PAIRS = (("sim_sine_0.1hz_30mm", "sim_sine_0.1hz_30mm_brush"),
+                   ("sim_sine_0.4hz_30mm", "sim_sine_0.4hz_30mm_brush"))
+
+
+def thesis_dob_brush_gain() -> float:
+    """How much the thesis's own DOB amplifies its simulated brush: the STD the brush adds under
+    FTIC+DOB over the STD it adds under FTIC, each sqrt(STD_with^2 - STD_without^2) (the brush
+    independent of the wall); the smaller over the two frequencies (1.82 at 0.1 Hz, 2.02 at 0.4 Hz)."""
+    from ..scenarios import load_scenario
+
+    def added(pair, mode):
+        without, with_brush = (load_scenario(s).thesis[mode]["std"] for s in pair)
+        return (with_brush ** 2 - without ** 2) ** 0.5
+    return min(added(pair, "ftic+dob") / added(pair, "ftic") for pair in SIM_BRUSH_PAIRS)
+
+
+def thesis_brush_share_bounds() -> dict:
+    """{bench sine: the largest share of its FTIC variance its brush can have}: under FTIC+DOB the
+    brush's ripple is at least ``thesis_dob_brush_gain`` x its ripple under FTIC, and cannot exceed
+    the STD the thesis read there (Table 5.10)."""
+    from ..scenarios import load_scenario
+    gain = thesis_dob_brush_gain()
+    out = {}
+    for scenario in (s for pair in BENCH_SINES.values() for s in pair):
+        thesis = load_scenario(scenario).thesis
+        out[scenario] = min(1.0, (thesis["ftic+dob"]["std"] / gain) ** 2 / thesis[FIT_MODE]["std"] ** 2)
+    return out

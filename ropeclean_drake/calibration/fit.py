@@ -268,3 +268,16 @@ def predict(client, cells, theta: dict, gains: str, plant: str = "linear") -> di
     runs = sorted({(c.scenario, c.mode) for c in cells})
     results = gather(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs])
     return {(s, m, metric): r[metric] for (s, m), r in zip(runs, results) for metric in METRICS}
+
+
+def brush_shares(client, theta: dict, gains: str, plant: str = "linear", scenarios=None) -> dict:
+    """{bench sine: the share of its FTIC reading's variance that is the brush's} under ``theta``:
+    1 - (STD without the brush / STD)^2, the same run made again with the brush's eccentricity 0.
+    ``scenarios``: the bench sines to do (default all six)."""
+    from ..montecarlo.run import gather
+    scenarios = list(scenarios or [s for pair in BENCH_SINES.values() for s in pair])
+    calls = [(run_cell, s, FIT_MODE, plant, gains, {**run_parameters(s, theta), **extra})
+             for s in scenarios for extra in ({}, {"amplitude": 0.0})]
+    r = gather(client, calls)
+    return {s: 1.0 - (r[2 * n + 1]["std"] / r[2 * n]["std"]) ** 2 for n, s in enumerate(scenarios)}
+

@@ -1,6 +1,7 @@
 """What ``ropeclean calibrate`` writes (issue 15): ``calibration.csv`` (one row per cell:
 scenario, mode, metric, thesis, ours, role), ``parameters.csv`` (each fitted unknown with its bounds,
-1-sigma interval, whether the data pin it and whether it sits on a bound), ``calibration.png``
+1-sigma interval, whether the data pin it and whether it sits on a bound), ``brush_shares.csv``
+(the brush's share of each bench FTIC reading, ours against the thesis's bound), ``calibration.png``
 (ours against the thesis's, fitted and predicted cells apart), and the summary it prints: the
 fitted cells' worst error, the predicted cells' median error, and each claim's cut."""
 
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cells import CLAIM_TOLERANCE, CLAIMS
+from .cells import CLAIM_TOLERANCE, CLAIMS, thesis_brush_share_bounds
 
 
 def errors(cells, ours: dict, role: str) -> np.ndarray:
@@ -44,6 +45,13 @@ def parameter_rows(result: dict) -> list[dict]:
                          "sigma_low": max(lo, u.low), "sigma_high": min(hi, u.high), "sigma_fitted": s,
                          "pinned": group["pinned"][u.name], "at_bound": group["at_bound"][u.name]})
     return rows
+
+
+def brush_share_rows(shares: dict) -> list[dict]:
+    """Per bench sine: the brush's share of our FTIC reading's variance (``fit.brush_shares``) and the
+    largest share the thesis's own FTIC+DOB cell allows (``cells.thesis_brush_share_bounds``)."""
+    bounds = thesis_brush_share_bounds()
+    return [{"scenario": s, "ours": v, "thesis_bound": bounds[s], "within": v <= bounds[s]} for s, v in shares.items()]
 
 
 def cell_rows(cells, ours: dict) -> list[dict]:

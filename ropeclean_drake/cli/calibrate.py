@@ -9,23 +9,25 @@ from pathlib import Path
 def add_calibrate_parser(sub, plants):
     p = sub.add_parser("calibrate", help="fit the bench's unknowns to the thesis's FTIC cells, predict the DOB and "
                        "SMC cells",
-                       description="Fits, per brush, the contact stiffness and damping, the brush's eccentricity, "
-                                   "its phase and the load cells' reading noise to the FTIC cells of Table 5.10 (max-min and STD at 0.1 and 0.4 "
-                                   "Hz), for each candidate of the gains the bench ran (the best is kept), and the "
-                                   "step's rise time, contact damping and metrics window to the FTIC cells of Tables 5.2 and 5.6 "
-                                   "(scipy least_squares, bounded; the runs in parallel on Dask). With those fixed "
-                                   "it predicts the FTIC+DOB and FTIC+DOB+SMC cells of the same tables and Tables "
-                                   "5.11 and 5.12, and checks the thesis's claims (the DOB's 58 % and 66 % cuts, the "
-                                   "SMC's 65 % and 71 %, the step's 62 %). Writes DIR/calibration.csv, "
-                                   "DIR/parameters.csv and DIR/calibration.png.")
+                       description="Fits the test bench's unknowns (the amplitude of its sines as a scale of "
+                                   "the stated 30 mm and, per brush, the contact stiffness, the brush's eccentricity "
+                                   "and the load cells' reading noise) to the FTIC cells of Table 5.10 (max-min and "
+                                   "STD at 0.1 and 0.4 Hz, read from the load cells), for each candidate of the gains "
+                                   "the bench ran (the best is kept), and the step's rise time, contact damping and "
+                                   "metrics window to the FTIC cells of Tables 5.2 and 5.6 (scipy least_squares, "
+                                   "bounded; the runs in parallel on Dask). With those fixed it predicts the FTIC+DOB "
+                                   "and FTIC+DOB+SMC cells of the same tables and Tables 5.11 and 5.12, and checks the "
+                                   "thesis's claims (the DOB's 58 % and 66 % cuts, the SMC's 65 % and 71 %, the step's "
+                                   "62 %). Writes DIR/calibration.csv, DIR/parameters.csv, DIR/brush_shares.csv (the "
+                                   "brush's share of each bench FTIC reading against the most the thesis's DOB cells "
+                                   "allow) and DIR/calibration.png.")
     p.add_argument("--plant", choices=plants, default="linear",
                    help="station (default linear: a fit is a few hundred runs; on the multibody station about 1 h "
                         "on 2 cores)")
     p.add_argument("--gains", nargs="+", default=None, metavar="PRESET",
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
     p.add_argument("--joint", action="store_true",
-                   help="fit one controller for every brush: a scale of the preset's kp and ki with each brush's "
-                        "ke, eccentricity and noise, over all of Table 5.10's FTIC cells (be and the phase nominal)")
+                   help="also fit one controller for every brush: a scale of the preset's kp and of its ki")
     p.add_argument("--max-evals", type=int, default=30, help="least-squares iterations per group (default 30)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
@@ -37,6 +39,7 @@ def cmd_calibrate(args) -> int:
     import numpy as np
 
     from ..calibration import BENCH_GAINS, calibrate, predict, table_cells
+    from ..calibration.fit import brush_shares
     from .. import report
     from ..calibration import outputs
     from ..montecarlo.run import dask_client
@@ -53,6 +56,7 @@ def cmd_calibrate(args) -> int:
         result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
                            joint=args.joint)
         ours = predict(client, cells, result["theta"], result["gains"], args.plant)
+        shares = brush_shares(client, result["theta"], result["gains"], args.plant)
     report.write_csv(outputs.cell_rows(cells, ours), out / "calibration.csv")
     params = outputs.parameter_rows(result)
     report.write_csv(params, out / "parameters.csv")
@@ -71,6 +75,11 @@ def cmd_calibrate(args) -> int:
     for row in outputs.claim_rows(cells, ours):
         verdict = "reproduced" if row["reproduced"] else "refuted"
         print(f"  {row['claim']:52s} thesis {row['thesis_percent']:5.1f} %, ours {row['ours_percent']:6.1f} %: {verdict}")
+    share_rows = outputs.brush_share_rows(shares)
+    report.write_csv(share_rows, out / "brush_shares.csv")
+    print("the brush's share of each FTIC reading's variance, ours against the most the thesis's FTIC+DOB cell allows:")
+    for row in share_rows:
+        print(f"  {row['scenario']:24s} {100 * row['ours']:5.1f} %  (at most {100 * row['thesis_bound']:4.1f} %)")
     print(f"{time.perf_counter() - start:.0f} s; {out / 'calibration.csv'}, {out / 'parameters.csv'}, "
-          f"{out / 'calibration.png'}")
+          f"{out / 'brush_shares.csv'}, {out / 'calibration.png'}")
     return 0

@@ -1,0 +1,61 @@
+"""The calibration model's reach (issue 15): fit the bench's unknowns for one brush to every cell of
+its rows of Table 5.10 at once (FTIC, FTIC+DOB and FTIC+DOB+SMC; max-min and STD), not only the
+FTIC cells ``ropeclean calibrate`` fits, and print how close the model can come to each.
+
+This is a bound, not a calibration: nothing is left to predict. If the median error over the DOB
+and SMC cells stays large even when they are fitted, no choice of these unknowns makes the model
+reproduce the bench's DOB and SMC numbers, and a calibration to the FTIC cells cannot predict them.
+
+    python scripts/calibration_reach.py --brush spiral [--joint] [--gains thesis-sim] [--max-evals 15]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def main(argv=None) -> int:
+    from ropeclean_drake.calibration import table_cells
+    from ropeclean_drake.calibration.cells import BENCH_SINES
+    from ropeclean_drake.calibration.fit import BENCH_FIXED, BENCH_GAINS, GAIN_UNKNOWNS, WALL_SCALE, brush_unknowns, \
+        fit_group
+    from ropeclean_drake.montecarlo.run import dask_client
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--brush", choices=sorted(BENCH_SINES), default="spiral", help="the brush's rows (default spiral)")
+    p.add_argument("--gains", choices=BENCH_GAINS, default="thesis-sim", help="the bench's gains (default thesis-sim)")
+    p.add_argument("--joint", action="store_true", help="also fit the scales of the gains' kp and ki")
+    p.add_argument("--max-evals", type=int, default=15, help="least-squares iterations (default 15)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")
+    args = p.parse_args(argv)
+    if args.max_evals < 1:
+        p.error("--max-evals must be at least 1")
+
+    cells = [c for c in table_cells() if c.scenario in BENCH_SINES[args.brush]]
+    unknowns = (GAIN_UNKNOWNS if args.joint else ()) + (WALL_SCALE,) + brush_unknowns(args.brush)
+    start = time.perf_counter()
+    with dask_client(args.workers) as client:
+        fit = fit_group(client, unknowns, cells, "linear", args.gains, fixed=BENCH_FIXED, max_nfev=args.max_evals)
+    print(f"{args.brush} brush, {args.gains}{' with kp, ki scaled' if args.joint else ''}: {len(cells)} cells, "
+          f"{len(unknowns)} unknowns, cost {fit['cost']:.4f}, {fit['nfev']} iterations, "
+          f"{time.perf_counter() - start:.0f} s")
+    for name, value in fit["theta"].items():
+        print(f"  {name:18s} {value:8.4g}{'  (on a bound)' if fit['at_bound'][name] else ''}")
+    print(f"  {'scenario':24s} {'mode':13s} {'metric':8s} {'thesis':>7s} {'ours':>8s} {'error':>7s}")
+    err = {}
+    for c in cells:
+        ours = fit["values"][c.key]
+        err[c.key] = ours / c.thesis - 1.0
+        print(f"  {c.scenario:24s} {c.mode:13s} {c.metric:8s} {c.thesis:7.2f} {ours:8.2f} {100 * err[c.key]:+6.1f} %")
+    for label, keep in (("FTIC", lambda m: m == "ftic"), ("DOB and SMC", lambda m: m != "ftic")):
+        e = np.abs([v for k, v in err.items() if keep(k[1])])
+        print(f"{label} cells, all fitted: median error {100 * np.median(e):.1f} %, worst {100 * e.max():.1f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
