@@ -174,13 +174,19 @@ def _bounds(unknowns):
     return lo, hi
 
 
-class _Residuals:
-    """log(ours / thesis) of ``cells`` at points x, each run once (cached), points in parallel."""
+NO_BRUSH = "/no-brush"   # a run's mode with this suffix: the same run with the brush's eccentricity 0
+SHARE_SCALE = 0.1        # a brush share 10 points over its bound weighs as a cell e (2.7 x) off
 
-    def __init__(self, client, unknowns, cells, plant, gains, fixed):
+
+class _Residuals:
+    """log(ours / thesis) of ``cells`` at points x, each run once (cached), points in parallel; with
+    ``share_bounds`` {bench sine: bound}, also max(0, brush share - bound) / ``SHARE_SCALE`` for each
+    (the share from the same FTIC run made again without the brush)."""
+
+    def __init__(self, client, unknowns, cells, plant, gains, fixed, share_bounds=None):
         self.client, self.unknowns, self.cells, self.plant, self.gains = client, unknowns, cells, plant, gains
-        self.fixed = dict(fixed)
-        self.runs = sorted({(c.scenario, c.mode) for c in cells})
+        self.fixed, self.share_bounds = dict(fixed), dict(share_bounds or {})
+        self.runs = sorted({(c.scenario, c.mode) for c in cells}) + [(s, FIT_MODE + NO_BRUSH) for s in self.share_bounds]
         self.cache = {}
 
     def values(self, x) -> dict:
@@ -193,7 +199,9 @@ class _Residuals:
         calls = []
         for k in todo:
             theta = {**self.fixed, **_to_theta(self.unknowns, k)}
-            calls += [(run_cell, s, m, self.plant, self.gains, run_parameters(s, theta)) for s, m in self.runs]
+            calls += [(run_cell, s, m.removesuffix(NO_BRUSH), self.plant, self.gains,
+                       {**run_parameters(s, theta), **({"amplitude": 0.0} if m.endswith(NO_BRUSH) else {})})
+                      for s, m in self.runs]
         results = gather(self.client, calls)
         for n, k in enumerate(todo):
             mine = results[n * len(self.runs):(n + 1) * len(self.runs)]
@@ -201,7 +209,11 @@ class _Residuals:
         return [self._residual(self.cache[k]) for k in keys]
 
     def _residual(self, values) -> np.ndarray:
-        r = np.array([math.log(values[c.key] / c.thesis) if values[c.key] > 0 else math.nan for c in self.cells])
+        r = [math.log(values[c.key] / c.thesis) if values[c.key] > 0 else math.nan for c in self.cells]
+        for s, bound in self.share_bounds.items():
+            share = 1.0 - (values[(s, FIT_MODE + NO_BRUSH, "std")] / values[(s, FIT_MODE, "std")]) ** 2
+            r.append(max(0.0, share - bound) / SHARE_SCALE)
+        r = np.array(r)
         return np.where(np.isfinite(r), r, 10.0)   # a run that broke: far from every cell
 
     def jacobian(self, x, lo, hi) -> np.ndarray:
@@ -211,19 +223,20 @@ class _Residuals:
         return np.column_stack([(r[j + 1] - r[0]) / steps[j] for j in range(len(x))])
 
 
-def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_nfev: int = 30) -> dict:
-    """Fit ``unknowns`` to ``cells`` (module docstring): {theta, cost (sum of squared log
-    residuals / 2), values {cell key: ours}, std (per unknown, in its fitted coordinate), pinned,
-    at_bound, nfev}."""
+def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_nfev: int = 30,
+              share_bounds=None) -> dict:
+    """Fit ``unknowns`` to ``cells`` (module docstring; ``share_bounds``: ``_Residuals``): {theta,
+    cost (sum of squared residuals / 2), values {cell key: ours}, std (per unknown, in its fitted
+    coordinate), pinned, at_bound, nfev}."""
     from scipy.optimize import least_squares
-    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {})
+    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {}, share_bounds)
     lo, hi = _bounds(unknowns)
     x0 = np.clip(_to_x(unknowns, {u.name: u.start for u in unknowns}), lo, hi)
     res = least_squares(lambda x: model.evaluate([x])[0], x0, jac=lambda x: model.jacobian(x, lo, hi),
                         bounds=(lo, hi), method="trf", x_scale=hi - lo, max_nfev=max_nfev)
     J = model.jacobian(res.x, lo, hi)
     r = model.evaluate([res.x])[0]
-    m, n = len(cells), len(unknowns)
+    m, n = len(r), len(unknowns)
     s2 = CELL_UNCERTAINTY ** 2 if m <= n else max(CELL_UNCERTAINTY ** 2, float(r @ r) / (m - n))
     cov = s2 * np.linalg.pinv(J.T @ J)
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
@@ -235,10 +248,13 @@ def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_n
 
 
 def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS, max_nfev: int = 30,
-              joint: bool = False, progress=print) -> dict:
+              joint: bool = False, brush_bound: bool = False, progress=print) -> dict:
     """Fit the bench group (``bench_unknowns``) for each candidate of the bench's gains and the step's
     group, keep the gains with the lowest cost over Table 5.10; returns {gains, theta, groups
-    (name: (fit, unknowns)), kept, costs}."""
+    (name: (fit, unknowns)), kept, costs}. ``brush_bound``: also hold each brush's share of the bench
+    FTIC readings under ``cells.thesis_brush_share_bounds`` (which the thesis's FTIC+DOB STD cells
+    set: those predictions are then bounded by the fit, not independent of it)."""
+    from .cells import thesis_brush_share_bounds
     unknown = set(gains_candidates) - set(BENCH_GAINS)
     if unknown or not gains_candidates:
         raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
@@ -247,7 +263,8 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     groups, costs = {}, {}
     for gains in gains_candidates:
         unknowns = bench_unknowns(joint)
-        result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev)
+        result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev,
+                           share_bounds=thesis_brush_share_bounds() if brush_bound else None)
         groups[(gains, "bench")] = (result, unknowns)
         costs[gains] = result["cost"]
         progress(f"  {gains:14s} bench    cost {result['cost']:.4f} ({result['nfev']} iterations)")

@@ -28,6 +28,11 @@ def add_calibrate_parser(sub, plants):
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
     p.add_argument("--joint", action="store_true",
                    help="also fit one controller for every brush: a scale of the preset's kp and of its ki")
+    p.add_argument("--brush-bound", action="store_true",
+                   help="also hold each brush's share of the bench's FTIC readings under the most the thesis's "
+                        "FTIC+DOB STD cells allow (its simulations amplify the brush 1.82x under the DOB). The FTIC "
+                        "cells alone cannot tell the brush's ripple from the wall's error; with this bound the DOB "
+                        "STD cells enter the fit as upper bounds, and are no longer independent predictions")
     p.add_argument("--max-evals", type=int, default=30, help="least-squares iterations per group (default 30)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
@@ -54,7 +59,7 @@ def cmd_calibrate(args) -> int:
           f"{sum(c.role == 'predict' for c in cells)} predicted")
     with dask_client(args.workers, args.scheduler) as client:
         result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
-                           joint=args.joint)
+                           joint=args.joint, brush_bound=args.brush_bound)
         ours = predict(client, cells, result["theta"], result["gains"], args.plant)
         shares = brush_shares(client, result["theta"], result["gains"], args.plant)
     report.write_csv(outputs.cell_rows(cells, ours), out / "calibration.csv")
