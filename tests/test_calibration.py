@@ -124,3 +124,16 @@ def test_calibrate_refuses_bad_arguments(capsys):
     from ropeclean_drake.config import ConfigError
     with pytest.raises(ConfigError, match="bench gains"):
         calibrate(None, table_cells(), gains_candidates=("made-up",))
+
+
+def test_the_reach_script_explains_itself_and_refuses_a_bad_count():
+    """``scripts/calibration_reach.py`` imports what it fits with (its ``--help``) and refuses zero iterations."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "calibration_reach.py"
+    out = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=True).stdout
+    assert "every cell" in out and "--joint" in out
+    bad = subprocess.run([sys.executable, str(script), "--max-evals", "0"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--max-evals must be at least 1" in bad.stderr
