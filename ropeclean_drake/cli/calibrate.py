@@ -22,8 +22,8 @@ def add_calibrate_parser(sub, plants):
                                    "brush's share of each bench FTIC reading against the most the thesis's DOB cells "
                                    "allow) and DIR/calibration.png.")
     p.add_argument("--plant", choices=plants, default="linear",
-                   help="station (default linear: a fit is a few hundred runs; on the multibody station about 1 h "
-                        "on 2 cores)")
+                   help="station (default linear: about 40 min on 2 cores, a thousand runs or so per gains "
+                        "candidate; a multibody run costs about 5 times a linear one)")
     p.add_argument("--gains", nargs="+", default=None, metavar="PRESET",
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
     p.add_argument("--joint", action="store_true",
