@@ -94,10 +94,10 @@ UNKNOWNS = bench_unknowns(joint=True) + STEP_UNKNOWNS
 
 
 def run_parameters(scenario: str, theta: dict) -> dict:
-    """The run parameters (ke, be, amplitude, phase, noise, rise_time, window) of ``scenario`` under
-    ``theta``: a bench scenario takes its brush's contact, eccentricity and noise (and the step's rise
-    time and window, if it has a step), a simulated step the step's; what ``theta`` does not give stays
-    nominal."""
+    """The run parameters (ke, be, amplitude, phase, noise, wall_scale, rise_time, window) of
+    ``scenario`` under ``theta``: a bench scenario takes its brush's contact, eccentricity and noise,
+    the wall scale if it has an offset sine, and the step's rise time and window if it has a step; a
+    simulated step the step's; what ``theta`` does not give stays nominal."""
     from ..scenarios import load_scenario
     sc = load_scenario(scenario)
     out = {}
@@ -130,11 +130,7 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     sc = load_scenario(scenario)
     changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
     if "rise_time" in params or "wall_scale" in params:
-        changes["wall"] = [dataclasses.replace(c, rise_time=params["rise_time"]) if c.kind == "step" and
-                           "rise_time" in params else
-                           dataclasses.replace(c, amplitude=c.amplitude * params["wall_scale"])
-                           if c.kind == "sine" and c.channel == "offset" and "wall_scale" in params else c
-                           for c in sc.wall]
+        changes["wall"] = [_component_under(c, params) for c in sc.wall]
     if "window" in params:
         start = sc.metrics_window[0]
         changes["window"] = (start, min(start + params["window"], sc.duration))
@@ -158,6 +154,15 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     except Exception:   # noqa: BLE001 - a point of the search that breaks the run scores NaN (inf cost)
         return {m: math.nan for m in METRICS}
     return {m: float(metrics[m]) for m in METRICS}
+
+
+def _component_under(c, params: dict):
+    """A wall component with the run's ``rise_time`` (a step) or ``wall_scale`` (an offset sine)."""
+    if c.kind == "step" and "rise_time" in params:
+        return dataclasses.replace(c, rise_time=params["rise_time"])
+    if c.kind == "sine" and c.channel == "offset" and "wall_scale" in params:
+        return dataclasses.replace(c, amplitude=c.amplitude * params["wall_scale"])
+    return c
 
 
 def _to_x(unknowns, theta: dict) -> np.ndarray:
