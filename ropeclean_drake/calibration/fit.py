@@ -180,7 +180,13 @@ def _bounds(unknowns):
 
 
 NO_BRUSH = "/no-brush"   # a run's mode with this suffix: the same run with the brush's eccentricity 0
+WITHOUT_BRUSH = {"amplitude": 0.0}
 SHARE_SCALE = 0.1        # a brush share 10 points over its bound weighs as a cell e (2.7 x) off
+
+
+def _brush_share(std: float, std_without_brush: float) -> float:
+    """The brush's share of a reading's variance: 1 - (STD without the brush / STD)^2."""
+    return 1.0 - (std_without_brush / std) ** 2
 
 
 class _Residuals:
@@ -205,7 +211,7 @@ class _Residuals:
         for k in todo:
             theta = {**self.fixed, **_to_theta(self.unknowns, k)}
             calls += [(run_cell, s, m.removesuffix(NO_BRUSH), self.plant, self.gains,
-                       {**run_parameters(s, theta), **({"amplitude": 0.0} if m.endswith(NO_BRUSH) else {})})
+                       {**run_parameters(s, theta), **(WITHOUT_BRUSH if m.endswith(NO_BRUSH) else {})})
                       for s, m in self.runs]
         results = gather(self.client, calls)
         for n, k in enumerate(todo):
@@ -216,7 +222,7 @@ class _Residuals:
     def _residual(self, values) -> np.ndarray:
         r = [math.log(values[c.key] / c.thesis) if values[c.key] > 0 else math.nan for c in self.cells]
         for s, bound in self.share_bounds.items():
-            share = 1.0 - (values[(s, FIT_MODE + NO_BRUSH, "std")] / values[(s, FIT_MODE, "std")]) ** 2
+            share = _brush_share(values[(s, FIT_MODE, "std")], values[(s, FIT_MODE + NO_BRUSH, "std")])
             r.append(max(0.0, share - bound) / SHARE_SCALE)
         r = np.array(r)
         return np.where(np.isfinite(r), r, 10.0)   # a run that broke: far from every cell
@@ -266,10 +272,10 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     fit = [c for c in cells if c.role == "fit"]
     bench = [c for c in fit if c.scenario.startswith("exp_") and c.mode == FIT_MODE]
     groups, costs = {}, {}
+    unknowns, bounds = bench_unknowns(joint), thesis_brush_share_bounds() if brush_bound else None
     for gains in gains_candidates:
-        unknowns = bench_unknowns(joint)
         result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev,
-                           share_bounds=thesis_brush_share_bounds() if brush_bound else None)
+                           share_bounds=bounds)
         groups[(gains, "bench")] = (result, unknowns)
         costs[gains] = result["cost"]
         progress(f"  {gains:14s} bench    cost {result['cost']:.4f} ({result['nfev']} iterations)")
@@ -299,7 +305,6 @@ def brush_shares(client, theta: dict, gains: str, plant: str = "linear", scenari
     from ..montecarlo.run import gather
     scenarios = list(scenarios or [s for pair in BENCH_SINES.values() for s in pair])
     calls = [(run_cell, s, FIT_MODE, plant, gains, {**run_parameters(s, theta), **extra})
-             for s in scenarios for extra in ({}, {"amplitude": 0.0})]
+             for s in scenarios for extra in ({}, WITHOUT_BRUSH)]
     r = gather(client, calls)
-    return {s: 1.0 - (r[2 * n + 1]["std"] / r[2 * n]["std"]) ** 2 for n, s in enumerate(scenarios)}
-
+    return {s: _brush_share(r[2 * n]["std"], r[2 * n + 1]["std"]) for n, s in enumerate(scenarios)}
