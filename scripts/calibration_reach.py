@@ -40,7 +40,7 @@ def main(argv=None) -> int:
     start = time.perf_counter()
     with dask_client(args.workers) as client:
         fit = fit_group(client, unknowns, cells, "linear", args.gains, fixed=BENCH_FIXED, max_nfev=args.max_evals)
-    print(f"{args.brush} brush, {args.gains}{' with kp, ki scaled' if args.joint else ''}: {len(cells)} cells, "
+    print(f"{args.brush} brush, {args.gains}{' with kp, ki, B scaled' if args.joint else ''}: {len(cells)} cells, "
           f"{len(unknowns)} unknowns, cost {fit['cost']:.4f}, {fit['nfev']} iterations, "
           f"{time.perf_counter() - start:.0f} s")
     for name, value in fit["theta"].items():

@@ -38,6 +38,17 @@ def test_the_parameters_go_to_the_runs_they_describe():
     # row spans 2.7 N, which a white noise of sigma spans 7.8 sigma of over 2 x 10^4 samples
     assert noise_bound("spiral") == pytest.approx(2.7 / 7.8)
     assert {u.name: u.high for u in brush_unknowns("general")}["noise_general"] == pytest.approx(5.2 / 7.8)
+    # each brush's contact within the Monte-Carlo's band on glass (the project's one statement of it)
+    from ropeclean_drake.montecarlo.distributions import load_distributions
+    for brush in BENCH_SINES:
+        ke = {u.name: u for u in brush_unknowns(brush)}[f"ke_{brush}"]
+        assert (ke.low, ke.high) == tuple(load_distributions().contact["glass"][brush].ke_scale)
+        assert ke.low <= ke.start <= ke.high
+    assert {u.name: (u.low, u.high) for u in brush_unknowns("v")}["ke_v"] == (0.7, 1.2)
+    # the bench controller's scales go to the bench runs only
+    gains = {"kp_scale": 0.5, "ki_scale": 0.4, "B_scale": 0.3}
+    assert run_parameters("exp_sine_0.4hz_v", gains) == gains
+    assert run_parameters("sim_sine_0.4hz_30mm", gains) == {}
 
 
 def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_fitted_one():
@@ -66,6 +77,16 @@ def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_f
     over = force_metrics(run.t, run.force, step.force_reference, (start, start + 1.0))
     assert cell == pytest.approx({m: over[m] for m in ("max_min", "std")}, rel=1e-9)
     assert cell["std"] > 2.0 * run.metrics["std"]   # the step's 1 s after it against the whole 10 s
+
+    # a scaled gain is the preset's with that gain scaled, the others as they were
+    from ropeclean_drake.model.gains import PRESETS
+    sc = load_scenario("exp_sine_0.4hz_v")
+    cell = run_cell(sc.name, "ftic", "linear", "thesis-sim", {"B_scale": 0.5})
+    gains = dataclasses.replace(PRESETS["thesis-sim"], B=0.5 * PRESETS["thesis-sim"].B)
+    run = run_scenario(dataclasses.replace(sc, gains=gains), "ftic", "linear")
+    read = force_metrics(run.t, run.force_measured, sc.force_reference, sc.metrics_window)
+    assert cell == pytest.approx({m: read[m] for m in ("max_min", "std")}, rel=1e-9)
+    assert cell != pytest.approx(run_cell(sc.name, "ftic", "linear", "thesis-sim", {}), rel=0.01)
 
 
 def test_the_fit_recovers_known_parameters_from_cells_the_model_made():

@@ -13,7 +13,7 @@ The unknowns (``UNKNOWNS``, each bounded to a physical range the README justifie
 - the simulated step's rise time, contact damping and metrics window (Tables 5.2 and 5.6; the
   thesis states none of them);
 - which gains the bench ran: a choice among ``BENCH_GAINS``, each fitted, the best kept; with
-  ``joint``, also a scale of that preset's kp and ki (one controller for every brush).
+  ``joint``, also scales of that preset's kp, ki and B (one controller for every brush).
 
 Two groups are fitted, each to its own cells: the bench's (``bench_unknowns``) to all of Table
 5.10's FTIC cells, the step's to the two simulated steps' FTIC cells, by
@@ -65,24 +65,39 @@ def noise_bound(brush: str) -> float:
         / NOISE_RANGE_SIGMAS
 
 
+BENCH_WALL = "glass"   # the test bench's wall (Fig. 5.13)
+
+
+def ke_band(brush: str) -> tuple:
+    """The contact stiffness band (x 2.29 N/mm) of ``brush`` on the bench's glass: the Monte-Carlo's
+    (``montecarlo/default.yaml``, the project's one statement of it; README "Monte-Carlo")."""
+    from ..montecarlo.distributions import load_distributions
+    return tuple(load_distributions().contact[BENCH_WALL][brush].ke_scale)
+
+
 def brush_unknowns(brush: str) -> tuple:
-    """(ke, amplitude, noise) of ``brush``: its contact stiffness, its eccentricity, and what the load
-    cells read on top of the contact force while it turns. Its contact damping and side phase stay
-    nominal (``BENCH_FIXED``): fitted per brush (an earlier model), the data pinned neither."""
-    return (Unknown(f"ke_{brush}", 0.2, 2.0, 1.0, "x 2.29 N/mm"),
-            Unknown(f"amplitude_{brush}", 0.3, 3.0, 1.0, "x the brush's eccentricity"),
+    """(ke, amplitude, noise) of ``brush``: its contact stiffness (within ``ke_band``), its eccentricity,
+    and what the load cells read on top of the contact force while it turns. Its contact damping and
+    side phase stay nominal (``BENCH_FIXED``): fitted per brush (an earlier model), the data pinned
+    neither."""
+    low, high = ke_band(brush)
+    return (Unknown(f"ke_{brush}", low, high, min(max(1.0, low), high), "x 2.29 N/mm"),
+            Unknown(f"amplitude_{brush}", 0.05, 3.0, 1.0, "x the brush's eccentricity"),
             Unknown(f"noise_{brush}", NOISE_LOW, noise_bound(brush), 0.1, "N, load-cell reading noise"))
 
 
 GAIN_UNKNOWNS = (Unknown("kp_scale", 0.25, 4.0, 1.0, "x the preset's kp"),
-                 Unknown("ki_scale", 0.25, 4.0, 1.0, "x the preset's ki"))
+                 Unknown("ki_scale", 0.25, 4.0, 1.0, "x the preset's ki"),
+                 Unknown("B_scale", 0.25, 4.0, 1.0, "x the preset's impedance damping B"))
+GAIN_SCALED = tuple(u.name.removesuffix("_scale") for u in GAIN_UNKNOWNS)   # kp, ki, B
 WALL_SCALE = Unknown("wall_scale", 0.25, 1.0, 0.5, "x the stated 30 mm amplitude of the bench's sines")
 
 
 def bench_unknowns(joint: bool = False) -> tuple:
     """The bench group, fitted to all of Table 5.10's FTIC cells at once: the sines' wall scale (one
     test bench), each brush's ``brush_unknowns``, and with ``joint`` the scales of the bench preset's
-    kp and ki (one controller for every brush)."""
+    kp, ki and B (one controller for every brush; B sets the impedance's corner k0 / B, 0.32 Hz for
+    the thesis's gains, inside the bench's band)."""
     return (GAIN_UNKNOWNS if joint else ()) + (WALL_SCALE,) + tuple(u for b in BENCH_SINES for u in brush_unknowns(b))
 
 
@@ -105,7 +120,7 @@ def run_parameters(scenario: str, theta: dict) -> dict:
         for key in ("ke", "be", "amplitude", "phase", "noise"):
             if f"{key}_{sc.brush}" in theta:
                 out[key] = theta[f"{key}_{sc.brush}"]
-        out.update({k: theta[k] for k in ("kp_scale", "ki_scale") if k in theta})
+        out.update({f"{g}_scale": theta[f"{g}_scale"] for g in GAIN_SCALED if f"{g}_scale" in theta})
         if "wall_scale" in theta and any(c.kind == "sine" and c.channel == "offset" for c in sc.wall):
             out["wall_scale"] = theta["wall_scale"]
     elif "be_step" in theta and any(c.kind == "step" for c in sc.wall):
@@ -136,11 +151,12 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
         changes["window"] = (start, min(start + params["window"], sc.duration))
     sc = dataclasses.replace(sc, **changes)
     controller = None
-    if "kp_scale" in params or "ki_scale" in params:   # the preset's gains with kp, ki scaled
+    scaled = {g: params[f"{g}_scale"] for g in GAIN_SCALED if f"{g}_scale" in params}
+    if scaled:   # the preset's gains with some scaled
         from ..model.gains import ImpedanceGains
-        base = dataclasses.asdict(ImpedanceGains.load(sc.gains))
-        controller = {"gains": {**base, "kp": base["kp"] * params.get("kp_scale", 1.0),
-                                "ki": base["ki"] * params.get("ki_scale", 1.0)}, "allow_unstable_gains": True}
+        base = ImpedanceGains.load(sc.gains)
+        controller = {"gains": dataclasses.replace(base, **{g: getattr(base, g) * v for g, v in scaled.items()}),
+                      "allow_unstable_gains": True}
     station = contact_overrides(plant, params.get("ke", 1.0), params.get("be", 1.0))
     if sc.brush != "none":
         station["brush"] = {"preset": sc.brush, "amplitude": params.get("amplitude", 1.0) * BRUSH_PRESETS_M[sc.brush],

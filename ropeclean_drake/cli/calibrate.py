@@ -10,8 +10,9 @@ def add_calibrate_parser(sub, plants):
     p = sub.add_parser("calibrate", help="fit the bench's unknowns to the thesis's FTIC cells, predict the DOB and "
                        "SMC cells",
                        description="Fits the test bench's unknowns (the amplitude of its sines as a scale of "
-                                   "the stated 30 mm and, per brush, the contact stiffness, the brush's eccentricity "
-                                   "and the load cells' reading noise) to the FTIC cells of Table 5.10 (max-min and "
+                                   "the stated 30 mm and, per brush, the contact stiffness within the Monte-Carlo's "
+                                   "band on glass, the brush's eccentricity and the load cells' reading noise) to the "
+                                   "FTIC cells of Table 5.10 (max-min and "
                                    "STD at 0.1 and 0.4 Hz, read from the load cells), for each candidate of the gains "
                                    "the bench ran (the best is kept), and the step's rise time, contact damping and "
                                    "metrics window to the FTIC cells of Tables 5.2 and 5.6 (scipy least_squares, "
@@ -27,7 +28,8 @@ def add_calibrate_parser(sub, plants):
     p.add_argument("--gains", nargs="+", default=None, metavar="PRESET",
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
     p.add_argument("--joint", action="store_true",
-                   help="also fit one controller for every brush: a scale of the preset's kp and of its ki")
+                   help="also fit one controller for every brush: scales of the preset's kp, ki and "
+                        "impedance damping B")
     p.add_argument("--brush-bound", action="store_true",
                    help="also hold each brush's share of the bench's FTIC readings under the most the thesis's "
                         "FTIC+DOB STD cells allow (its simulations amplify the brush 1.82x under the DOB). The FTIC "
