@@ -1,6 +1,8 @@
 """Real-time factor of each station driven by a sine at the 1 kHz control rate, as a ratio to its
-reference measured in the same run (``speed_common``): the bare plant with its drive servo pressing
-the wall for the multibody station, one discrete C++ AffineSystem for the linear station.
+reference measured in the same run (``speed_common``): for the multibody station the bare plant with
+its drive servo doing the station's own physics (the same run's nut commands and wall actuation
+replayed, ``replay_floor``), with the static floor (pressing the wall at rest) printed too; one
+discrete C++ AffineSystem for the linear station.
 
 Issue 12 targets: multibody station >= 0.9 of its reference, linear station >= 0.3 of its.
 """
@@ -13,14 +15,15 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
 from ropeclean_drake.analysis.sysid import command_trajectory
 from ropeclean_drake.station import StationConfig, make_station
-from speed_common import affine_reference, plant_reference, realtime_factor
+from speed_common import (affine_reference, plant_inputs, plant_reference, realtime_factor, realtime_factors,
+                          replay_floor)
 
 
 def station_diagram(config, duration):
     geom = config.load_geometry()
     _, _, traj = command_trajectory(geom, config.initial_pose, 0, 0.008, 0.5, duration, 1e-3)
     builder = DiagramBuilder()
-    st = builder.AddSystem(make_station(config))
+    st = builder.AddNamedSystem("station", make_station(config))
     src = builder.AddSystem(TrajectorySource(traj))   # sampled by the station's drives, as a ZOH would
     builder.Connect(src.get_output_port(), st.GetInputPort("ball_screw.position_command"))
     for name, size in (("sim.wall_offset", 2), ("brush.speed_command", 1)):
@@ -48,8 +51,15 @@ def main():
     ]
     for label, config, ref, duration, target in rows:
         config.noise_horizon = duration + 1.0
-        rt = realtime_factor(station_diagram(config, duration), duration)
-        print(f"{label:38s}{rt:12.1f}{rt / ref:7.2f}  {target}")
+        diagram = station_diagram(config, duration)
+        if config.kind == "multibody":   # against the floor doing this run's physics, interleaved
+            floor = replay_floor(config, *plant_inputs(diagram, diagram.GetSubsystemByName("station"), duration))
+            rt, floor = realtime_factors([diagram, floor], duration)
+            print(f"{label:38s}{rt:12.1f}{rt / floor:7.2f}  {target:7s} (its replay floor {floor:.1f}x; "
+                  f"{rt / ref:.2f} of the static floor)")
+        else:
+            rt = realtime_factor(diagram, duration)
+            print(f"{label:38s}{rt:12.1f}{rt / ref:7.2f}  {target}")
 
 
 if __name__ == "__main__":

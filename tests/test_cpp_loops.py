@@ -66,3 +66,65 @@ def test_load_cell_noise_is_reproducible_by_seed():
     assert not np.array_equal(a.force_measured, c.force_measured)
     lags = [np.std(a.force_measured[lag:] - a.force[:len(a.force) - lag]) for lag in (0, 1, 2)]
     assert min(lags) == pytest.approx(StationConfig().load_cell.noise_std, rel=0.05)
+
+
+def test_position_stage_reaches_the_clamped_pose_by_inverse_kinematics():
+    """The position stage's first two systems (the clamped pose, then its inverse kinematics, kept
+    apart so that the pose is evaluated once a step) give the nuts of ``kinematics.inverse`` at the
+    pose the limits allow, and flag a clamp."""
+    import math
+
+    from ropeclean_drake import kinematics
+    from ropeclean_drake.control.builder import position_systems
+    from ropeclean_drake.control.signals import TARGET_ROWS
+    from ropeclean_drake.kinematics import Geometry
+
+    geom = Geometry.default()
+    config = ControllerConfig(mode="ftic")
+    pose_system, ik_system, _ = position_systems(config, geom, with_dob=False)
+    x0 = (0.275, 0.0)
+    h0 = kinematics.ends_from_pose(geom, *x0)
+    pose_context, ik_context = pose_system.CreateDefaultContext(), ik_system.CreateDefaultContext()
+    for correction, clamped in (([0.004, -0.003], 0.0), ([0.012, 0.012], 0.0), ([0.5, 0.5], 1.0),
+                                ([0.02, -0.02], None)):
+        pose_system.get_input_port().FixValue(pose_context, np.r_[correction, x0, h0])
+        rows = pose_system.get_output_port().Eval(pose_context)
+        ik_system.get_input_port().FixValue(ik_context, rows)
+        out = ik_system.get_output_port().Eval(ik_context)
+        x1, sin_x2 = out[TARGET_ROWS["x1"]][0], out[TARGET_ROWS["sin_x2"]][0]
+        h1, h2 = h0[0] + correction[0], h0[1] + correction[1]
+        assert x1 == pytest.approx(min(max(0.5 * (h1 + h2), geom.x1_min), geom.x1_max), abs=1e-12)
+        assert abs(sin_x2) <= math.sin(geom.x2_max) + 1e-12
+        if clamped is not None:
+            assert out[TARGET_ROWS["clamped"]][0] == clamped
+        np.testing.assert_allclose(out[TARGET_ROWS["target"]], kinematics.inverse(geom, x1, math.asin(sin_x2)),
+                                   rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(out[TARGET_ROWS["correction"]], correction)
+
+
+def test_replay_floor_does_the_loops_own_physics(monkeypatch):
+    """The speed benchmarks' multibody reference (``benchmarks/speed_common.replay_floor``): the bare
+    plant and drive servo fed a closed loop's recorded nut commands and wall actuation end in the
+    loop's plant state, to the bit."""
+    import pathlib
+
+    monkeypatch.syspath_prepend(str(pathlib.Path(__file__).resolve().parents[1] / "benchmarks"))
+    from speed_common import plant_inputs, replay_floor
+
+    from ropeclean_drake.scenarios import scenario_loop
+
+    duration = 0.5
+    loop = scenario_loop("sim_sine_0.4hz_30mm", "ftic+dob", "multibody")
+    times, commands, wall = plant_inputs(loop.diagram, loop.station, duration)
+    assert len(times) == round(duration / loop.station_config.control_period) + 1
+    loop_sim = Simulator(loop.diagram)
+    loop_sim.AdvanceTo(duration)
+    floor = replay_floor(loop.station_config, times, commands, wall)
+    floor_sim = Simulator(floor)
+    floor_sim.AdvanceTo(duration)
+    plant = loop.station.GetSubsystemByName("plant")
+    floor_plant = next(s for s in floor.GetSystems() if s.get_name() == "plant")
+    expected = plant.GetPositionsAndVelocities(plant.GetMyContextFromRoot(loop_sim.get_context()))
+    got = floor_plant.GetPositionsAndVelocities(floor_plant.GetMyContextFromRoot(floor_sim.get_context()))
+    assert np.abs(expected).max() > 0.1
+    np.testing.assert_array_equal(got, expected)

@@ -40,8 +40,8 @@ from ..kinematics import Geometry
 from .brush_schedule import BrushStage, apply_stage, check_schedule, stage_for
 from .dob import DobConfig, dob_estimator_system
 from .impedance import FTIC_ROWS, adaptive_stiffness_system, ftic_law
-from .signals import (FORCE_STATE, POSITION_STATE, OperatingPoint, force_input_law, position_output_law,
-                      position_target_law)
+from .signals import (FORCE_STATE, POSE_ROWS, POSITION_STATE, OperatingPoint, force_input_law,
+                      inverse_kinematics_law, position_output_law, position_pose_law)
 from .smc import SMC_OUTPUTS, SMC_STATE, SmcConfig, sliding_mode_law
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
@@ -166,16 +166,15 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
     """Force input (``signals.force_input_law``), FTIC (``impedance.ftic_law``) and, in the SMC mode,
     the SMC (``smc.sliding_mode_law``) as one stateless C++ system evaluated once a step, and the size
     of its state (``_add_discrete_law`` holds it). Input [force_reference (2), force_measured (2),
-    hold (1), operating point force (4), position stage state (9), own state]; output [next state,
-    the rows of ``LAW_OUTPUTS`` (2 each)]. Returns the system and the state's layout, {stage: slice}:
+    hold (1), operating point force (4), the position stage's shortfall (2), own state]; output
+    [next state, the rows of ``LAW_OUTPUTS`` (2 each)]. Returns the system and the state's layout, {stage: slice}:
     ``force`` (rows of ``FORCE_STATE``), ``ftic`` (6) and, with the SMC, ``smc`` (``SMC_STATE`` per side)."""
     T = config.control_period
     smc = config.mode == "ftic+dob+smc"
-    u = MakeVectorVariable(2 + 2 + 1 + 4 + 9, "u")
-    target, measured, hold, f0, target0, pos = u[0:2], u[2:4], u[4], u[5:7], u[7:9], u[9:18]
+    u = MakeVectorVariable(2 + 2 + 1 + 4 + 2, "u")
+    target, measured, hold, f0, target0, shortfall = u[0:2], u[2:4], u[4], u[5:7], u[7:9], u[9:11]
     xf, xi = MakeVectorVariable(9, "force"), MakeVectorVariable(6, "ftic")
     xs = MakeVectorVariable(10, "smc") if smc else []
-    shortfall = pos[POSITION_STATE["shortfall"]]
     force_next, force = force_input_law(xf, target, measured, hold, f0, target0, T, config.force_ramp_rate)
     ftic_next, ftic = ftic_law(xi, force["error"], shortfall, gains, T)
     dh = ftic[FTIC_ROWS["dh"]]
@@ -192,21 +191,24 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
 
 
 def position_systems(config: "ControllerConfig", geom, with_dob: bool):
-    """The position stage (``signals``) as two stateless C++ systems: the clamped pose and the inverse
-    kinematics, input [dh (2), (DOB estimate d_hat (2),) operating point pose (4)]; and
-    the next state (speed limit, fault hold, the supervisor's hold), input [``TARGET_ROWS`` (7),
-    q_measured (2), hold (1), fault (1), q0 (2), operating point pose (4), own state (9)]."""
+    """The position stage (``signals``) as three C++ systems: the clamped pose, input [dh (2), (DOB
+    estimate d_hat (2),) operating point pose (4)]; the inverse kinematics of that pose; both
+    stateless; and the next state (speed limit, fault hold, the supervisor's hold), input
+    [``TARGET_ROWS`` (7), q_measured (2), hold (1), fault (1), q0 (2), operating point pose (4), own
+    state (9)]."""
     dh = MakeVectorVariable(2, "dh")
     d_hat = MakeVectorVariable(2, "d_hat") if with_dob else []
     pose = MakeVectorVariable(4, "pose")
     correction = [dh[i] - d_hat[i] for i in range(2)] if with_dob else list(dh)
-    target = SymbolicVectorSystem(input=list(dh) + list(d_hat) + list(pose),
-                                  output=position_target_law(correction, pose[2:4], geom))
+    clamped_pose = SymbolicVectorSystem(input=list(dh) + list(d_hat) + list(pose),
+                                        output=position_pose_law(correction, pose[2:4], geom))
+    rows = MakeVectorVariable(max(r.stop for r in POSE_ROWS.values()), "pose_rows")
+    target = SymbolicVectorSystem(input=rows, output=inverse_kinematics_law(rows, geom))
     u = MakeVectorVariable(7 + 2 + 1 + 1 + 2 + 4, "u")
     x = MakeVectorVariable(9, "position")
     update = position_output_law(x, u[0:7], u[7:9], u[9], u[10], u[11:13], u[13:15], u[15:17], geom,
                                  config.control_period, config.max_nut_speed)
-    return target, SymbolicVectorSystem(input=list(u) + list(x), output=update)
+    return clamped_pose, target, SymbolicVectorSystem(input=list(u) + list(x), output=update)
 
 
 def _add_discrete_law(builder, name: str, law, input_sizes, n_state: int, period: float):
@@ -240,8 +242,9 @@ def make_controller(config: ControllerConfig | None = None):
     """Build the controller Diagram for ``config`` (refuses gains that fail the Hurwitz test).
 
     Every system that runs at the control rate evaluates in C++: ``control_law`` (force input,
-    FTIC, SMC), ``dob_estimator`` (Q and Q Pn^-1), ``position_target`` and ``position_output``; the
-    operating point is latched once, at initialisation (``signals.OperatingPoint``)."""
+    FTIC, SMC), ``dob_estimator`` (Q and Q Pn^-1), ``position_pose``, ``position_target`` and
+    ``position_output``; the operating point is latched once, at initialisation
+    (``signals.OperatingPoint``)."""
     config = config or ControllerConfig()
     if not isinstance(config, ControllerConfig):
         config = ControllerConfig.from_yaml(config)
@@ -256,16 +259,18 @@ def make_controller(config: ControllerConfig | None = None):
     op = builder.AddNamedSystem("operating_point", OperatingPoint(geom))
     law, layout = control_law_system(config, gains)
     n_law = max(rows.stop for rows in layout.values())
-    law_in, law_state, law_y = _add_discrete_law(builder, "control_law", law, [2, 2, 1, 4, 9], n_law, T)
+    law_in, law_state, law_y = _add_discrete_law(builder, "control_law", law, [2, 2, 1, 4, 2], n_law, T)
     law_port = _split(builder, "control_law_rows", law_y, {name: 2 for name in LAW_OUTPUTS})
     state_port = _split(builder, "control_law_state_rows", law_state, dict(
         [(name, rows.stop - rows.start) for name, rows in FORCE_STATE.items()] + [("impedance", n_law - 9)]))
     law_port.update({name: state_port[name] for name in ("force", "error_rate", "fault")})
 
-    target, position = position_systems(config, geom, with_dob)
+    clamped_pose, target, position = position_systems(config, geom, with_dob)
+    clamped_pose = builder.AddNamedSystem("position_pose", clamped_pose)
     target = builder.AddNamedSystem("position_target", target)
-    target_in = builder.AddNamedSystem("position_target_input", Multiplexer([2, 2, 4] if with_dob else [2, 4]))
-    builder.Connect(target_in.get_output_port(), target.get_input_port())
+    target_in = builder.AddNamedSystem("position_pose_input", Multiplexer([2, 2, 4] if with_dob else [2, 4]))
+    builder.Connect(target_in.get_output_port(), clamped_pose.get_input_port())
+    builder.Connect(clamped_pose.get_output_port(), target.get_input_port())
     pos_in, pos_state, _ = _add_discrete_law(builder, "position_output", position, [7, 2, 1, 1, 2, 4], 9, T)
     pos_port = _split(builder, "position_output_rows", pos_state,
                       {name: rows.stop - rows.start for name, rows in POSITION_STATE.items()})
@@ -285,7 +290,7 @@ def make_controller(config: ControllerConfig | None = None):
         builder.Connect(never, law_in.get_input_port(2))
         builder.Connect(never, pos_in.get_input_port(2))
     builder.Connect(op.GetOutputPort("force"), law_in.get_input_port(3))
-    builder.Connect(pos_state, law_in.get_input_port(4))
+    builder.Connect(pos_port["shortfall"], law_in.get_input_port(4))
     builder.Connect(law_port["dh_ctrl"], target_in.get_input_port(0))
     builder.Connect(op.GetOutputPort("pose"), target_in.get_input_port(target_in.num_input_ports() - 1))
     builder.Connect(target.get_output_port(), pos_in.get_input_port(0))

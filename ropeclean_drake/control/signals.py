@@ -115,15 +115,15 @@ def _forward_newton(geom, q, guess):
     return x1 - (a22 * g1 - a12 * g2) / det, x2 - (a11 * g2 - a21 * g1) / det
 
 
+POSE_ROWS = {"correction": slice(0, 2), "x1": slice(2, 3), "sin_x2": slice(3, 4), "clamped": slice(4, 5)}
 TARGET_ROWS = {"correction": slice(0, 2), "target": slice(2, 4), "x1": slice(4, 5), "sin_x2": slice(5, 6),
                "clamped": slice(6, 7)}
 
 
-def position_target_law(correction, h0, geom):
-    """Outputs (``TARGET_ROWS``) of the stateless first half of the position stage: the pose for the
-    pad distances h0 + ``correction`` clamped to the stroke and angle limits, and the nut positions
-    that reach it (inverse kinematics, Eq. 3.3). Kept apart from the stateful half so that C++
-    evaluates the inverse kinematics once a step, not once per use."""
+def position_pose_law(correction, h0, geom):
+    """Outputs (``POSE_ROWS``) of the position stage's first step: the pose for the pad distances
+    h0 + ``correction`` clamped to the stroke and angle limits, as (x1, sin x2), and whether a limit
+    clamped it."""
     g = geom
     h1, h2 = h0[0] + correction[0], h0[1] + correction[1]
     mid = 0.5 * (h1 + h2)
@@ -132,17 +132,28 @@ def position_target_law(correction, h0, geom):
     s_max = math.sin(g.x2_max)
     x1c = clamp(mid, g.x1_min, g.x1_max)
     sin_c = clamp(ratio, -s_max, s_max)
-    cos_c = sqrt(1.0 - sym_pow(sin_c, 2))
     clamped = if_then_else(logical_or(mid < g.x1_min, mid > g.x1_max, sym_abs(ratio) > s_max), 1.0, 0.0)
+    return list(correction) + [x1c, sin_c, clamped]
+
+
+def inverse_kinematics_law(pose_rows, geom):
+    """Outputs (``TARGET_ROWS``) of the position stage's second step: the rows of ``POSE_ROWS``
+    with the nut positions that reach the pose (inverse kinematics, Eq. 3.3) inserted. Apart from
+    ``position_pose_law`` because Drake evaluates an expression tree without sharing its common
+    terms: composed, the clamped pose was evaluated about 15 times a step (916 nodes against 326)."""
+    g = geom
+    x1c, sin_c = pose_rows[POSE_ROWS["x1"]][0], pose_rows[POSE_ROWS["sin_x2"]][0]
+    cos_c = sqrt(1.0 - sym_pow(sin_c, 2))
     r = g.l ** 2 - g.b ** 2 - sym_pow(x1c, 2)
     p1, p2 = x1c * sin_c - g.b * cos_c, x1c * sin_c + g.b * cos_c
     target = [-p1 + sqrt(sym_pow(p1, 2) + r), p2 + sqrt(sym_pow(p2, 2) + r)]
-    return list(correction) + target + [x1c, sin_c, clamped]
+    rows = list(pose_rows)
+    return rows[POSE_ROWS["correction"]] + target + rows[POSE_ROWS["correction"].stop:]
 
 
 def position_output_law(x, u, q_measured, hold, fault, q0, x0, h0, geom, period: float, max_nut_speed: float):
     """Next state of the stateful half of the position stage: ``u`` holds the rows of
-    ``TARGET_ROWS`` (``position_target_law``). State (``POSITION_STATE``, relative to the operating
+    ``TARGET_ROWS`` (``inverse_kinematics_law``). State (``POSITION_STATE``, relative to the operating
     point): nut command - q0, head pose of that command - x0, applied correction, shortfall, status."""
     g = geom
     step = max_nut_speed * period

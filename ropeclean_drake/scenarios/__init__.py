@@ -7,6 +7,7 @@ the end of the run.
 """
 
 from .catalog import SCENARIO_DIR, Scenario, list_scenarios, load_scenario
-from .run import Result, run_scenario, run_scenarios
+from .run import Result, ScenarioLoop, run_scenario, run_scenarios, scenario_loop
 
-__all__ = ["Scenario", "Result", "SCENARIO_DIR", "list_scenarios", "load_scenario", "run_scenario", "run_scenarios"]
+__all__ = ["Scenario", "Result", "ScenarioLoop", "SCENARIO_DIR", "list_scenarios", "load_scenario", "run_scenario",
+           "run_scenarios", "scenario_loop"]

@@ -158,26 +158,29 @@ def commanded_brush_rpm(scenario, brush) -> float:
     return float(scenario.brush_rpm) if brush.active else 0.0
 
 
-def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
-                 controller_overrides: dict | None = None, station_overrides: dict | None = None,
-                 meshcat=None, supervised: bool = False, operator_schedule=None,
-                 realtime: bool = False) -> "Result":
-    """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``.
+@dataclasses.dataclass
+class ScenarioLoop:
+    """The closed loop of a scenario, built and not yet run (``scenario_loop``)."""
+    diagram: object
+    station: object
+    controller: object
+    logs: list
+    scenario: object
+    station_config: object
+    controller_config: object
 
-    ``supervised``: put the safety supervisor (``ropeclean_drake.safety``) between the
-    controller and the station; its mode and reason are logged in ``extras``.
-    ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs).
-    ``realtime``: pace the simulation at real time (to watch it live in ``meshcat``); a Meshcat
-    recording does not need it."""
-    from pydrake.systems.analysis import Simulator
+
+def scenario_loop(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
+                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
+                  meshcat=None, supervised: bool = False, operator_schedule=None) -> ScenarioLoop:
+    """Build the Diagram ``run_scenario`` runs (its arguments), with its logs."""
     from pydrake.systems.framework import DiagramBuilder
 
-    from ..analysis.metrics import force_metrics
     from ..brush import BrushConfig
     from ..config import load_dataclass
     from ..control import ControllerConfig, make_controller
     from ..safety import SafetyConfig
-    from ..station import STATION_KINDS, StationConfig, make_station
+    from ..station import StationConfig, make_station
     from .catalog import load_scenario
 
     scenario = load_scenario(scenario)
@@ -215,7 +218,29 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     logs = [SignalLog(builder, fast, dt, "log"),
             SignalLog(builder, {"x_dc": controller.GetOutputPort("impedance.x_dc"),
                                 "stiffness": controller.GetOutputPort("impedance.stiffness")}, 0.01, "log_slow")]
-    diagram = builder.Build()
+    return ScenarioLoop(builder.Build(), station, controller, logs, scenario, station_config, controller_config)
+
+
+def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
+                 controller_overrides: dict | None = None, station_overrides: dict | None = None,
+                 meshcat=None, supervised: bool = False, operator_schedule=None,
+                 realtime: bool = False) -> "Result":
+    """Run ``scenario`` (a Scenario or its name) with controller ``mode`` on station ``plant``.
+
+    ``supervised``: put the safety supervisor (``ropeclean_drake.safety``) between the
+    controller and the station; its mode and reason are logged in ``extras``.
+    ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs).
+    ``realtime``: pace the simulation at real time (to watch it live in ``meshcat``); a Meshcat
+    recording does not need it."""
+    from pydrake.systems.analysis import Simulator
+
+    from ..analysis.metrics import force_metrics
+    from ..station import STATION_KINDS
+
+    loop = scenario_loop(scenario, mode, plant, controller_overrides, station_overrides, meshcat, supervised,
+                         operator_schedule)
+    diagram, logs, scenario = loop.diagram, loop.logs, loop.scenario
+    controller_config, station_config = loop.controller_config, loop.station_config
     simulator = Simulator(diagram)
     if realtime:
         simulator.set_target_realtime_rate(1.0)

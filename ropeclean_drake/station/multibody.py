@@ -57,20 +57,24 @@ def _state_selector(plant, rows):
     return MatrixGain(select)
 
 
+def add_plant_and_drives(builder, config, geom):
+    """The unit and the wall (``add_unit_and_wall``) and the EPOS2 position loops on the nuts, holding
+    the initial contact force from t = 0: (UnitPlant handles, the drives' nut-command input port)."""
+    handles = add_unit_and_wall(builder, geom, config.multibody.contact, config.time_step,
+                                config.initial_pose, config.initial_force)
+    gains = design_drive_gains(handles, config.multibody.servo_pose or config.initial_pose)
+    x1, x2 = config.initial_pose
+    holding = actuator_forces(geom, kinematics.inverse(geom, x1, x2), np.full(2, config.initial_force))
+    return handles, add_drive_servo(builder, handles, gains, config.time_step, holding)
+
+
 def build_multibody_station(config, meshcat=None):
     """(Diagram, UnitPlant handles) of the multibody station (drawn in ``meshcat`` if given)."""
     geom = config.load_geometry()
     builder = DiagramBuilder()
-    handles = add_unit_and_wall(builder, geom, config.multibody.contact, config.time_step,
-                                config.initial_pose, config.initial_force)
+    handles, command = add_plant_and_drives(builder, config, geom)
     plant = handles.plant
     nq = plant.num_positions()
-
-    # Drives: the EPOS2 position loops, holding the initial contact force from t = 0.
-    gains = design_drive_gains(handles, config.multibody.servo_pose or config.initial_pose)
-    x1, x2 = config.initial_pose
-    holding = actuator_forces(geom, kinematics.inverse(geom, x1, x2), np.full(2, config.initial_force))
-    command = add_drive_servo(builder, handles, gains, config.time_step, holding)
     builder.ExportInput(command, "ball_screw.position_command")
 
     # Wall: face = face0 - W [u, phi] - brush eccentricity, held by its servo.
