@@ -5,8 +5,11 @@ FTIC cells ``ropeclean calibrate`` fits, and print how close the model can come 
 This is a bound, not a calibration: nothing is left to predict. If the median error over the DOB
 and SMC cells stays large even when they are fitted, no choice of these unknowns makes the model
 reproduce the bench's DOB and SMC numbers, and a calibration to the FTIC cells cannot predict them.
+With ``--steps``, the same for the simulated steps: their unknowns (rise time, contact damping,
+metrics window) fitted to every cell of Tables 5.2 and 5.6 at once.
 
     python scripts/calibration_reach.py --brush spiral [--joint] [--gains thesis-sim] [--max-evals 15]
+    python scripts/calibration_reach.py --steps [--max-evals 15]
 """
 
 from __future__ import annotations
@@ -19,28 +22,38 @@ import numpy as np
 
 def main(argv=None) -> int:
     from ropeclean_drake.calibration import table_cells
-    from ropeclean_drake.calibration.cells import BENCH_SINES
-    from ropeclean_drake.calibration.fit import BENCH_FIXED, BENCH_GAINS, GAIN_UNKNOWNS, WALL_SCALE, brush_unknowns, \
-        fit_group
+    from ropeclean_drake.calibration.cells import BENCH_SINES, SIM_STEPS
+    from ropeclean_drake.calibration.fit import BENCH_FIXED, BENCH_GAINS, GAIN_UNKNOWNS, STEP_UNKNOWNS, WALL_SCALE, \
+        brush_unknowns, fit_group
     from ropeclean_drake.montecarlo.run import dask_client
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--brush", choices=sorted(BENCH_SINES), default="spiral", help="the brush's rows (default spiral)")
     p.add_argument("--gains", choices=BENCH_GAINS, default="thesis-sim", help="the bench's gains (default thesis-sim)")
-    p.add_argument("--joint", action="store_true", help="also fit the scales of the gains' kp and ki")
+    p.add_argument("--joint", action="store_true", help="also fit the scales of the gains' kp, ki and B")
+    p.add_argument("--steps", action="store_true",
+                   help="the simulated steps' rows (Tables 5.2, 5.6) and their unknowns instead of a brush's")
     p.add_argument("--max-evals", type=int, default=15, help="least-squares iterations (default 15)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")
     args = p.parse_args(argv)
     if args.max_evals < 1:
         p.error("--max-evals must be at least 1")
 
-    cells = [c for c in table_cells() if c.scenario in BENCH_SINES[args.brush]]
-    unknowns = (GAIN_UNKNOWNS if args.joint else ()) + (WALL_SCALE,) + brush_unknowns(args.brush)
+    if args.steps and args.joint:
+        p.error("--joint scales the bench's gains; the simulated steps run the thesis's own")
+    if args.steps:
+        cells = [c for c in table_cells() if c.scenario in SIM_STEPS]
+        unknowns, gains, fixed, label = STEP_UNKNOWNS, None, None, "simulated steps"
+    else:
+        cells = [c for c in table_cells() if c.scenario in BENCH_SINES[args.brush]]
+        unknowns = (GAIN_UNKNOWNS if args.joint else ()) + (WALL_SCALE,) + brush_unknowns(args.brush)
+        gains, fixed = args.gains, BENCH_FIXED
+        label = f"{args.brush} brush, {args.gains}{' with kp, ki, B scaled' if args.joint else ''}"
     start = time.perf_counter()
     with dask_client(args.workers) as client:
-        fit = fit_group(client, unknowns, cells, "linear", args.gains, fixed=BENCH_FIXED, max_nfev=args.max_evals)
-    print(f"{args.brush} brush, {args.gains}{' with kp, ki, B scaled' if args.joint else ''}: {len(cells)} cells, "
+        fit = fit_group(client, unknowns, cells, "linear", gains, fixed=fixed, max_nfev=args.max_evals)
+    print(f"{label}: {len(cells)} cells, "
           f"{len(unknowns)} unknowns, cost {fit['cost']:.4f}, {fit['nfev']} iterations, "
           f"{time.perf_counter() - start:.0f} s")
     for name, value in fit["theta"].items():
