@@ -99,6 +99,37 @@ def test_thesis_sim_gains_settle_slowly_without_dob():
     assert max(roots.real) == pytest.approx(-0.414, abs=0.01)
 
 
+def test_the_dobs_undershoot_after_a_wall_step_is_its_nominal_loops():
+    """A small wall step (0.3 mm over 50 ms) on the linear station, FTIC and FTIC+DOB with the Ch. 5.2
+    gains, against F/w = (1 - Q) Pd / (1 + Pn C e^{-s tau}) (``wall_to_force``): the force within 15 %
+    rms, its STD over the step's first 1.19 s within 6 %. The DOB undershoots the reference and raises
+    that STD by more than 40 % in both, as the nominal loop says (README, "Calibration": the thesis's
+    DOB lowers the step's STD 8 %)."""
+    import dataclasses
+    from ropeclean_drake.analysis.disturbance_response import wall_force_response
+    from ropeclean_drake.scenarios import load_scenario
+    amplitude, rise = 3e-4, 0.05
+    scenario = load_scenario("sim_step_30mm")
+    scenario = dataclasses.replace(scenario, duration=4.0, window=(1.0, 4.0),
+                                   wall=[dataclasses.replace(c, amplitude=amplitude, rise_time=rise) for c in scenario.wall])
+    gains, dob = ImpedanceGains.load(scenario.gains), DobConfig()
+    std, undershoot = {}, {}
+    for mode, fc in (("ftic", None), ("ftic+dob", dob.cutoff_hz)):
+        r = run_scenario(scenario, mode, "linear")
+        after = r.t > 1.0
+        ours = r.force[:, 0] - r.force[r.t.searchsorted(0.99), 0]
+        theory = wall_force_response(gains, r.t, amplitude * np.clip((r.t - 1.0) / rise, 0.0, 1.0), fc, dob.kind)
+        rms = np.sqrt(np.mean((ours[after] - theory[after]) ** 2) / np.mean(theory[after] ** 2))
+        assert rms < 0.15, (mode, rms)
+        window = after & (r.t < 2.19)
+        assert ours[window].std() == pytest.approx(theory[window].std(), rel=0.06), mode
+        std[mode] = (ours[window].std(), theory[window].std())
+        undershoot[mode] = (ours[after].min(), theory[after].min())
+    assert std["ftic+dob"][0] > 1.4 * std["ftic"][0] and std["ftic+dob"][1] > 1.4 * std["ftic"][1], std
+    assert max(undershoot["ftic+dob"]) < -0.25 * 2.29 * amplitude * 1e3, undershoot   # 25 % of the static change
+    assert min(undershoot["ftic"]) > -0.1 * 2.29 * amplitude * 1e3, undershoot
+
+
 def test_multibody_modes_rank_as_the_thesis_claims():
     """STD(FTIC) > STD(+DOB) >= STD(+DOB+SMC) on the sines; the DOB cuts >= 60 %; SMC helps on the step."""
     std = {}

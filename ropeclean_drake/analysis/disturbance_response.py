@@ -108,3 +108,30 @@ def predict_draw(gains, fc: float, kind: str, draw: dict, walls, eccentricity: f
         out = {"std": max(out["std"], float(np.sqrt(np.sum(amp ** 2) / 2))), "peak": max(out["peak"], float(amp.sum())),
                "speed": max(out["speed"], float(speed.sum()))}
     return out
+
+
+def wall_to_force(gains, fc: float | None = None, kind: str = "butterworth", delay: float = LOOP_DELAY,
+                  pade_order: int = 5):
+    """F/w of the nominal loop (P = Pn, FTIC; the DOB of ``fc`` when given) as a transfer function:
+    (1 - Q) Pd / (1 + Pn C e^{-s delay}), the module docstring's F/w at P = Pn (the inner loop is 1),
+    the delay as a Pade approximant. Improper by one (the contact's damping passes w's rate)."""
+    import control
+    from ..drive import disturbance_to_force
+    from ..station_config import LinearPlantConfig
+    num, den = disturbance_to_force(LinearPlantConfig.servo_mass, CONTACT_STIFFNESS,
+                                    thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
+    Pd = control.tf(num, den)
+    lag = control.tf(*control.pade(delay, pade_order)) if delay > 0 else 1
+    sensitivity = 1 - loops.q_filter(fc, kind) if fc is not None else 1
+    return control.minreal(sensitivity * Pd / (1 + loops.nominal_plant() * -loops.impedance_controller(gains) * lag),
+                           verbose=False)
+
+
+def wall_force_response(gains, t, w, fc: float | None = None, kind: str = "butterworth",
+                        delay: float = LOOP_DELAY) -> np.ndarray:
+    """The force's deviation (N) over times ``t`` (s) for a wall displacement ``w`` (m, toward the
+    unit, from rest) in the nominal loop of ``wall_to_force``: (F/w)/s driven by w's rate."""
+    import control
+    t, w = np.asarray(t, float), np.asarray(w, float)
+    rate_to_force = control.minreal(wall_to_force(gains, fc, kind, delay) / control.tf("s"), verbose=False)
+    return control.forced_response(rate_to_force, t, np.gradient(w, t)).outputs
