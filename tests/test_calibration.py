@@ -159,6 +159,6 @@ def test_the_reach_script_explains_itself_and_refuses_a_bad_count():
     assert "every cell" in out and "--joint" in out
     bad = subprocess.run([sys.executable, str(script), "--max-evals", "0"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--max-evals must be at least 1" in bad.stderr
-    assert "--steps" in out
+    assert "--steps" in out and "--fit-ftic" in out and "--plant" in out
     both = subprocess.run([sys.executable, str(script), "--steps", "--joint"], capture_output=True, text=True)
     assert both.returncode == 2 and "the simulated steps run the thesis's own" in both.stderr
