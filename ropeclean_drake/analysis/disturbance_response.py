@@ -46,19 +46,25 @@ def controller_response(gains, s, smc=None, period: float = 1e-3) -> np.ndarray:
     return C
 
 
+def _wall_push_to_force(ke_scale: float = 1.0, be_scale: float = 1.0, servo_mass: float | None = None):
+    """(num, den) of Pd(s), the force of a wall push w through the yielding servo
+    (``drive.disturbance_to_force``), for the contact of ``ke_scale`` and ``be_scale``."""
+    from ..drive import disturbance_to_force
+    from ..station_config import LinearPlantConfig
+    return disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass,
+                                ke_scale * CONTACT_STIFFNESS, be_scale * thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
+
+
 def wall_response(gains, fc: float, kind: str, plant_scales, freqs_hz, smc=None,
                   servo_mass: float | None = None, delay: float = LOOP_DELAY) -> tuple:
     """(F/w in N/m, u_t/w in m/m) at ``freqs_hz`` for the plant of ``plant_scales`` (a0, b1 or be,
     ke scales, ``model.loops.plant_in_band``), the DOB of ``fc``/``kind`` and the controller of
     ``controller_response`` (module docstring)."""
-    from ..drive import disturbance_to_force
-    from ..station_config import LinearPlantConfig
     a0s, bes, kes = plant_scales
     s = 2j * math.pi * np.asarray(freqs_hz, float)
     P = loops.plant_in_band(a0s, bes, kes)(s)
     Pn, Q = loops.nominal_plant()(s), loops.q_filter(fc, kind)(s)
-    num, den = disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass,
-                                    kes * CONTACT_STIFFNESS, bes * thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
+    num, den = _wall_push_to_force(kes, bes, servo_mass)
     Pd = np.polyval(num, s) / np.polyval(den, s)
     inner = loops.dob_inner_loop(Q, P, Pn)
     loop = P / inner * controller_response(gains, s, smc) * np.exp(-s * delay)
@@ -116,11 +122,7 @@ def wall_to_force(gains, fc: float | None = None, kind: str = "butterworth", del
     (1 - Q) Pd / (1 + Pn C e^{-s delay}), the module docstring's F/w at P = Pn (the inner loop is 1),
     the delay as a Pade approximant. Improper by one (the contact's damping passes w's rate)."""
     import control
-    from ..drive import disturbance_to_force
-    from ..station_config import LinearPlantConfig
-    num, den = disturbance_to_force(LinearPlantConfig.servo_mass, CONTACT_STIFFNESS,
-                                    thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
-    Pd = control.tf(num, den)
+    Pd = control.tf(*_wall_push_to_force())
     lag = control.tf(*control.pade(delay, pade_order)) if delay > 0 else 1
     sensitivity = 1 - loops.q_filter(fc, kind) if fc is not None else 1
     return control.minreal(sensitivity * Pd / (1 + loops.nominal_plant() * -loops.impedance_controller(gains) * lag),
