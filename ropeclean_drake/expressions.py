@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from pydrake.symbolic import abs as sym_abs, if_then_else, logical_and, max as sym_max, min as sym_min
 
 
@@ -25,3 +26,11 @@ def nan_unless(condition, value):
     """``value`` where ``condition`` holds, else NaN. (Drake's symbolic layer refuses a NaN
     constant; inf - inf makes one at evaluation.)"""
     return if_then_else(condition, value, math.inf) + if_then_else(condition, 0.0, -math.inf)
+
+
+def symbolic_arithmetic():
+    """A context for numpy arithmetic on arrays of expressions: Drake's symbolic layer can leave the
+    FP "invalid" flag raised (seen in the hardware tests' processes: any float matrix dotted with a
+    vector of Variables), which numpy then reports after an object-array dot or add as a
+    RuntimeWarning. No number is computed while a law is built, so the flag means nothing there."""
+    return np.errstate(invalid="ignore")

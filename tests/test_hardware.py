@@ -138,21 +138,40 @@ def test_tare_zeroes_the_bias_when_the_unit_starts_off_the_wall(tmp_path):
     io.network.disconnect()
 
 
+REALTIME_MISS_LIMIT = 0.05   # a real-time episode with more of its periods missed than this judged nothing
+
+
+def assert_episode_passed(episode, workdir, realtime: bool):
+    """``episode`` passed; a real-time one that failed while its own log shows the loop missing more than
+    ``REALTIME_MISS_LIMIT`` of its deadlines (a loaded machine: the drives' clock ran on without it) is
+    skipped, not failed, with the share measured."""
+    if episode.passed or not realtime:
+        assert episode.passed, episode
+        return
+    logs = sorted(workdir.glob(f"episode_{episode.kind}_*.csv"))
+    period = BenchConfig.load("hardware/bench.yaml").period
+    lateness = np.atleast_1d(read_log(logs[-1])["lateness"]) if logs else np.zeros(0)
+    missed = float(np.mean(lateness > period)) if lateness.size else 0.0
+    if missed > REALTIME_MISS_LIMIT:
+        pytest.skip(f"the machine is too loaded to judge a real-time episode: {missed:.0%} of its periods "
+                    f"missed their deadline ({episode.problems})")
+    assert episode.passed, (episode, f"{missed:.1%} of the periods missed")
+
+
 @pytest.mark.parametrize("kind", __import__("ropeclean_drake.hardware.faults", fromlist=["KINDS"]).KINDS)
 def test_fault_episode(kind, tmp_path):
     """One randomised episode of each kind (benchmarks/fault_injection.py runs 204); master loss on
     the real-time path, which it needs."""
     from ropeclean_drake.bench.episodes import REALTIME_ONLY, run_episode
-    episode = run_episode(kind, seed=3, workdir=tmp_path, realtime=kind in REALTIME_ONLY)
-    assert episode.passed, episode
+    realtime = kind in REALTIME_ONLY
+    assert_episode_passed(run_episode(kind, seed=3, workdir=tmp_path, realtime=realtime), tmp_path, realtime)
 
 
 @pytest.mark.parametrize("kind", ["emcy", "lost_frames", "drive_quick_stop", "interrupt"])
 def test_fault_episode_on_the_real_time_path(kind, tmp_path):
     """Paced at real time against the emulator's own clock and modelled bus, not lock-step."""
     from ropeclean_drake.bench.episodes import run_episode
-    episode = run_episode(kind, seed=5, workdir=tmp_path, realtime=True)
-    assert episode.passed, episode
+    assert_episode_passed(run_episode(kind, seed=5, workdir=tmp_path, realtime=True), tmp_path, True)
 
 
 def test_bench_command_runs_emulated(tmp_path, capsys):

@@ -1,6 +1,7 @@
 """Calibration of the bench's physical unknowns to the thesis's FTIC cells (issue 15).
 
-The unknowns (``UNKNOWNS``, each bounded to a physical range the README justifies):
+The unknowns (``all_unknowns()``, also ``UNKNOWNS``, read when asked for; each bounded to a physical
+range the README justifies):
 
 - of the test bench: the amplitude of its sines as a scale of the stated 30 mm (``WALL_SCALE``: the
   thesis's "magnitude" may be peak to peak, and the bench's mount is compliant; its own bench FTIC
@@ -105,7 +106,17 @@ BENCH_FIXED = {f"{k}_{b}": v for b in BENCH_SINES for k, v in (("be", 1.0), ("ph
 STEP_UNKNOWNS = (Unknown("rise_time", 0.005, 0.5, 0.02, "s"),
                  Unknown("be_step", 0.1, 2.0, 1.0, "x 0.062 N s/mm"),
                  Unknown("window", 0.5, 10.0, 2.0, "s of the metrics window from the step's start"))
-UNKNOWNS = bench_unknowns(joint=True) + STEP_UNKNOWNS
+
+
+def all_unknowns() -> tuple:
+    """Every unknown a calibration can fit: the bench group with ``joint``, then the step's."""
+    return bench_unknowns(joint=True) + STEP_UNKNOWNS
+
+
+def __getattr__(name):   # UNKNOWNS on demand: the ke bands come from the Monte-Carlo's YAML
+    if name == "UNKNOWNS":
+        return all_unknowns()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def run_parameters(scenario: str, theta: dict) -> dict:

@@ -36,6 +36,7 @@ from ..model.gains import PRESETS, ImpedanceGains
 from ..model.loops import check_gains, check_loop, robust_stability
 from ..model.units import CONTACT_STIFFNESS
 from ..config import ConfigError, load_dataclass
+from ..expressions import symbolic_arithmetic
 from ..kinematics import Geometry
 from .brush_schedule import BrushStage, apply_stage, check_schedule, stage_for
 from .dob import DobConfig, dob_estimator_system
@@ -181,7 +182,8 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
     state, dynamics = list(xf) + list(xi), list(force_next) + list(ftic_next)
     if smc:
         smc_next, smc_out = sliding_mode_law(xs, force["error"], shortfall, config.smc, gains, T)
-        dh = dh + smc_out[SMC_OUTPUTS["position"]]
+        with symbolic_arithmetic():
+            dh = dh + smc_out[SMC_OUTPUTS["position"]]
         state, dynamics = state + list(xs), dynamics + list(smc_next)
     outputs = list(dh) + force["error"] + list(ftic[FTIC_ROWS["int_error"]]) + list(ftic[FTIC_ROWS["x_dc"]])
     layout = {"force": slice(0, 9), "ftic": slice(9, 15)}

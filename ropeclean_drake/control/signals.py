@@ -116,8 +116,16 @@ def _forward_newton(geom, q, guess):
 
 
 POSE_ROWS = {"correction": slice(0, 2), "x1": slice(2, 3), "sin_x2": slice(3, 4), "clamped": slice(4, 5)}
-TARGET_ROWS = {"correction": slice(0, 2), "target": slice(2, 4), "x1": slice(4, 5), "sin_x2": slice(5, 6),
-               "clamped": slice(6, 7)}
+
+
+def _with_target(pose_rows: dict) -> dict:
+    """``pose_rows`` with the two nut targets inserted after the correction (``inverse_kinematics_law``)."""
+    after = pose_rows["correction"].stop
+    moved = {k: slice(r.start + 2, r.stop + 2) if r.start >= after else r for k, r in pose_rows.items()}
+    return {"correction": moved.pop("correction"), "target": slice(after, after + 2), **moved}
+
+
+TARGET_ROWS = _with_target(POSE_ROWS)
 
 
 def position_pose_law(correction, h0, geom):
