@@ -88,6 +88,17 @@ def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_f
     assert cell == pytest.approx({m: read[m] for m in ("max_min", "std")}, rel=1e-9)
     assert cell != pytest.approx(run_cell(sc.name, "ftic", "linear", "thesis-sim", {}), rel=0.01)
 
+    # the SMC's layer slope scaled is the SMC run with phi divided by the scale; other modes ignore it
+    from ropeclean_drake.control.smc import SmcConfig
+    cell = run_cell(sc.name, "ftic+dob+smc", "linear", None, {"smc_slope_scale": 0.25})
+    run = run_scenario(sc, "ftic+dob+smc", "linear",
+                       controller_overrides={"smc": {"boundary_layer": 4 * SmcConfig().boundary_layer}})
+    read = force_metrics(run.t, run.force_measured, sc.force_reference, sc.metrics_window)
+    assert cell == pytest.approx({m: read[m] for m in ("max_min", "std")}, rel=1e-9)
+    assert cell["std"] > 1.1 * run_cell(sc.name, "ftic+dob+smc", "linear", None, {})["std"]   # a softer SMC does less
+    assert run_cell(sc.name, "ftic+dob", "linear", None, {"smc_slope_scale": 0.25}) == \
+        pytest.approx(run_cell(sc.name, "ftic+dob", "linear", None, {}), rel=1e-12)
+
 
 def test_the_fit_recovers_known_parameters_from_cells_the_model_made():
     """The general brush's FTIC cells made by the linear station with ke x 0.5 and 1.6 x the brush's
@@ -162,3 +173,28 @@ def test_the_reach_script_explains_itself_and_refuses_a_bad_count():
     assert "--steps" in out and "--fit-ftic" in out and "--plant" in out
     both = subprocess.run([sys.executable, str(script), "--steps", "--joint"], capture_output=True, text=True)
     assert both.returncode == 2 and "the simulated steps run the thesis's own" in both.stderr
+
+
+def test_the_sensitivity_script_reads_a_calibration_and_refuses_what_it_cannot_use(tmp_path):
+    """``scripts/calibration_sensitivity.py`` explains itself, takes the fitted values of a calibration's
+    parameters.csv (the bench's fixed ones added), and refuses a missing file or a non-positive scale."""
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "calibration_sensitivity.py"
+    out = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=True).stdout
+    assert "--smc-slopes" in out and "--bench-rises" in out and "parameters.csv" in out
+    missing = subprocess.run([sys.executable, str(script), "--from", str(tmp_path)], capture_output=True, text=True)
+    assert missing.returncode != 0 and "parameters.csv: not found" in missing.stderr
+    bad = subprocess.run([sys.executable, str(script), "--from", str(tmp_path), "--smc-slopes", "0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "must be positive" in bad.stderr
+
+    spec = importlib.util.spec_from_file_location("calibration_sensitivity", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    (tmp_path / "parameters.csv").write_text("name,value,unit\nwall_scale,0.3,x\nke_v,0.7,x\n")
+    theta = module.read_theta(tmp_path)
+    assert theta["wall_scale"] == 0.3 and theta["ke_v"] == 0.7 and theta["be_general"] == 1.0

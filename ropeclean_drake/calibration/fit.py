@@ -145,6 +145,8 @@ def run_parameters(scenario: str, theta: dict) -> dict:
 def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     """One Dask task: ``scenario`` in ``mode`` with the run parameters ``params`` (and the bench's
     ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised.
+    ``params`` may also hold ``smc_slope_scale``: the SMC's boundary-layer slope as a scale of
+    ``SmcConfig``'s (no fitted cell sees it; ``scripts/calibration_sensitivity.py``).
 
     A bench scenario's metrics are of the load cells' readings (what the thesis's bench recorded),
     a simulation's of the true contact force; ``window`` (s) ends the metrics window that long after
@@ -161,13 +163,16 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
         start = sc.metrics_window[0]
         changes["window"] = (start, min(start + params["window"], sc.duration))
     sc = dataclasses.replace(sc, **changes)
-    controller = None
+    controller = {}
     scaled = {g: params[f"{g}_scale"] for g in GAIN_SCALED if f"{g}_scale" in params}
     if scaled:   # the preset's gains with some scaled
         from ..model.gains import ImpedanceGains
         base = ImpedanceGains.load(sc.gains)
         controller = {"gains": dataclasses.replace(base, **{g: getattr(base, g) * v for g, v in scaled.items()}),
                       "allow_unstable_gains": True}
+    if "smc_slope_scale" in params and "smc" in mode:   # the SMC's layer slope Ks c / phi scaled (phi / scale)
+        from ..control.smc import SmcConfig
+        controller["smc"] = {"boundary_layer": SmcConfig().boundary_layer / params["smc_slope_scale"]}
     station = contact_overrides(plant, params.get("ke", 1.0), params.get("be", 1.0))
     if sc.brush != "none":
         station["brush"] = {"preset": sc.brush, "amplitude": params.get("amplitude", 1.0) * BRUSH_PRESETS_M[sc.brush],
@@ -175,7 +180,7 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     if "noise" in params:
         station["load_cell"] = {"noise_std": params["noise"]}
     try:
-        result = run_scenario(sc, mode, plant, controller_overrides=controller, station_overrides=station)
+        result = run_scenario(sc, mode, plant, controller_overrides=controller or None, station_overrides=station)
         metrics = result.metrics if sc.kind != "experiment" else \
             force_metrics(result.t, result.force_measured, sc.force_reference, sc.metrics_window)
     except Exception:   # noqa: BLE001 - a point of the search that breaks the run scores NaN (inf cost)

@@ -1,0 +1,128 @@
+"""How much of a calibration's prediction error (issue 15) is set by what no fitted cell sees.
+
+Two things the thesis does not state, and no FTIC cell can pin, decide predicted cells outright:
+
+- the SMC's constants (the thesis gives no c, K2 or Ks). Ours follow a rule (README, "The control
+  laws"): the boundary layer's slope Ks c / phi = 1.5 mm/N is the *largest* the robust test admits,
+  so any slope below it is as admissible for the bench. It decides the 16 FTIC+DOB+SMC cells
+  (Table 5.10 and the simulated steps) and nothing else;
+- the rise of the bench's 50 mm step (Table 5.11). The calibration gives it the simulated step's
+  fitted rise (Tables 5.2, 5.6), a simulation's construct; the bench moved its wall with a drive.
+
+This script takes a calibration's fitted values (``ropeclean calibrate --out DIR`` wrote
+``DIR/parameters.csv``), predicts every cell again with one of those two changed at a time, and
+prints the predicted cells' median error for each: the span of medians that the same calibration
+gives over choices the data leave open. Choosing one of them by its median would fit the predicted
+cells, so none is a prediction; the span says how far the data alone can bound the median.
+
+    python scripts/calibration_sensitivity.py --from cal/ [--gains thesis-sim] \\
+        [--smc-slopes 0.1 0.25 0.5 1] [--bench-rises 0.5 1 2 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+GROUPS = (("bench, FTIC+DOB", lambda c: c.scenario.startswith("exp_sine") and c.mode == "ftic+dob"),
+          ("bench, FTIC+DOB+SMC", lambda c: c.scenario.startswith("exp_sine") and c.mode == "ftic+dob+smc"),
+          ("simulated steps", lambda c: c.scenario.startswith("sim_step")),
+          ("Tables 5.11, 5.12", lambda c: c.scenario in ("exp_step_50mm", "exp_angle_3.5deg")))
+
+
+def read_theta(folder: Path) -> dict:
+    """The fitted values of ``folder/parameters.csv`` with the bench's fixed ones."""
+    from ropeclean_drake.calibration.fit import BENCH_FIXED
+    path = folder / "parameters.csv"
+    if not path.is_file():
+        raise SystemExit(f"{path}: not found (run `ropeclean calibrate --out {folder}` first)")
+    with open(path, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows or "name" not in rows[0] or "value" not in rows[0]:
+        raise SystemExit(f"{path}: no name/value columns")
+    return {**BENCH_FIXED, **{r["name"]: float(r["value"]) for r in rows}}
+
+
+def summary(cells, ours: dict) -> dict:
+    """{'all': median |error| of the predicted cells, group name: its median}."""
+    err = {c.key: abs(ours[c.key] / c.thesis - 1.0) for c in cells if c.role == "predict"}
+    out = {"all": float(np.median(list(err.values())))}
+    for name, keep in GROUPS:
+        out[name] = float(np.median([e for c in cells if c.role == "predict" and keep(c) for e in [err[c.key]]]))
+    return out
+
+
+def positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def main(argv=None) -> int:
+    from ropeclean_drake.calibration import table_cells
+    from ropeclean_drake.calibration.fit import BENCH_GAINS, METRICS, run_cell, run_parameters
+    from ropeclean_drake.control.smc import SmcConfig
+    from ropeclean_drake.montecarlo.run import dask_client, gather
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    p.add_argument("--from", dest="folder", type=Path, required=True, metavar="DIR",
+                   help="a calibration's output folder (its parameters.csv)")
+    p.add_argument("--gains", choices=BENCH_GAINS, default="thesis-sim",
+                   help="the bench gains that calibration kept (it prints them; default thesis-sim)")
+    p.add_argument("--plant", choices=("linear", "multibody"), default="linear", help="station (default linear)")
+    p.add_argument("--smc-slopes", type=positive, nargs="+", default=[0.1, 0.25, 0.5, 1.0], metavar="SCALE",
+                   help="SMC layer slopes as scales of ours (1.5 mm/N, the largest the robust test admits; "
+                        "default 0.1 0.25 0.5 1)")
+    p.add_argument("--bench-rises", type=positive, nargs="+", default=[0.5, 1.0, 2.0, 4.0], metavar="S",
+                   help="rise times (s) of the bench's 50 mm step (default 0.5 1 2 4; 0.5 s is 50 mm at the "
+                        "drives' 0.1 m/s)")
+    p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")
+    args = p.parse_args(argv)
+
+    theta = read_theta(args.folder)
+    cells = table_cells()
+    runs = sorted({(c.scenario, c.mode) for c in cells})
+    slope = SmcConfig().layer_slope * 1e3
+    variants = [("as calibrated", {})]
+    variants += [(f"SMC slope x {s:g} ({s * slope:.2g} mm/N)", {"smc": s}) for s in args.smc_slopes if s != 1.0]
+    variants += [(f"bench step rise {r:g} s", {"rise": r}) for r in args.bench_rises]
+
+    def parameters(scenario, mode, change):
+        params = run_parameters(scenario, theta)
+        if "smc" in change and mode == "ftic+dob+smc":
+            params["smc_slope_scale"] = change["smc"]
+        if "rise" in change and scenario == "exp_step_50mm":
+            params["rise_time"] = change["rise"]
+        return params
+
+    start = time.perf_counter()
+    base = {}
+    with dask_client(args.workers) as client:
+        rows = []
+        for label, change in variants:
+            # only the runs a change touches are run again
+            todo = [(s, m) for s, m in runs if not base or parameters(s, m, change) != parameters(s, m, {})]
+            results = gather(client, [(run_cell, s, m, args.plant, args.gains, parameters(s, m, change))
+                                      for s, m in todo])
+            ours = dict(base)
+            ours.update({(s, m, metric): r[metric] for (s, m), r in zip(todo, results) for metric in METRICS})
+            if not base:
+                base = ours
+            rows.append((label, summary(cells, ours)))
+    names = ["all"] + [n for n, _ in GROUPS]
+    print(f"{args.folder}: {args.gains}, {args.plant} station, {sum(c.role == 'predict' for c in cells)} "
+          f"predicted cells, {time.perf_counter() - start:.0f} s")
+    print(f"  {'variant':34s} " + " ".join(f"{n:>20s}" for n in ["median, all"] + names[1:]))
+    for label, s in rows:
+        print(f"  {label:34s} " + " ".join(f"{100 * s[n]:19.1f}%" for n in names))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
