@@ -1,22 +1,26 @@
 """How much of a calibration's prediction error (issue 15) is set by what no fitted cell sees.
 
-Two things the thesis does not state, and no FTIC cell can pin, decide predicted cells outright:
+Three things the thesis does not state, and no FTIC cell can pin, decide predicted cells outright:
 
 - the SMC's constants (the thesis gives no c, K2 or Ks). Ours follow a rule (README, "The control
   laws"): the boundary layer's slope Ks c / phi = 1.5 mm/N is the *largest* the robust test admits,
   so any slope below it is as admissible for the bench. It decides the 16 FTIC+DOB+SMC cells
   (Table 5.10 and the simulated steps) and nothing else;
 - the rise of the bench's 50 mm step (Table 5.11). The calibration gives it the simulated step's
-  fitted rise (Tables 5.2, 5.6), a simulation's construct; the bench moved its wall with a drive.
+  fitted rise (Tables 5.2, 5.6), a simulation's construct; the bench moved its wall with a drive;
+- whether the sines' fitted wall scale (below 1: the bench's sines were smaller at the nut than
+  stated) holds for the bench's other disturbances too, the 50 mm step and the +-3.5 deg angle
+  (Tables 5.11, 5.12), which the calibration takes as stated.
 
 This script takes a calibration's fitted values (``ropeclean calibrate --out DIR`` wrote
-``DIR/parameters.csv``), predicts every cell again with one of those two changed at a time, and
-prints the predicted cells' median error for each: the span of medians that the same calibration
-gives over choices the data leave open. Choosing one of them by its median would fit the predicted
-cells, so none is a prediction; the span says how far the data alone can bound the median.
+``DIR/parameters.csv``), predicts every cell again with one of them changed at a time (the last two
+together as well), and prints the predicted cells' median error for each, over all of them and per
+group: the span of medians that the same calibration gives over choices the data leave open.
+Choosing one of them by its median would fit the predicted cells, so none is a prediction; the span
+says how far the data alone can bound the median.
 
     python scripts/calibration_sensitivity.py --from cal/ [--gains thesis-sim] \\
-        [--smc-slopes 0.1 0.25 0.5 1] [--bench-rises 0.5 1 2 4]
+        [--smc-slopes 0.1 0.25 0.5 1] [--bench-rises 0.5 1 2 4] [--no-scaled-others]
 """
 
 from __future__ import annotations
@@ -82,6 +86,8 @@ def main(argv=None) -> int:
     p.add_argument("--bench-rises", type=positive, nargs="+", default=[0.5, 1.0, 2.0, 4.0], metavar="S",
                    help="rise times (s) of the bench's 50 mm step (default 0.5 1 2 4; 0.5 s is 50 mm at the "
                         "drives' 0.1 m/s)")
+    p.add_argument("--no-scaled-others", action="store_true",
+                   help="leave out the variant with the sines' wall scale applied to the bench's step and angle")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")
     args = p.parse_args(argv)
 
@@ -92,6 +98,11 @@ def main(argv=None) -> int:
     variants = [("as calibrated", {})]
     variants += [(f"SMC slope x {s:g} ({s * slope:.2g} mm/N)", {"smc": s}) for s in args.smc_slopes if s != 1.0]
     variants += [(f"bench step rise {r:g} s", {"rise": r}) for r in args.bench_rises]
+    others = ("exp_step_50mm", "exp_angle_3.5deg")
+    if not args.no_scaled_others and "wall_scale" in theta:
+        variants.append((f"step, angle x the wall scale {theta['wall_scale']:.2g}", {"others": theta["wall_scale"]}))
+        variants += [(f"  and the step's rise {r:g} s", {"others": theta["wall_scale"], "rise": r})
+                     for r in args.bench_rises]
 
     def parameters(scenario, mode, change):
         params = run_parameters(scenario, theta)
@@ -99,28 +110,44 @@ def main(argv=None) -> int:
             params["smc_slope_scale"] = change["smc"]
         if "rise" in change and scenario == "exp_step_50mm":
             params["rise_time"] = change["rise"]
+        if "others" in change and scenario in others:
+            params["disturbance_scale"] = change["others"]
         return params
 
     start = time.perf_counter()
-    base = {}
+    base, changed = {}, {}   # changed[label]: the values of the runs that variant touched
     with dask_client(args.workers) as client:
-        rows = []
         for label, change in variants:
             # only the runs a change touches are run again
             todo = [(s, m) for s, m in runs if not base or parameters(s, m, change) != parameters(s, m, {})]
             results = gather(client, [(run_cell, s, m, args.plant, args.gains, parameters(s, m, change))
                                       for s, m in todo])
-            ours = dict(base)
-            ours.update({(s, m, metric): r[metric] for (s, m), r in zip(todo, results) for metric in METRICS})
+            values = {(s, m, metric): r[metric] for (s, m), r in zip(todo, results) for metric in METRICS}
             if not base:
-                base = ours
-            rows.append((label, summary(cells, ours)))
+                base = values
+            changed[label] = values
     names = ["all"] + [n for n, _ in GROUPS]
     print(f"{args.folder}: {args.gains}, {args.plant} station, {sum(c.role == 'predict' for c in cells)} "
           f"predicted cells, {time.perf_counter() - start:.0f} s")
-    print(f"  {'variant':34s} " + " ".join(f"{n:>20s}" for n in ["median, all"] + names[1:]))
-    for label, s in rows:
-        print(f"  {label:34s} " + " ".join(f"{100 * s[n]:19.1f}%" for n in names))
+    print(f"  {'variant':40s} " + " ".join(f"{n:>20s}" for n in ["median, all"] + names[1:]))
+    for label, _ in variants:
+        row = summary(cells, {**base, **changed[label]})
+        print(f"  {label:40s} " + " ".join(f"{100 * row[n]:19.1f}%" for n in names))
+
+    # The SMC's slope touches only the FTIC+DOB+SMC runs, the others only Tables 5.11 and 5.12's:
+    # any SMC variant with any bench variant is the union of their runs, exactly.
+    smc = [label for label, change in variants if "smc" in change] + [variants[0][0]]
+    bench = [label for label, change in variants if "smc" not in change]
+    best = min(((a, b) for a in smc for b in bench),
+               key=lambda ab: summary(cells, {**base, **changed[ab[0]], **changed[ab[1]]})["all"])
+    ours = {**base, **changed[best[0]], **changed[best[1]]}
+    row = summary(cells, ours)
+    print(f"the most favourable of these choices together: {best[0].strip()}; {best[1].strip()}: "
+          f"median {100 * row['all']:.1f} % over the predicted cells")
+    for c in cells:
+        if c.role == "predict":
+            print(f"  {c.scenario:24s} {c.mode:13s} {c.metric:8s} {c.thesis:7.2f} {ours[c.key]:8.2f} "
+                  f"{100 * (ours[c.key] / c.thesis - 1):+7.1f} %")
     return 0
 
 

@@ -145,8 +145,9 @@ def run_parameters(scenario: str, theta: dict) -> dict:
 def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     """One Dask task: ``scenario`` in ``mode`` with the run parameters ``params`` (and the bench's
     ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised.
-    ``params`` may also hold ``smc_slope_scale``: the SMC's boundary-layer slope as a scale of
-    ``SmcConfig``'s (no fitted cell sees it; ``scripts/calibration_sensitivity.py``).
+    ``params`` may also hold, for ``scripts/calibration_sensitivity.py`` (no fitted cell sees them):
+    ``smc_slope_scale``, the SMC's boundary-layer slope as a scale of ``SmcConfig``'s, and
+    ``disturbance_scale``, a scale of every wall component's amplitude.
 
     A bench scenario's metrics are of the load cells' readings (what the thesis's bench recorded),
     a simulation's of the true contact force; ``window`` (s) ends the metrics window that long after
@@ -157,7 +158,7 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     from ..scenarios import load_scenario, run_scenario
     sc = load_scenario(scenario)
     changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
-    if "rise_time" in params or "wall_scale" in params:
+    if "rise_time" in params or "wall_scale" in params or "disturbance_scale" in params:
         changes["wall"] = [_component_under(c, params) for c in sc.wall]
     if "window" in params:
         start = sc.metrics_window[0]
@@ -189,11 +190,14 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
 
 
 def _component_under(c, params: dict):
-    """A wall component with the run's ``rise_time`` (a step) or ``wall_scale`` (an offset sine)."""
+    """A wall component with the run's ``rise_time`` (a step) or ``wall_scale`` (an offset sine), and
+    its amplitude times ``disturbance_scale`` (any component) if given."""
     if c.kind == "step" and "rise_time" in params:
-        return dataclasses.replace(c, rise_time=params["rise_time"])
+        c = dataclasses.replace(c, rise_time=params["rise_time"])
     if c.kind == "sine" and c.channel == "offset" and "wall_scale" in params:
-        return dataclasses.replace(c, amplitude=c.amplitude * params["wall_scale"])
+        c = dataclasses.replace(c, amplitude=c.amplitude * params["wall_scale"])
+    if "disturbance_scale" in params:
+        c = dataclasses.replace(c, amplitude=c.amplitude * params["disturbance_scale"])
     return c
 
 
