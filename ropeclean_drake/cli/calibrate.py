@@ -79,6 +79,9 @@ def cmd_calibrate(args) -> int:
     print(f"fitted cells: {fit_err.size}, worst error {100 * fit_err.max():.1f} % "
           f"({int(np.sum(fit_err <= 0.10))} within 10 %)")
     print(f"predicted cells: {pred_err.size}, median error {100 * np.median(pred_err):.1f} % (goal <= 30 %)")
+    print("  not seen by any fitted cell, and deciding predicted ones: the SMC's constants, the rise of the bench's "
+          f"step, the scale of its step and angle (scripts/calibration_sensitivity.py --from {out} --gains "
+          f"{result['gains']} predicts again over them)")
     for row in outputs.claim_rows(cells, ours):
         verdict = "reproduced" if row["reproduced"] else "refuted"
         print(f"  {row['claim']:52s} thesis {row['thesis_percent']:5.1f} %, ours {row['ours_percent']:6.1f} %: {verdict}")
