@@ -20,7 +20,7 @@ Choosing one of them by its median would fit the predicted cells, so none is a p
 says how far the data alone can bound the median.
 
     python scripts/calibration_sensitivity.py --from cal/ [--gains thesis-sim] \\
-        [--smc-slopes 0.1 0.25 0.5 1] [--bench-rises 0.5 1 2 4] [--no-scaled-others]
+        [--smc-slopes 0.1 0.25 0.5 1] [--bench-rises 0.5 1 2 4] [--no-scaled-others] [--csv FILE]
 """
 
 from __future__ import annotations
@@ -88,6 +88,9 @@ def main(argv=None) -> int:
                         "drives' 0.1 m/s)")
     p.add_argument("--no-scaled-others", action="store_true",
                    help="leave out the variant with the sines' wall scale applied to the bench's step and angle")
+    p.add_argument("--csv", type=Path, metavar="FILE",
+                   help="also write every variant's predicted cells (variant, scenario, mode, metric, thesis, ours, "
+                        "error) to FILE")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: one per core)")
     args = p.parse_args(argv)
 
@@ -130,9 +133,14 @@ def main(argv=None) -> int:
     print(f"{args.folder}: {args.gains}, {args.plant} station, {sum(c.role == 'predict' for c in cells)} "
           f"predicted cells, {time.perf_counter() - start:.0f} s")
     print(f"  {'variant':40s} " + " ".join(f"{n:>20s}" for n in ["median, all"] + names[1:]))
+    table = []
     for label, _ in variants:
-        row = summary(cells, {**base, **changed[label]})
+        ours = {**base, **changed[label]}
+        row = summary(cells, ours)
         print(f"  {label:40s} " + " ".join(f"{100 * row[n]:19.1f}%" for n in names))
+        table += [{"variant": label.strip(), "scenario": c.scenario, "mode": c.mode, "metric": c.metric,
+                   "thesis": c.thesis, "ours": ours[c.key], "error": ours[c.key] / c.thesis - 1.0}
+                  for c in cells if c.role == "predict"]
 
     # The SMC's slope touches only the FTIC+DOB+SMC runs, the others only Tables 5.11 and 5.12's:
     # any SMC variant with any bench variant is the union of their runs, exactly.
@@ -148,6 +156,10 @@ def main(argv=None) -> int:
         if c.role == "predict":
             print(f"  {c.scenario:24s} {c.mode:13s} {c.metric:8s} {c.thesis:7.2f} {ours[c.key]:8.2f} "
                   f"{100 * (ours[c.key] / c.thesis - 1):+7.1f} %")
+    if args.csv:
+        from ropeclean_drake.report import write_csv
+        write_csv(table, args.csv)
+        print(f"every variant's cells: {args.csv}")
     return 0
 
 
