@@ -143,8 +143,10 @@ REALTIME_MISS_LIMIT = 0.05   # a real-time episode with more of its periods miss
 
 def assert_episode_passed(episode, workdir, realtime: bool):
     """``episode`` passed; a real-time one that failed while its own log shows the loop missing more than
-    ``REALTIME_MISS_LIMIT`` of its deadlines (a loaded machine: the drives' clock ran on without it) is
-    skipped, not failed, with the share measured."""
+    ``REALTIME_MISS_LIMIT`` of its deadlines on a loaded machine (a load average of at least one a core:
+    the drives' clock ran on without the master) is skipped, not failed, with both measured. On a quiet
+    machine a loop too slow for its deadlines fails."""
+    import os
     if episode.passed or not realtime:
         assert episode.passed, episode
         return
@@ -152,10 +154,11 @@ def assert_episode_passed(episode, workdir, realtime: bool):
     period = BenchConfig.load("hardware/bench.yaml").period
     lateness = np.atleast_1d(read_log(logs[-1])["lateness"]) if logs else np.zeros(0)
     missed = float(np.mean(lateness > period)) if lateness.size else 0.0
-    if missed > REALTIME_MISS_LIMIT:
-        pytest.skip(f"the machine is too loaded to judge a real-time episode: {missed:.0%} of its periods "
-                    f"missed their deadline ({episode.problems})")
-    assert episode.passed, (episode, f"{missed:.1%} of the periods missed")
+    load = os.getloadavg()[0]
+    if missed > REALTIME_MISS_LIMIT and load >= (os.cpu_count() or 1):
+        pytest.skip(f"the machine is too loaded (load {load:.1f}) to judge a real-time episode: {missed:.0%} of "
+                    f"its periods missed their deadline ({episode.problems})")
+    assert episode.passed, (episode, f"{missed:.1%} of the periods missed at a load of {load:.1f}")
 
 
 @pytest.mark.parametrize("kind", __import__("ropeclean_drake.hardware.faults", fromlist=["KINDS"]).KINDS)
