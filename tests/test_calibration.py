@@ -49,6 +49,17 @@ def test_the_parameters_go_to_the_runs_they_describe():
     gains = {"kp_scale": 0.5, "ki_scale": 0.4, "B_scale": 0.3}
     assert run_parameters("exp_sine_0.4hz_v", gains) == gains
     assert run_parameters("sim_sine_0.4hz_30mm", gains) == {}
+    # the sensitivity's disturbance scale multiplies every component's amplitude, after the rise and wall scale
+    from ropeclean_drake.calibration.fit import component_under
+    from ropeclean_drake.scenarios import load_scenario
+    angle, = load_scenario("exp_angle_3.5deg").wall
+    assert component_under(angle, {"disturbance_scale": 0.3}).amplitude == pytest.approx(0.3 * angle.amplitude)
+    step, = load_scenario("exp_step_50mm").wall
+    scaled = component_under(step, {"disturbance_scale": 0.3, "rise_time": 2.0})
+    assert (scaled.amplitude, scaled.rise_time) == (pytest.approx(0.015), 2.0)
+    sine, = load_scenario("exp_sine_0.4hz_v").wall
+    assert component_under(sine, {"wall_scale": 0.5, "disturbance_scale": 0.5}).amplitude == \
+        pytest.approx(0.25 * sine.amplitude)
 
 
 def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_fitted_one():

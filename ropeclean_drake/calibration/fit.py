@@ -159,7 +159,7 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     sc = load_scenario(scenario)
     changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
     if "rise_time" in params or "wall_scale" in params or "disturbance_scale" in params:
-        changes["wall"] = [_component_under(c, params) for c in sc.wall]
+        changes["wall"] = [component_under(c, params) for c in sc.wall]
     if "window" in params:
         start = sc.metrics_window[0]
         changes["window"] = (start, min(start + params["window"], sc.duration))
@@ -189,7 +189,7 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     return {m: float(metrics[m]) for m in METRICS}
 
 
-def _component_under(c, params: dict):
+def component_under(c, params: dict):
     """A wall component with the run's ``rise_time`` (a step) or ``wall_scale`` (an offset sine), and
     its amplitude times ``disturbance_scale`` (any component) if given."""
     if c.kind == "step" and "rise_time" in params:
