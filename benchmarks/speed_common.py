@@ -12,9 +12,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
 
 from ropeclean_drake import kinematics as k
-from ropeclean_drake.drive import add_drive_servo, design_drive_gains
-from ropeclean_drake.dynamics import actuator_forces
-from ropeclean_drake.plant import add_unit_and_wall
+from ropeclean_drake.station import StationConfig
+from ropeclean_drake.station.multibody import add_plant_and_drives
 
 
 def realtime_factor(diagram, duration: float, repeats: int = 3) -> float:
@@ -40,16 +39,16 @@ def realtime_factors(diagrams, duration, repeats: int = 5) -> list:
 
 
 def plant_reference(pressing: bool = True, force: float = 30.0):
-    """The floor: the bare plant and its drive servo at the initial pose, nothing else.
+    """The floor: the bare plant and its drive servo at the initial pose, nothing else (built by the
+    multibody station's own ``add_plant_and_drives``).
 
     ``pressing``: the wall segments are held against the pads by a constant force (the contact the
     stations simulate). Without it (the reference of the issue's first table) the wall is pushed
     away within milliseconds and the plant steps with no contact at all, which is cheaper."""
+    config = StationConfig(kind="multibody", initial_force=force)
     builder = DiagramBuilder()
-    handles = add_unit_and_wall(builder)
-    q0 = k.inverse(handles.geometry, 0.275, 0.0)
-    holding = actuator_forces(handles.geometry, q0, np.full(2, force)) if pressing else (0.0, 0.0)
-    cmd = add_drive_servo(builder, handles, design_drive_gains(handles), 1e-3, holding)
+    handles, cmd = add_plant_and_drives(builder, config, config.load_geometry(), force if pressing else 0.0)
+    q0 = k.inverse(handles.geometry, *config.initial_pose)
     builder.Connect(builder.AddSystem(ConstantVectorSource(np.array(q0))).get_output_port(), cmd)
     wall = builder.AddSystem(ConstantVectorSource(np.full(2, -force if pressing else 0.0)))
     builder.Connect(wall.get_output_port(), handles.plant.get_actuation_input_port(handles.wall))
@@ -98,8 +97,6 @@ def replay_floor(station_config, times, nut_command, wall_actuation):
     under motion (SAP costs more when the unit and the wall move)."""
     from pydrake.systems.primitives import TrajectorySource
     from pydrake.trajectories import PiecewisePolynomial
-
-    from ropeclean_drake.station.multibody import add_plant_and_drives
 
     builder = DiagramBuilder()
     handles, cmd = add_plant_and_drives(builder, station_config, station_config.load_geometry())

@@ -57,14 +57,16 @@ def _state_selector(plant, rows):
     return MatrixGain(select)
 
 
-def add_plant_and_drives(builder, config, geom):
+def add_plant_and_drives(builder, config, geom, holding_force: float | None = None):
     """The unit and the wall (``add_unit_and_wall``) and the EPOS2 position loops on the nuts, holding
-    the initial contact force from t = 0: (UnitPlant handles, the drives' nut-command input port)."""
+    ``holding_force`` per pad (default the initial contact force) from t = 0: (UnitPlant handles, the
+    drives' nut-command input port)."""
     handles = add_unit_and_wall(builder, geom, config.multibody.contact, config.time_step,
                                 config.initial_pose, config.initial_force)
     gains = design_drive_gains(handles, config.multibody.servo_pose or config.initial_pose)
     x1, x2 = config.initial_pose
-    holding = actuator_forces(geom, kinematics.inverse(geom, x1, x2), np.full(2, config.initial_force))
+    force = config.initial_force if holding_force is None else holding_force
+    holding = actuator_forces(geom, kinematics.inverse(geom, x1, x2), np.full(2, force))
     return handles, add_drive_servo(builder, handles, gains, config.time_step, holding)
 
 
