@@ -52,11 +52,10 @@ def read_theta(folder: Path) -> dict:
 
 
 def summary(cells, ours: dict) -> dict:
-    """{'all': median |error| of the predicted cells, group name: its median}."""
-    err = {c.key: abs(ours[c.key] / c.thesis - 1.0) for c in cells if c.role == "predict"}
-    out = {"all": float(np.median(list(err.values())))}
-    for name, keep in GROUPS:
-        out[name] = float(np.median([e for c in cells if c.role == "predict" and keep(c) for e in [err[c.key]]]))
+    """{'all': median |error| of the predicted cells (``outputs.errors``), group name: its median}."""
+    from ropeclean_drake.calibration.outputs import errors
+    out = {"all": float(np.median(errors(cells, ours, "predict")))}
+    out.update({name: float(np.median(errors([c for c in cells if keep(c)], ours, "predict"))) for name, keep in GROUPS})
     return out
 
 

@@ -115,7 +115,7 @@ def test_interrupt_closes_the_log_and_stops(tmp_path):
                        log_path=tmp_path / "log.csv", on_cycle=interrupt)
     assert result.stopped_by == "interrupt"
     status, t = statuses(result)
-    period = BenchConfig.load("hardware/bench.yaml").period
+    period = BenchConfig.load().period
     assert abs(t[-1] - when[0]) <= period + 1e-9                     # complete up to the stop
     assert result.rows == len(t) and np.allclose(np.diff(t), period)  # no sample lost
 
@@ -151,7 +151,7 @@ def assert_episode_passed(episode, workdir, realtime: bool):
         assert episode.passed, episode
         return
     logs = sorted(workdir.glob(f"episode_{episode.kind}_*.csv"))
-    period = BenchConfig.load("hardware/bench.yaml").period
+    period = BenchConfig.load().period
     lateness = np.atleast_1d(read_log(logs[-1])["lateness"]) if logs else np.zeros(0)
     missed = float(np.mean(lateness > period)) if lateness.size else 0.0
     load = os.getloadavg()[0]

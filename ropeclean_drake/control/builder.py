@@ -176,15 +176,15 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
     target, measured, hold, f0, target0, shortfall = u[0:2], u[2:4], u[4], u[5:7], u[7:9], u[9:11]
     xf, xi = MakeVectorVariable(9, "force"), MakeVectorVariable(6, "ftic")
     xs = MakeVectorVariable(10, "smc") if smc else []
-    force_next, force = force_input_law(xf, target, measured, hold, f0, target0, T, config.force_ramp_rate)
-    ftic_next, ftic = ftic_law(xi, force["error"], shortfall, gains, T)
-    dh = ftic[FTIC_ROWS["dh"]]
-    state, dynamics = list(xf) + list(xi), list(force_next) + list(ftic_next)
-    if smc:
-        smc_next, smc_out = sliding_mode_law(xs, force["error"], shortfall, config.smc, gains, T)
-        with symbolic_arithmetic():
+    with symbolic_arithmetic():   # numpy on arrays of expressions (``expressions.symbolic_arithmetic``)
+        force_next, force = force_input_law(xf, target, measured, hold, f0, target0, T, config.force_ramp_rate)
+        ftic_next, ftic = ftic_law(xi, force["error"], shortfall, gains, T)
+        dh = ftic[FTIC_ROWS["dh"]]
+        state, dynamics = list(xf) + list(xi), list(force_next) + list(ftic_next)
+        if smc:
+            smc_next, smc_out = sliding_mode_law(xs, force["error"], shortfall, config.smc, gains, T)
             dh = dh + smc_out[SMC_OUTPUTS["position"]]
-        state, dynamics = state + list(xs), dynamics + list(smc_next)
+            state, dynamics = state + list(xs), dynamics + list(smc_next)
     outputs = list(dh) + force["error"] + list(ftic[FTIC_ROWS["int_error"]]) + list(ftic[FTIC_ROWS["x_dc"]])
     layout = {"force": slice(0, 9), "ftic": slice(9, 15)}
     if smc:

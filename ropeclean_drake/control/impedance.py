@@ -28,7 +28,7 @@ import scipy.signal
 from pydrake.symbolic import MakeVectorVariable, abs as sym_abs, if_then_else
 from pydrake.systems.primitives import LinearSystem, SymbolicVectorSystem
 
-from ..expressions import nan_unless, symbolic_arithmetic
+from ..expressions import nan_unless
 from ..model.gains import ImpedanceGains
 
 def impedance_state_space(gains: ImpedanceGains):
@@ -79,12 +79,10 @@ def ftic_law(x, error, shortfall, gains: ImpedanceGains, period: float):
     Ad, Bd, Cd, Dd = linear.A(), linear.B(), linear.C(), linear.D()
     n = Ad.shape[0] // 2
     e = np.asarray(error)
-    with symbolic_arithmetic():
-        step = Ad.dot(x) + Bd.dot(e) - x
-        output = Cd.dot(x) + Dd.dot(e)
+    step = Ad.dot(x) + Bd.dot(e) - x
     gate = [windup_gate(e[side], shortfall[side]) for side in range(2)]
     update = np.array([x[i] + gate[i // n] * step[i] for i in range(2 * n)])
-    return update, output
+    return update, Cd.dot(x) + Dd.dot(e)
 
 
 def ftic_with_anti_windup(gains: ImpedanceGains, period: float) -> SymbolicVectorSystem:
