@@ -25,7 +25,7 @@ import yaml
 from ropeclean_drake.config import to_dict
 from ropeclean_drake.hardware.config import BenchConfig
 from ropeclean_drake.hardware.pdo import describe_budget, frame_bits, legacy_budget_bits
-from ropeclean_drake.bench.runner import read_log, run_bench
+from ropeclean_drake.realtime.runner import read_log, run_bench
 from ropeclean_drake.hardware.bus import budget_of
 
 REPO = Path(__file__).resolve().parent.parent

@@ -10,7 +10,7 @@ import numpy as np
 from ropeclean_drake.model import thesis
 from ropeclean_drake.analysis import sysid
 from ropeclean_drake.station import StationConfig
-from ropeclean_drake.station_config import MultibodyStationConfig
+from ropeclean_drake.station.config import MultibodyStationConfig
 
 
 def main():

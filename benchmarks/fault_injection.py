@@ -1,6 +1,6 @@
 """Fault-injection suite over the emulated bench: randomised episodes of every kind of fault.
 
-Each episode (``ropeclean_drake.bench.episodes.run_episode``) must keep every command inside the
+Each episode (``ropeclean_drake.realtime.episodes.run_episode``) must keep every command inside the
 limits, reach the safe state within 50 ms of detection, and leave a readable, complete log; a master
 loss must make every drive quick-stop by itself in time. ``--realtime`` runs every episode paced at
 real time against the emulator's own clock with the bus modelled (master loss needs it; in
@@ -12,7 +12,7 @@ import collections
 import tempfile
 import time
 
-from ropeclean_drake.bench.episodes import KINDS, REALTIME_ONLY, run_episode
+from ropeclean_drake.realtime.episodes import KINDS, REALTIME_ONLY, run_episode
 
 
 def main():

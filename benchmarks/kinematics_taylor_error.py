@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from ropeclean_drake import kinematics as k
+from ropeclean_drake.physics import kinematics as k
 from ropeclean_drake.model import thesis
 
 

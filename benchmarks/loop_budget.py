@@ -18,9 +18,9 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, ZeroOrderHold
 
-from ropeclean_drake import kinematics
+from ropeclean_drake.physics import kinematics
 from ropeclean_drake.control.impedance import ftic_system
-from ropeclean_drake.disturbances import add_disturbance_source
+from ropeclean_drake.physics.disturbances import add_disturbance_source
 from ropeclean_drake.model.gains import ImpedanceGains
 from ropeclean_drake.scenarios import load_scenario, scenario_loop
 from ropeclean_drake.station import StationConfig, make_station

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, ConstantVectorSource
 
-from ropeclean_drake import kinematics as k
+from ropeclean_drake.physics import kinematics as k
 from ropeclean_drake.station import StationConfig
 from ropeclean_drake.station.multibody import add_plant_and_drives
 

@@ -104,20 +104,8 @@ def load_typed(value: Any, tp: Any, path: str) -> Any:
     return _coerce(value, tp, path)
 
 
-def load_dataclass(schema: type, data: Any, path: str | None = None):
-    """Build ``schema`` (a dataclass type) from ``data``.
-
-    ``data`` may be a mapping, an instance of ``schema`` (returned as is), a path to a YAML
-    file, or a YAML string. Keys missing from ``data`` keep the dataclass defaults.
-
-    Raises
-    ------
-    ConfigError
-        Naming the key path for an unknown key, a wrong type or malformed YAML.
-    """
-    path = path or _type_name(schema)
-    if isinstance(data, schema):
-        return data
+def _mapping(data: Any, path: str) -> tuple[dict, str]:
+    """(mapping, key path) of ``data``: a mapping, a YAML file's path or a YAML string."""
     if isinstance(data, Path) or (isinstance(data, str) and "\n" not in data
                                   and data.endswith((".yaml", ".yml"))):
         file = Path(data)
@@ -134,6 +122,24 @@ def load_dataclass(schema: type, data: Any, path: str | None = None):
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping of keys to values, got {data!r}")
+    return data, path
+
+
+def load_dataclass(schema: type, data: Any, path: str | None = None):
+    """Build ``schema`` (a dataclass type) from ``data``.
+
+    ``data`` may be a mapping, an instance of ``schema`` (returned as is), a path to a YAML
+    file, or a YAML string. Keys missing from ``data`` keep the dataclass defaults.
+
+    Raises
+    ------
+    ConfigError
+        Naming the key path for an unknown key, a wrong type or malformed YAML.
+    """
+    path = path or _type_name(schema)
+    if isinstance(data, schema):
+        return data
+    data, path = _mapping(data, path)
     hints = typing.get_type_hints(schema)
     fields = {f.name: f for f in dataclasses.fields(schema) if f.init}
     unknown = [k for k in data if k not in fields]
@@ -142,6 +148,39 @@ def load_dataclass(schema: type, data: Any, path: str | None = None):
     kwargs = {k: _coerce(v, hints[k], f"{path}.{k}") for k, v in data.items()}
     try:
         return schema(**kwargs)
+    except TypeError as err:
+        raise ConfigError(f"{path}: {err}") from err
+
+
+def layered(base, overrides, path: str | None = None):
+    """``base`` (a dataclass instance) with ``overrides`` laid over it, as Drake's
+    ``yaml_load_typed(defaults=...)`` layers a YAML mapping over defaults: a field given as a mapping
+    whose value in ``base`` is itself a dataclass is layered over that value; any other field given
+    replaces it. ``overrides`` may be a mapping (or a YAML file or string, as ``load_dataclass``
+    takes), an instance of ``base``'s type (it replaces ``base``) or None (``base`` itself). The
+    result is checked as ``load_dataclass`` checks (``ConfigError`` naming the key path); ``base``
+    is not changed."""
+    schema = type(base)
+    path = path or _type_name(schema)
+    if overrides is None:
+        return base
+    if isinstance(overrides, schema):
+        return overrides
+    overrides, path = _mapping(overrides, path)
+    hints = typing.get_type_hints(schema)
+    fields = {f.name for f in dataclasses.fields(schema) if f.init}
+    unknown = [k for k in overrides if k not in fields]
+    if unknown:
+        raise ConfigError(f"{path}: unknown key(s) {unknown}; known keys are {sorted(fields)}")
+    changes = {}
+    for key, value in overrides.items():
+        current = getattr(base, key)
+        if dataclasses.is_dataclass(current) and not isinstance(current, type) and isinstance(value, dict):
+            changes[key] = layered(current, value, f"{path}.{key}")
+        else:
+            changes[key] = _coerce(value, hints[key], f"{path}.{key}")
+    try:
+        return dataclasses.replace(base, **changes)
     except TypeError as err:
         raise ConfigError(f"{path}: {err}") from err
 

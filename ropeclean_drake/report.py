@@ -7,7 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .analysis import rootlocus, sysid
+from .analysis.taguchi import FACTORS
 from .control.builder import MODES
+from .model import loops
+from .model.dob import DobConfig
+from .model.units import MM_PER_M
 
 
 def comparison_rows(results, scenarios, robust=None):
@@ -185,7 +190,6 @@ def plot_comparison(rows, path: Path) -> dict:
 
 def plot_root_loci(gains, ke: float, path: Path, loop: str = "plant"):
     """Root locus of the FTIC loop over ki, kd, kp and eta (like Fig. 4.4)."""
-    from .analysis import rootlocus
     plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(9, 7))
     for ax, name in zip(axes.ravel(), rootlocus.GAIN_NAMES):
@@ -212,12 +216,12 @@ def plot_root_loci(gains, ke: float, path: Path, loop: str = "plant"):
 
 def plot_bode(gains, cutoffs, path: Path):
     """Bode of L = Pn C' and of the closed loops F/F_ref with and without the DOB."""
-    from .analysis import loops
     plt = _pyplot()
     w = np.logspace(-2, 3, 600)
     fig, (am, ap) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     curves = [("L = Pn C'", loops.open_loop(gains)), ("F/F_ref, FTIC", loops.closed_loop_from_reference(gains))]
-    curves += [(f"F/F_ref, DOB {fc:g} Hz", loops.closed_loop_from_reference(gains, fc)) for fc in cutoffs[:2]]
+    curves += [(f"F/F_ref, DOB {fc:g} Hz", loops.closed_loop_from_reference(gains, DobConfig(cutoff_hz=fc)))
+               for fc in cutoffs[:2]]
     for label, tf in curves:
         h = tf(1j * w)
         am.semilogx(w, 20 * np.log10(np.abs(h)), label=label)
@@ -235,14 +239,13 @@ def plot_bode(gains, cutoffs, path: Path):
 
 def plot_robust(gains, cutoffs, path: Path, kind: str = "butterworth"):
     """|W2 Q| and |W2 T'| against frequency per cut-off, with the small-gain bound 1 (Fig. 4.18, 4.21)."""
-    from .analysis import loops
     plt = _pyplot()
     w = np.logspace(-4, 3, 800)
     W2 = loops.uncertainty_weight()
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     for fc in cutoffs:
         axes[0].loglog(w, np.abs((W2 * loops.q_filter(fc, kind))(1j * w)), label=f"fc = {fc:g} Hz")
-        axes[1].loglog(w, np.abs((W2 * loops.complementary_with_dob(gains, fc, kind))(1j * w)), label=f"fc = {fc:g} Hz")
+        axes[1].loglog(w, np.abs((W2 * loops.complementary_with_dob(gains, DobConfig(cutoff_hz=fc, kind=kind)))(1j * w)), label=f"fc = {fc:g} Hz")
     for ax, title in zip(axes, ("|W2 Q| (Eq. 4.35)", "|W2 T'| (Eq. 4.46)")):
         ax.axhline(1.0, color="k", lw=0.8, ls="--")
         ax.set_title(f"{title}, {kind}", fontsize=9)
@@ -256,7 +259,6 @@ def plot_robust(gains, cutoffs, path: Path, kind: str = "butterworth"):
 
 def plot_sysid(fr, fit, path: Path, title: str = ""):
     """Bode of measured points, the fitted model and the thesis's Pn (like Fig. 4.14), N/mm."""
-    from .analysis import sysid
     plt = _pyplot()
     f = np.logspace(np.log10(min(fr.freqs_hz) / 2), np.log10(max(fr.freqs_hz) * 2), 300)
     pn = sysid.thesis_nominal_plant()
@@ -265,7 +267,7 @@ def plot_sysid(fr, fit, path: Path, title: str = ""):
     ap.semilogx(fr.freqs_hz, np.degrees(np.angle(fr.response)), "ko")
     for label, model, style in (("fit", fit, "-"), ("thesis Pn (4.23)", pn, "--")):
         h = model.frequency_response(f)
-        am.semilogx(f, np.abs(h) / 1000, style, label=label)
+        am.semilogx(f, np.abs(h) / MM_PER_M, style, label=label)
         ap.semilogx(f, np.degrees(np.angle(h)), style)
     am.set_ylabel("|F / h_cmd| (N/mm)")
     ap.set_ylabel("phase (deg)")
@@ -284,7 +286,7 @@ def plot_spectrum(spec, path: Path, title: str = "", f_max: float = 2.0):
     plt = _pyplot()
     keep = (spec.freqs_hz > 0) & (spec.freqs_hz <= f_max)
     fig, ax = plt.subplots(figsize=(8, 4))
-    ax.plot(spec.freqs_hz[keep], spec.amplitude[keep] * 1000, lw=0.9)
+    ax.plot(spec.freqs_hz[keep], spec.amplitude[keep] * MM_PER_M, lw=0.9)
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("amplitude (mm)")
     ax.grid(alpha=0.3)
@@ -301,7 +303,6 @@ def plot_spectrum(spec, path: Path, title: str = "", f_max: float = 2.0):
 
 def plot_taguchi(result, path: Path):
     """Mean S/N per level of each factor (like Fig. 2.10)."""
-    from .analysis.taguchi import FACTORS
     plt = _pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(10, 3.5), sharey=True)
     for ax, f in zip(axes, "ABC"):

@@ -25,10 +25,11 @@ import math
 
 import numpy as np
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 
-from . import kinematics
-from .kinematics import nut_travel
 from .model import thesis
+from .physics import kinematics
+from .physics.kinematics import nut_travel
 from .status import Status
 
 RUN, RETRACT, RETURN = 0.0, 1.0, 2.0
@@ -158,7 +159,6 @@ def add_supervisor(builder, station, controller, geom, config: SafetyConfig, per
 
     The controller must have been built with ``hold_input=True``. ``operator_port``: the cleaning
     on/off signal (1 = on); constant on when None."""
-    from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer
 
     sup = builder.AddNamedSystem("safety", SafetySupervisor(geom, config, period, initial_position))
     builder.Connect(controller.GetOutputPort("ball_screw.position_command"), sup.GetInputPort("controller_command"))

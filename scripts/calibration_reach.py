@@ -28,7 +28,7 @@ def main(argv=None) -> int:
     from ropeclean_drake.calibration.cells import BENCH_SINES, SIM_STEPS
     from ropeclean_drake.calibration.fit import BENCH_FIXED, BENCH_GAINS, GAIN_UNKNOWNS, STEP_UNKNOWNS, WALL_SCALE, \
         brush_unknowns, fit_group, predict
-    from ropeclean_drake.montecarlo.run import dask_client
+    from ropeclean_drake.montecarlo.tasks import dask_client
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)

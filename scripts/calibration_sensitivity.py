@@ -70,7 +70,7 @@ def main(argv=None) -> int:
     from ropeclean_drake.calibration import table_cells
     from ropeclean_drake.calibration.fit import BENCH_GAINS, METRICS, run_cell, run_parameters
     from ropeclean_drake.control.smc import SmcConfig
-    from ropeclean_drake.montecarlo.run import dask_client, gather
+    from ropeclean_drake.montecarlo.tasks import dask_client, gather
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)

@@ -20,7 +20,7 @@ INDICES = [0x1000, 0x1001, 0x1003, 0x1005, 0x100C, 0x100D, 0x1014, 0x1016, 0x101
            0x60C5, 0x60FF, 0x6410]
 HEADER = """; ropeclean-drake's object dictionary for the maxon EPOS2 70/10: the objects the driver
 ; (ropeclean_drake/hardware/epos2.py) and the emulated bench use, with the types, access and defaults
-; of the maker's EDS, written by scripts/subset_eds.py. tests/test_hardware.py checks every entry
+; of the maker's EDS, written by scripts/subset_eds.py. tests/test_hardware_station.py checks every entry
 ; against the maker's EDS when it is available. Point bench.yaml's drives.object_dictionary at the
 ; maker's EDS to use that instead.
 """

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from ropeclean_drake.kinematics import Geometry
+from ropeclean_drake.physics.kinematics import Geometry
 
 
 @pytest.fixture(scope="session")

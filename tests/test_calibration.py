@@ -116,7 +116,7 @@ def test_the_fit_recovers_known_parameters_from_cells_the_model_made():
     eccentricity; fitted from the nominal start, the two come back within 3 % and the cells within
     1 %."""
     from ropeclean_drake.calibration.cells import Cell
-    from ropeclean_drake.montecarlo.run import dask_client
+    from ropeclean_drake.montecarlo.tasks import dask_client
 
     truth = {"ke_general": 0.5, "amplitude_general": 1.6, "be_general": 1.0, "phase_general": 0.0}
     unknowns = (Unknown("ke_general", 0.2, 2.0, 1.0, ""), Unknown("amplitude_general", 0.3, 3.0, 1.0, ""))
@@ -144,7 +144,7 @@ def test_the_brush_s_share_of_a_reading_and_the_thesis_s_bound_on_it():
     says: with the eccentricity doubled the brush's variance is about four times as large."""
     from ropeclean_drake.calibration.cells import thesis_brush_share_bounds, thesis_dob_brush_gain
     from ropeclean_drake.calibration.fit import brush_shares
-    from ropeclean_drake.montecarlo.run import dask_client
+    from ropeclean_drake.montecarlo.tasks import dask_client
 
     assert thesis_dob_brush_gain() == pytest.approx(((3.78 ** 2 - 2.18 ** 2) / (12.07 ** 2 - 11.95 ** 2)) ** 0.5)
     assert thesis_brush_share_bounds()["exp_sine_0.1hz_spiral"] == pytest.approx((0.65 / 1.8189) ** 2 / 4.13 ** 2,

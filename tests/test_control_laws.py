@@ -11,7 +11,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, Sine
 
-from ropeclean_drake.analysis import loops
+from ropeclean_drake.model import loops
+from ropeclean_drake.model.dob import q_filter_shape
 from ropeclean_drake.control import PRESETS, SmcConfig
 from ropeclean_drake.control.smc import equivalent_control_coefficients, sliding_mode_system
 from ropeclean_drake.scenarios import run_scenario
@@ -172,10 +173,10 @@ def test_dob_samples_are_aligned_exactly():
 
 
 def test_q_filter_cutoff_definition_and_peak():
-    b = loops.q_filter_shape(2.0, "butterworth")
+    b = q_filter_shape(2.0, "butterworth")
     assert b["peak"] == pytest.approx(2.16, abs=0.01) and b["peak_hz"] == pytest.approx(1.69, abs=0.01)
     assert b["minus_3db_hz"] == pytest.approx(3.11, abs=0.01)
-    n = loops.q_filter_shape(2.0, "binomial")
+    n = q_filter_shape(2.0, "binomial")
     assert n["peak"] == pytest.approx(1.43, abs=0.01) and n["minus_3db_hz"] == pytest.approx(2.66, abs=0.01)
 
 

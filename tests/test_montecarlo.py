@@ -7,9 +7,10 @@ import pytest
 
 from ropeclean_drake.config import ConfigError
 from ropeclean_drake.model import loops
+from ropeclean_drake.model.dob import DobConfig
 from ropeclean_drake.model.gains import ImpedanceGains
 from ropeclean_drake.montecarlo import draw, load_distributions, run_montecarlo, summarise, write_csv
-from ropeclean_drake.montecarlo.run import run_arguments, wall_from_draw
+from ropeclean_drake.montecarlo.tasks import run_arguments, wall_from_draw
 from ropeclean_drake.scenarios import load_scenario
 
 def test_a_draw_depends_only_on_seed_and_index_and_stays_in_its_ranges():
@@ -66,22 +67,22 @@ def test_the_dob_loop_polynomial_with_the_nominal_plant_factors_into_the_ftic_lo
     Dc[(Dq - Nq) Dn Nn + Nq Nn Dn] + Nc Nn Dq Nn = Dq Nn (Dc Dn + Nc Nn)."""
     gains = ImpedanceGains.load("thesis-sim")
     fc = 1.0
-    roots = np.sort_complex(np.roots(loops.loop_polynomial(gains, None, fc)))
+    roots = np.sort_complex(np.roots(loops.loop_polynomial(gains, None, DobConfig(cutoff_hz=fc))))
     Q, Pn = loops.q_filter(fc), loops.nominal_plant()
     expected = np.concatenate([np.roots(loops.loop_polynomial(gains)), np.roots(Q.den[0][0]),
                                np.roots(Pn.num[0][0])])
     assert np.allclose(roots, np.sort_complex(expected), rtol=1e-6, atol=1e-6)
-    assert loops.loop_stable(gains, None, fc) and loops.loop_stable(gains)
+    assert loops.loop_stable(gains, None, DobConfig(cutoff_hz=fc)) and loops.loop_stable(gains)
 
 
 def test_the_band_plant_is_the_linear_station_plant():
     """plant_in_band and the linear station's side plants agree, scale for scale."""
-    from ropeclean_drake.drive import side_plants
+    from ropeclean_drake.physics.drive import side_plants
     from ropeclean_drake.station import StationConfig
     params = draw(load_distributions(), 2, 0)
     _, station = run_arguments(load_scenario("sim_sine_0.4hz_30mm"), params, "linear")
     from ropeclean_drake.config import load_dataclass
-    config = load_dataclass(StationConfig, {"kind": "linear", "linear": station["linear"]})
+    config = load_dataclass(StationConfig, {"kind": "linear", "linear": station["linear"], "contact": station["contact"]})
     for side, (a1, a0, ke, be) in zip(("left", "right"), side_plants(config)):
         P = loops.plant_in_band(params[f"a0_scale_{side}"], params["be_scale"], params["ke_scale"])
         num, den = P.num[0][0], P.den[0][0]
@@ -90,7 +91,7 @@ def test_the_band_plant_is_the_linear_station_plant():
 
 def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, short_scenario):
     scenario = short_scenario
-    from ropeclean_drake.montecarlo.run import dask_client
+    from ropeclean_drake.montecarlo.tasks import dask_client
     files = {}
     for workers in (1, 2):
         with dask_client(workers) as client:

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ropeclean_drake import kinematics
+from ropeclean_drake.physics import kinematics
 from ropeclean_drake.safety import RETRACT, RUN, SafetyConfig, SafetySupervisor
 from ropeclean_drake.scenarios import run_scenario
 from ropeclean_drake.station import Status
@@ -78,7 +78,7 @@ def test_supervised_controller_gets_the_supervisors_speed_limit():
     otherwise wind the controller up unseen); a controller limit above it is refused."""
     from ropeclean_drake.config import ConfigError
     from ropeclean_drake.safety import SafetyConfig
-    from ropeclean_drake.scenarios.run import speed_limit_under
+    from ropeclean_drake.scenarios.runner import speed_limit_under
     safety = SafetyConfig(force_reference=30.0)
     assert speed_limit_under(None, {"max_nut_speed": 0.5}) == {}
     assert speed_limit_under(safety) == {"max_nut_speed": safety.max_nut_speed}

@@ -15,24 +15,25 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import Adder, Gain, Linearize, LinearSystem
+
+from ..control.impedance import impedance_state_space
+from ..model import loops
+from ..station import StationConfig
+from ..station.linear import force_rows, servo_contact_model
 
 
-def linear_closed_loop(gains, fc: float | None = None, kind: str = "butterworth"):
+def linear_closed_loop(gains, dob=None):
     """Continuous-time diagram with input ``force_reference`` (2) and output ``force`` (2).
 
-    Blocks: the linear station's servo-and-contact model (``station.linear.servo_contact_model``),
+    ``dob``: a ``DobConfig``, or None (FTIC alone). Blocks: the linear station's servo-and-contact model (``station.linear.servo_contact_model``),
     FTIC's state space (``control.impedance.impedance_state_space``, both sides), and Q, Q Pn^-1
     as python-control realisations, all as Drake LinearSystems; E = F_ref - F by Adder and Gain.
     """
-    import control
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import Adder, Gain, LinearSystem
 
-    from ..control.impedance import impedance_state_space
-    from ..station import StationConfig
-    from ..station.linear import force_rows, servo_contact_model
-    from . import loops
 
     config = StationConfig(kind="linear")
     Ac, Bc = servo_contact_model(config)
@@ -48,12 +49,12 @@ def linear_closed_loop(gains, fc: float | None = None, kind: str = "butterworth"
                                           np.kron(np.eye(2), C[:1]), np.zeros((2, 2))))
     builder.Connect(error.get_output_port(), ftic.get_input_port())
     u = ftic.get_output_port()
-    if fc is not None:
+    if loops.dob_design(dob) is not None:
         def two(tf):
             ss = control.ss(tf)
             return LinearSystem(*(np.kron(np.eye(2), np.asarray(M)) for M in (ss.A, ss.B, ss.C, ss.D)))
-        Q = builder.AddSystem(two(loops.q_filter(fc, kind)))
-        QP = builder.AddSystem(two(control.minreal(loops.q_filter(fc, kind) / loops.nominal_plant(), verbose=False)))
+        Q = builder.AddSystem(two(loops.dob_q_filter(dob)))
+        QP = builder.AddSystem(two(control.minreal(loops.dob_q_filter(dob) / loops.nominal_plant(), verbose=False)))
         builder.Connect(plant.get_output_port(), QP.get_input_port())
         d_hat = builder.AddSystem(Adder(2, 2))
         minus_q = builder.AddSystem(Gain(-1.0, 2))
@@ -72,11 +73,10 @@ def linear_closed_loop(gains, fc: float | None = None, kind: str = "butterworth"
     return builder.Build()
 
 
-def drake_response(gains, freqs_hz, fc: float | None = None, kind: str = "butterworth"):
+def drake_response(gains, freqs_hz, dob=None):
     """F_1 / F_ref,1 of the Drake-linearised loop at ``freqs_hz`` (and the linearisation)."""
-    from pydrake.systems.primitives import Linearize
 
-    diagram = linear_closed_loop(gains, fc, kind)
+    diagram = linear_closed_loop(gains, dob)
     context = diagram.CreateDefaultContext()
     diagram.get_input_port(0).FixValue(context, np.zeros(2))
     lin = Linearize(diagram, context)

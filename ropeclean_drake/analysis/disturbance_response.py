@@ -27,10 +27,14 @@ from __future__ import annotations
 
 import math
 
+import control
 import numpy as np
 
-from ..model import loops, thesis
-from ..model.units import CONTACT_STIFFNESS
+from ..model import loops
+from ..model.contact import ContactConfig
+from ..model.dob import DobConfig
+from ..physics.drive import disturbance_to_force
+from ..station.config import LinearPlantConfig
 
 LOOP_DELAY = 4.5e-3   # s: sampling, load cell and force stage (the SMC rule's, ``control.smc.SmcConfig``)
 BRUSH_HZ = (100.0 / 60.0, 300.0 / 60.0)   # the thesis's 100-300 rpm
@@ -49,21 +53,20 @@ def controller_response(gains, s, smc=None, period: float = 1e-3) -> np.ndarray:
 def _wall_push_to_force(ke_scale: float = 1.0, be_scale: float = 1.0, servo_mass: float | None = None):
     """(num, den) of Pd(s), the force of a wall push w through the yielding servo
     (``drive.disturbance_to_force``), for the contact of ``ke_scale`` and ``be_scale``."""
-    from ..drive import disturbance_to_force
-    from ..station_config import LinearPlantConfig
+    contact = ContactConfig.scaled(ke_scale, be_scale)
     return disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass,
-                                ke_scale * CONTACT_STIFFNESS, be_scale * thesis.CONTACT_DAMPING_NS_PER_MM * 1000)
+                                contact.stiffness, contact.damping)
 
 
-def wall_response(gains, fc: float, kind: str, plant_scales, freqs_hz, smc=None,
+def wall_response(gains, dob: DobConfig, plant_scales, freqs_hz, smc=None,
                   servo_mass: float | None = None, delay: float = LOOP_DELAY) -> tuple:
     """(F/w in N/m, u_t/w in m/m) at ``freqs_hz`` for the plant of ``plant_scales`` (a0, b1 or be,
-    ke scales, ``model.loops.plant_in_band``), the DOB of ``fc``/``kind`` and the controller of
+    ke scales, ``model.loops.plant_in_band``), the DOB ``dob`` and the controller of
     ``controller_response`` (module docstring)."""
     a0s, bes, kes = plant_scales
     s = 2j * math.pi * np.asarray(freqs_hz, float)
     P = loops.plant_in_band(a0s, bes, kes)(s)
-    Pn, Q = loops.nominal_plant()(s), loops.q_filter(fc, kind)(s)
+    Pn, Q = loops.nominal_plant()(s), loops.dob_q_filter(dob)(s)
     num, den = _wall_push_to_force(kes, bes, servo_mass)
     Pd = np.polyval(num, s) / np.polyval(den, s)
     inner = loops.dob_inner_loop(Q, P, Pn)
@@ -72,7 +75,7 @@ def wall_response(gains, fc: float, kind: str, plant_scales, freqs_hz, smc=None,
     return force, (force - Pd) / P
 
 
-def band_response(gains, fc: float, kind: str, plants, smc=None, walls=((0.03, 0.4),),
+def band_response(gains, dob: DobConfig, plants, smc=None, walls=((0.03, 0.4),),
                   eccentricity: float = 0.0, brush_hz=BRUSH_HZ, nut_ratio: float = 1.0, points: int = 41) -> dict:
     """The worst over ``plants`` [(a0, b1, ke scales)] of the force ripple (N, peak) and nut speed
     (m/s) of the wall's sines ``walls`` [(amplitude m, frequency Hz)] plus the brush's
@@ -83,11 +86,11 @@ def band_response(gains, fc: float, kind: str, plants, smc=None, walls=((0.03, 0
     for plant in plants:
         force = speed = 0.0
         for amplitude, f in walls:
-            F, u = wall_response(gains, fc, kind, plant, [f], smc)
+            F, u = wall_response(gains, dob, plant, [f], smc)
             force += abs(F[0]) * amplitude
             speed += 2 * math.pi * f * abs(u[0]) * amplitude
         if eccentricity > 0:
-            F, u = wall_response(gains, fc, kind, plant, f_brush, smc)
+            F, u = wall_response(gains, dob, plant, f_brush, smc)
             force += float(np.max(np.abs(F))) * eccentricity
             speed += float(np.max(2 * math.pi * f_brush * np.abs(u))) * eccentricity
         speed *= nut_ratio
@@ -98,7 +101,7 @@ def band_response(gains, fc: float, kind: str, plants, smc=None, walls=((0.03, 0
     return worst
 
 
-def predict_draw(gains, fc: float, kind: str, draw: dict, walls, eccentricity: float, smc=None,
+def predict_draw(gains, dob: DobConfig, draw: dict, walls, eccentricity: float, smc=None,
                  nut_ratio: float = 1.0) -> dict:
     """One Monte-Carlo draw (``montecarlo.distributions.draw``: its a0, be and ke scales, brush
     speed) predicted by the linear loop: the force's STD and peak deviation (N) and the nut speed
@@ -108,7 +111,7 @@ def predict_draw(gains, fc: float, kind: str, draw: dict, walls, eccentricity: f
     for side in ("left", "right"):
         plant = (draw[f"a0_scale_{side}"], draw["be_scale"], draw["ke_scale"])
         lines = list(walls) + ([(eccentricity, draw["brush_rpm"] / 60.0)] if eccentricity > 0 else [])
-        F, u = wall_response(gains, fc, kind, plant, [f for _, f in lines], smc)
+        F, u = wall_response(gains, dob, plant, [f for _, f in lines], smc)
         amp = np.abs(F) * [a for a, _ in lines]
         speed = 2 * math.pi * np.array([f for _, f in lines]) * np.abs(u) * [a for a, _ in lines] * nut_ratio
         out = {"std": max(out["std"], float(np.sqrt(np.sum(amp ** 2) / 2))), "peak": max(out["peak"], float(amp.sum())),
@@ -116,24 +119,22 @@ def predict_draw(gains, fc: float, kind: str, draw: dict, walls, eccentricity: f
     return out
 
 
-def wall_to_force(gains, fc: float | None = None, kind: str = "butterworth", delay: float = LOOP_DELAY,
+def wall_to_force(gains, dob: DobConfig | None = None, delay: float = LOOP_DELAY,
                   pade_order: int = 5):
-    """F/w of the nominal loop (P = Pn, FTIC; the DOB of ``fc`` when given) as a transfer function:
+    """F/w of the nominal loop (P = Pn, FTIC; the DOB ``dob`` when given) as a transfer function:
     (1 - Q) Pd / (1 + Pn C e^{-s delay}), the module docstring's F/w at P = Pn (the inner loop is 1),
     the delay as a Pade approximant. Improper by one (the contact's damping passes w's rate)."""
-    import control
     Pd = control.tf(*_wall_push_to_force())
     lag = control.tf(*control.pade(delay, pade_order)) if delay > 0 else 1
-    sensitivity = 1 - loops.q_filter(fc, kind) if fc is not None else 1
+    sensitivity = 1 - loops.dob_q_filter(dob) if loops.dob_design(dob) is not None else 1
     return control.minreal(sensitivity * Pd / (1 + loops.nominal_plant() * -loops.impedance_controller(gains) * lag),
                            verbose=False)
 
 
-def wall_force_response(gains, t, w, fc: float | None = None, kind: str = "butterworth",
+def wall_force_response(gains, t, w, dob: DobConfig | None = None,
                         delay: float = LOOP_DELAY) -> np.ndarray:
     """The force's deviation (N) over times ``t`` (s) for a wall displacement ``w`` (m, toward the
     unit, from rest) in the nominal loop of ``wall_to_force``: (F/w)/s driven by w's rate."""
-    import control
     t, w = np.asarray(t, float), np.asarray(w, float)
-    rate_to_force = control.minreal(wall_to_force(gains, fc, kind, delay) / control.tf("s"), verbose=False)
+    rate_to_force = control.minreal(wall_to_force(gains, dob, delay) / control.tf("s"), verbose=False)
     return control.forced_response(rate_to_force, t, np.gradient(w, t)).outputs

@@ -23,9 +23,12 @@ import math
 import numpy as np
 
 from ..model import loops, thesis
+from ..model.dob import DobConfig
 from ..model.units import CONTACT_STIFFNESS
+from ..physics import kinematics
 from ..safety import SafetyConfig
-from ..station_config import LinearPlantConfig
+from ..station.config import LinearPlantConfig
+from .disturbance_response import wall_response
 
 
 @dataclasses.dataclass(frozen=True)
@@ -62,25 +65,23 @@ def band_plants(req: Requirements) -> list:
 
 def nut_ratio(initial_pose=(0.275, 0.0)) -> float:
     """The largest row sum of |dq/dh| at ``initial_pose``: nut speed per pad speed, worst case."""
-    from .. import kinematics
     geom = kinematics.Geometry.default()
     q0 = kinematics.inverse(geom, *initial_pose)
     dq_dh = np.linalg.inv(kinematics.ends_jacobian_q(geom, *q0, pose=initial_pose))
     return float(np.max(np.sum(np.abs(dq_dh), axis=1)))
 
 
-def nut_speed(gains, fc, kind, walls, initial_pose=(0.275, 0.0),
+def nut_speed(gains, dob: DobConfig, walls, initial_pose=(0.275, 0.0),
               servo_mass: float = LinearPlantConfig.servo_mass) -> float:
     """Peak nut speed (m/s) the loop asks for on ``walls`` [(amplitude m, frequency Hz)] (module
     docstring), with the nominal plant: the applied correction of
     ``disturbance_response.wall_response`` with P = Pn and no delay, which is T'(jw) (Pd/Pn)(jw)."""
-    from .disturbance_response import wall_response
-    _, u = wall_response(gains, fc, kind, (1.0, 1.0, 1.0), [f for _, f in walls], servo_mass=servo_mass, delay=0.0)
+    _, u = wall_response(gains, dob, (1.0, 1.0, 1.0), [f for _, f in walls], servo_mass=servo_mass, delay=0.0)
     peak = max((2 * math.pi * f * a * abs(v) for (a, f), v in zip(walls, u)), default=0.0)
     return peak * nut_ratio(initial_pose)
 
 
-def certificates(gains, fc: float, kind: str = "butterworth", walls=((0.03, 0.4), (0.03, 0.1)),
+def certificates(gains, dob: DobConfig, walls=((0.03, 0.4), (0.03, 0.1)),
                  req: Requirements = Requirements()) -> dict:
     """Every certificate of the module docstring, each with its value, and ``violations`` (value
     past its limit, > 0 where violated: the tuner's constraints) and ``ok``."""
@@ -88,16 +89,16 @@ def certificates(gains, fc: float, kind: str = "butterworth", walls=((0.03, 0.4)
     lam_ok = all(loops.check_gains(gains, ke)["stable"] for ke in ke_values)
     unstable, gm_db, pm = 0, math.inf, math.inf
     for _, _, _, P in band_plants(req):
-        if not loops.loop_stable(gains, P, fc, kind):
+        if not loops.loop_stable(gains, P, dob):
             unstable += 1
             continue
-        m = loops.margins(gains, loops.effective_plant(P, fc, kind))
+        m = loops.margins(gains, loops.effective_plant(P, dob))
         g = m["gain_margin"]
         gm_db = min(gm_db, 20 * math.log10(g) if g > 0 and math.isfinite(g) else (math.inf if g == math.inf else -math.inf))
         p = m["phase_margin_deg"]
         pm = min(pm, p if math.isfinite(p) else (math.inf if p == math.inf else -math.inf))
-    wt = loops.robust_stability([fc], gains, kind)[0]["WT_away"]
-    speed = nut_speed(gains, fc, kind, walls)
+    wt = loops.robustness_at(gains, dob)["WT_away"]
+    speed = nut_speed(gains, dob, walls)
     violations = {"lambda_unstable": 0.0 if lam_ok else 1.0, "band_unstable": float(unstable),
                   "gain_margin": req.gain_margin_db - gm_db if unstable == 0 else 1.0,
                   "phase_margin": req.phase_margin_deg - pm if unstable == 0 else 1.0,

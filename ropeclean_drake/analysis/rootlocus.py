@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from . import loops
+from ..model import loops
 
 GAIN_NAMES = ("ki", "kd", "kp", "eta")
 

@@ -10,14 +10,29 @@ linear least squares, refined by non-linear least squares on the relative comple
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import math
+from pathlib import Path
 
+import control
 import numpy as np
-from scipy.optimize import least_squares
+import scipy.signal
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import (
+    ConstantVectorSource,
+    LogVectorOutput,
+    TrajectorySource,
+    ZeroOrderHold,
+)
+from pydrake.trajectories import PiecewisePolynomial
+from scipy.optimize import least_squares, minimize
 
-from .. import kinematics
-from ..model import thesis
+from ..model import loops, thesis
+from ..model.units import MM_PER_M
+from ..physics import kinematics
+from ..station import make_station
 
 DEFAULT_FREQS_HZ = (0.1, 0.2, 0.4, 0.7, 1.0, 1.5)
 COEFFICIENTS = ("b1", "b0", "a1", "a0")
@@ -56,20 +71,19 @@ class TwoPoleOneZero:
         return self(2j * math.pi * np.asarray(freqs_hz, float))
 
     def to_control(self):
-        import control
         return control.tf([self.b1, self.b0], [1.0, self.a1, self.a0])
 
     def in_thesis_units(self) -> dict:
         """Coefficients with force in N and position in mm, as printed in Eq. (4.23)."""
-        return {"b1": self.b1 / 1000, "b0": self.b0 / 1000, "a1": self.a1, "a0": self.a0}
+        return {"b1": self.b1 / MM_PER_M, "b0": self.b0 / MM_PER_M, "a1": self.a1, "a0": self.a0}
 
 
 def thesis_nominal_plant() -> TwoPoleOneZero:
     """Pn of Eq. (4.23) in SI (N/m)."""
-    return TwoPoleOneZero(thesis.PN_B1 * 1000, thesis.PN_B0 * 1000, thesis.PN_A1, thesis.PN_A0)
+    return TwoPoleOneZero(*loops.pn_coefficients())
 
 
-THESIS_FAMILY = {"a1": thesis.PN_A1, "b0": thesis.PN_B0 * 1000}   # held fixed in Eq. (4.23)
+THESIS_FAMILY = {"a1": loops.pn_coefficients()[2], "b0": loops.pn_coefficients()[1]}   # held fixed in Eq. (4.23)
 
 
 def inside_thesis_band(model: TwoPoleOneZero) -> dict:
@@ -103,7 +117,6 @@ def lock_in(t, y, freq_hz) -> complex:
 def command_trajectory(geom, pose, side, amplitude, freq, duration, dt):
     """(times, pad-distance commands, nut-command trajectory) of the 8 mm sine experiment: side
     ``side`` (0 or 1) of the unit at ``pose`` moved by ``amplitude`` m at ``freq`` Hz, sampled at ``dt``."""
-    from pydrake.trajectories import PiecewisePolynomial
     t = np.arange(0.0, duration + dt, dt)
     h1, h2 = kinematics.ends_from_pose(geom, *pose)
     h = np.tile([h1, h2], (t.size, 1))
@@ -116,11 +129,7 @@ def measure_at(station_config, freq_hz: float, amplitude: float = thesis.SYSID_A
                side: int = 0, settle_time: float = 1.5, measure_periods: int = 3,
                force_port: str = "load_cell.force_measured") -> complex:
     """Force / pad-distance command (N/m, complex) at one frequency on a simulated station."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput, TrajectorySource, ZeroOrderHold
 
-    from ..station import make_station
 
     geom = station_config.load_geometry()
     period = 1.0 / freq_hz
@@ -279,8 +288,6 @@ def fit_uncertainty_weight(models, nominal: TwoPoleOneZero, w=None):
 
     Fitted on a log grid: the smallest weight (least-squares on log-magnitude excess) that bounds
     the data everywhere, by scipy's SLSQP. Returns the python-control transfer function."""
-    import control
-    from scipy.optimize import minimize
     w = np.logspace(-2, 3, 200) if w is None else np.asarray(w, float)
     target = np.maximum(relative_deviation(models, nominal, w), 1e-6)
 
@@ -312,8 +319,6 @@ def load_bench_log(path):
     Columns: time (s), command_1, command_2 (m, pad-distance commands), force_1, force_2 (N);
     side 2 may be absent. Clear errors for a missing column, a non-numeric or NaN value, and a
     time column that is not strictly increasing."""
-    import csv
-    from pathlib import Path
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"bench log {str(path)!r} does not exist")
@@ -352,7 +357,6 @@ def response_from_log(t, command, force, freqs_hz=None, min_periods: float = 3.0
     least-squares fit of a cos/sin pair per frequency plus an offset, to command and force (no
     leakage between the sines); the log must hold ``min_periods`` periods of each. Without: Welch's cross-spectral estimate H = P_uy / P_uu, keeping the bins whose
     coherence exceeds ``min_coherence`` (a broadband excitation)."""
-    import scipy.signal
     t = np.asarray(t, float)
     u = np.asarray(command, float).reshape(t.size, -1)[:, side]
     y = np.asarray(force, float).reshape(t.size, -1)[:, side]

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from ..scenarios import load_scenario
+
 BRUSHES = ("general", "spiral", "v")
 BENCH_SINES = {b: (f"exp_sine_0.1hz_{b}", f"exp_sine_0.4hz_{b}") for b in BRUSHES}   # Table 5.10
 SIM_STEPS = ("sim_step_30mm", "sim_step_30mm_brush")                              # Tables 5.2, 5.6
@@ -42,7 +44,6 @@ class Cell:
 def table_cells() -> list[Cell]:
     """Every cell of Tables 5.2, 5.6, 5.10, 5.11 and 5.12, from the scenarios' ``thesis`` values;
     the FTIC cells of Tables 5.2, 5.6 and 5.10 are fitted, the rest predicted."""
-    from ..scenarios import load_scenario
     fitted = {s for pair in BENCH_SINES.values() for s in pair} | set(SIM_STEPS)
     cells = []
     for name in [s for pair in BENCH_SINES.values() for s in pair] + list(SIM_STEPS) + list(BENCH_OTHERS):
@@ -91,7 +92,6 @@ def thesis_dob_brush_gain() -> float:
     """How much the thesis's own DOB amplifies its simulated brush: the STD the brush adds under
     FTIC+DOB over the STD it adds under FTIC, each sqrt(STD_with^2 - STD_without^2) (the brush
     independent of the wall); the smaller over the two frequencies (1.82 at 0.1 Hz, 2.02 at 0.4 Hz)."""
-    from ..scenarios import load_scenario
 
     def added(pair, mode):
         without, with_brush = (load_scenario(s).thesis[mode]["std"] for s in pair)
@@ -103,7 +103,6 @@ def thesis_brush_share_bounds() -> dict:
     """{bench sine: the largest share of its FTIC variance its brush can have}: under FTIC+DOB the
     brush's ripple is at least ``thesis_dob_brush_gain`` x its ripple under FTIC, and cannot exceed
     the STD the thesis read there (Table 5.10)."""
-    from ..scenarios import load_scenario
     gain = thesis_dob_brush_gain()
     out = {}
     for scenario in (s for pair in BENCH_SINES.values() for s in pair):

@@ -34,9 +34,22 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.optimize import least_squares
 
+from ..analysis.metrics import force_metrics
 from ..config import ConfigError
-from .cells import BENCH_SINES, FIT_MODE, METRICS, SIM_STEPS
+from ..montecarlo.distributions import load_distributions
+from ..montecarlo.tasks import contact_overrides, gather
+from ..physics.brush import BRUSH_PRESETS_M
+from ..scenarios import load_scenario, run_scenario
+from .cells import (
+    BENCH_SINES,
+    FIT_MODE,
+    METRICS,
+    SIM_STEPS,
+    table_cells,
+    thesis_brush_share_bounds,
+)
 
 BENCH_GAINS = ("thesis-tuned", "thesis-sim", "thesis-initial")
 CELL_UNCERTAINTY = 0.10
@@ -61,7 +74,6 @@ def noise_bound(brush: str) -> float:
     """The largest load-cell noise (N, white, per sample) the thesis's readings with ``brush`` allow: the
     smallest max-min of that brush's rows of Table 5.10, in any mode, over ``NOISE_RANGE_SIGMAS`` (a noise
     spans at least that much of the reading whatever the controller does)."""
-    from .cells import table_cells
     return min(c.thesis for c in table_cells() if c.scenario in BENCH_SINES[brush] and c.metric == "max_min") \
         / NOISE_RANGE_SIGMAS
 
@@ -72,7 +84,6 @@ BENCH_WALL = "glass"   # the test bench's wall (Fig. 5.13)
 def ke_band(brush: str) -> tuple:
     """The contact stiffness band (x 2.29 N/mm) of ``brush`` on the bench's glass: the Monte-Carlo's
     (``montecarlo/default.yaml``, the project's one statement of it; README "Monte-Carlo")."""
-    from ..montecarlo.distributions import load_distributions
     return tuple(load_distributions().contact[BENCH_WALL][brush].ke_scale)
 
 
@@ -124,7 +135,6 @@ def run_parameters(scenario: str, theta: dict) -> dict:
     ``scenario`` under ``theta``: a bench scenario takes its brush's contact, eccentricity and noise,
     the wall scale if it has an offset sine, and the step's rise time and window if it has a step; a
     simulated step the step's; what ``theta`` does not give stays nominal."""
-    from ..scenarios import load_scenario
     sc = load_scenario(scenario)
     out = {}
     if sc.kind == "experiment":
@@ -152,10 +162,6 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     A bench scenario's metrics are of the load cells' readings (what the thesis's bench recorded),
     a simulation's of the true contact force; ``window`` (s) ends the metrics window that long after
     its start (the step's)."""
-    from ..analysis.metrics import force_metrics
-    from ..brush import BRUSH_PRESETS_M
-    from ..montecarlo.run import contact_overrides
-    from ..scenarios import load_scenario, run_scenario
     sc = load_scenario(scenario)
     changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
     if "rise_time" in params or "wall_scale" in params or "disturbance_scale" in params:
@@ -240,7 +246,6 @@ class _Residuals:
         return self.cache[tuple(np.round(x, 12))]
 
     def evaluate(self, points) -> list:
-        from ..montecarlo.run import gather
         keys = [tuple(np.round(x, 12)) for x in points]
         todo = list(dict.fromkeys(k for k in keys if k not in self.cache))
         calls = []
@@ -275,7 +280,6 @@ def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_n
     """Fit ``unknowns`` to ``cells`` (module docstring; ``share_bounds``: ``_Residuals``): {theta,
     cost (sum of squared residuals / 2), values {cell key: ours}, std (per unknown, in its fitted
     coordinate), pinned, at_bound, nfev}."""
-    from scipy.optimize import least_squares
     model = _Residuals(client, unknowns, cells, plant, gains, fixed or {}, share_bounds)
     lo, hi = _bounds(unknowns)
     x0 = np.clip(_to_x(unknowns, {u.name: u.start for u in unknowns}), lo, hi)
@@ -301,7 +305,6 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     (name: (fit, unknowns)), kept, costs}. ``brush_bound``: also hold each brush's share of the bench
     FTIC readings under ``cells.thesis_brush_share_bounds`` (which the thesis's FTIC+DOB STD cells
     set: those predictions are then bounded by the fit, not independent of it)."""
-    from .cells import thesis_brush_share_bounds
     unknown = set(gains_candidates) - set(BENCH_GAINS)
     if unknown or not gains_candidates:
         raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
@@ -328,7 +331,6 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
 
 def predict(client, cells, theta: dict, gains: str, plant: str = "linear") -> dict:
     """{cell key: ours} of every cell with ``theta`` fixed and the bench's ``gains``."""
-    from ..montecarlo.run import gather
     runs = sorted({(c.scenario, c.mode) for c in cells})
     results = gather(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs])
     return {(s, m, metric): r[metric] for (s, m), r in zip(runs, results) for metric in METRICS}
@@ -338,7 +340,6 @@ def brush_shares(client, theta: dict, gains: str, plant: str = "linear", scenari
     """{bench sine: the share of its FTIC reading's variance that is the brush's} under ``theta``:
     1 - (STD without the brush / STD)^2, the same run made again with the brush's eccentricity 0.
     ``scenarios``: the bench sines to do (default all six)."""
-    from ..montecarlo.run import gather
     scenarios = list(scenarios or [s for pair in BENCH_SINES.values() for s in pair])
     calls = [(run_cell, s, FIT_MODE, plant, gains, {**run_parameters(s, theta), **extra})
              for s in scenarios for extra in ({}, WITHOUT_BRUSH)]

@@ -17,7 +17,7 @@ for _variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
     os.environ.setdefault(_variable, "1")
 
 from ..model.units import CONTACT_STIFFNESS
-from ..station_config import SIMULATED_KINDS
+from ..station.config import SIMULATED_KINDS
 from .analysis import cmd_analyse
 from .calibrate import add_calibrate_parser
 from .bench import cmd_bench, cmd_emulate_bench
@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip modes the thesis did not report for a scenario (Tables 5.11-5.12)")
     p.add_argument("--robust", nargs="?", const="robust", default=None, metavar="DESIGN",
                    help="also run the DOB modes with a controller design (default: the packaged robust design of "
-                        "`ropeclean tune`, control/presets/robust.yaml): columns 'STD robust' and 'max-min'")
+                        "`ropeclean tune`, control/designs/robust.yaml): columns 'STD robust' and 'max-min'")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_compare)
 

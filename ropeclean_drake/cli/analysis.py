@@ -12,7 +12,7 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=N
     when ``certified`` is given."""
     import math
 
-    from ..analysis import loops
+    from ..model import loops
     from ..control import DobConfig
 
     lam = loops.check_gains(gains, ke)
@@ -28,7 +28,7 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=N
     for q_kind in ("butterworth", "binomial"):
         largest = loops.largest_stable_cutoff(gains, q_kind, key="WT")
         lines.append(f"  DOB, {q_kind}: whole loop (4.46) certified up to fc = {largest:.3g} Hz")
-    ok = loops.robust_stability([default.cutoff_hz], gains, default.kind)[0]["WT_stable"]
+    ok = loops.robustness_at(gains, default)["WT_stable"]
     lines.append(f"  {'the design' if dob else 'default'}'s cut-off {default.cutoff_hz:g} Hz ({default.kind}): "
                  f"{'passes' if ok else 'FAILS'} (4.46)")
     if certified is not None:
@@ -48,7 +48,7 @@ def print_certificates(gains, dob, speeds: str = "") -> bool:
     (of the brush stage of ``speeds``, when the design has stages)."""
     from ..analysis.robust_design import Requirements, certificates
     req = Requirements()
-    c = certificates(gains, dob.cutoff_hz, dob.kind, req=req)
+    c = certificates(gains, dob, req=req)
     print(f"\nCertificates over the band (issue 14){speeds}, DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
           f"b1 x {req.b1_scale}, ke x {req.ke_scale}")
     print(f"  Lambda(s) Hurwitz over the ke range: {'yes' if c['lambda_hurwitz'] else 'NO'}")
@@ -67,7 +67,7 @@ def print_disturbance_response(design) -> None:
     brush stage of the design over its own speeds."""
     from ..analysis.disturbance_response import BRUSH_HZ, LOOP_DELAY, band_response
     from ..analysis.robust_design import Requirements, band_plants, nut_ratio
-    from ..brush import BRUSH_PRESETS_M
+    from ..physics.brush import BRUSH_PRESETS_M
     from ..control.brush_schedule import stage_ranges
     from ..montecarlo import load_distributions
     from ..safety import SafetyConfig
@@ -80,7 +80,7 @@ def print_disturbance_response(design) -> None:
     cases = [(lo, hi, dob, mode, smc) for lo, hi, dob, stage_smc in stage_ranges(design, BRUSH_HZ[0] * 60, BRUSH_HZ[1] * 60)
              for mode, smc in (("ftic+dob", None), ("ftic+dob+smc", stage_smc))]
     for lo, hi, dob, mode, smc in cases:
-        r = band_response(design.impedance_gains(), dob.cutoff_hz, dob.kind, plants, smc,
+        r = band_response(design.impedance_gains(), dob, plants, smc,
                           eccentricity=eccentricity, brush_hz=(lo / 60, hi / 60), nut_ratio=nut_ratio())
         print(f"  {lo:3.0f}-{hi:3.0f} rpm {mode:13s} force ripple {r['force']:7.1f} N (the supervisor's margin {margin:g} N) "
               f"at a0, b1, ke x {tuple(round(v, 2) for v in r['force_plant'])}; nut speed {r['speed']:.3f} m/s "
@@ -91,12 +91,14 @@ def cmd_analyse(args) -> int:
     import numpy as np
 
     from .. import report
-    from ..analysis import crosscheck, loops, rootlocus
+    from ..analysis import crosscheck, rootlocus
+    from ..model import loops
+    from ..model.dob import DobConfig
     from ..control import PRESETS, ImpedanceGains
 
     from ..config import load_dataclass
     from ..control import ControllerConfig
-    from ..control.presets import controller_overrides
+    from ..control.designs import controller_overrides
     design = load_dataclass(ControllerConfig, {**controller_overrides(args.gains), "allow_unstable_gains": True},
                             "controller")
     gains = ImpedanceGains.load(design.gains)
@@ -142,9 +144,9 @@ def cmd_analyse(args) -> int:
     print("note: W2(0) Q(0) = 1 exactly, so the whole-axis norm never falls strictly below 1;"
           " the thesis's 1-2 Hz vs >= 3 Hz verdict concerns the peak away from DC")
     f = np.logspace(-2, 1, 31)
-    err = max(np.max(np.abs(np.abs(crosscheck.drake_response(gains, f, fc))
-                              / np.abs(loops.closed_loop_from_reference(gains, fc)(2j * np.pi * f)) - 1))
-              for fc in (None, args.cutoff[0]))
+    err = max(np.max(np.abs(np.abs(crosscheck.drake_response(gains, f, dob))
+                              / np.abs(loops.closed_loop_from_reference(gains, dob)(2j * np.pi * f)) - 1))
+              for dob in (None, DobConfig(cutoff_hz=args.cutoff[0])))
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
     from ..control.brush_schedule import stage_ranges
     stages = stage_ranges(design, 0.0, float("inf"))

@@ -13,10 +13,10 @@ import sys
 def cmd_bench(args) -> int:
     import numpy as np
 
-    from ..bench.runner import run_bench
+    from ..realtime.runner import run_bench
     if args.reset_faults:
         return reset_faults(args.config)
-    from ..control.presets import controller_overrides
+    from ..control.designs import controller_overrides
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
                        duration=args.duration, log_path=args.log, control_rate=args.rate,
                        controller_overrides=controller_overrides(args.gains) if args.gains else None)
@@ -85,13 +85,13 @@ def serve(bench, scenario: str, seconds: float, summary_path=None, ready=None) -
     from pathlib import Path
 
     from ..config import to_dict
-    from ..disturbances import Disturbance
-    from ..hardware.emulator import EmulatedBench
+    from ..physics.disturbances import Disturbance
+    from ..emulator.bench import EmulatedBench
     from ..scenarios import load_scenario
+    from ..physics.brush import BrushConfig
     from ..station import StationConfig
     scen = load_scenario(scenario)
-    station = StationConfig(kind="linear", initial_force=scen.force_reference)
-    station.brush.preset = scen.brush
+    station = StationConfig(kind="linear", initial_force=scen.force_reference, brush=BrushConfig(preset=scen.brush))
     emulator = EmulatedBench(bench, station, Disturbance.from_data([to_dict(c) for c in scen.wall]), clock="wall",
                              interface=bench.interface, channel=bench.channel, auto_wall=True)
     stop = threading.Event()

@@ -49,7 +49,7 @@ def cmd_calibrate(args) -> int:
     from ..calibration.fit import brush_shares
     from .. import report
     from ..calibration import outputs
-    from ..montecarlo.run import dask_client
+    from ..montecarlo.tasks import dask_client
     from .robust import check_counts
 
     check_counts(max_evals=args.max_evals, workers=args.workers)

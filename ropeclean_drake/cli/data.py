@@ -11,7 +11,7 @@ def cmd_sysid(args) -> int:
     from .. import report
     from ..analysis import sysid
     from ..station import SIMULATED_KINDS, StationConfig
-    from ..station_config import MultibodyStationConfig
+    from ..station.config import MultibodyStationConfig
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -64,7 +64,7 @@ def cmd_spectrum(args) -> int:
 
     from .. import report
     from ..analysis import spectrum
-    from ..disturbances import load_distance_log
+    from ..physics.disturbances import load_distance_log
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

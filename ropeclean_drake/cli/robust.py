@@ -55,7 +55,7 @@ def cmd_montecarlo(args) -> int:
     check_counts(samples=args.samples, workers=args.workers)
     distributions = load_distributions(args.distributions)
     scenario = load_scenario(args.scenario)
-    from ..control.presets import controller_overrides
+    from ..control.designs import controller_overrides
     overrides = controller_overrides(args.gains) if args.gains else None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -146,8 +146,8 @@ def cmd_tune_stage(args) -> int:
     """``tune --base DESIGN``: the stage search alone; the base's own header comments are kept."""
     import yaml
 
-    from ..control.presets import controller_design_path, controller_overrides
-    from ..montecarlo.run import dask_client
+    from ..control.designs import controller_design_path, controller_overrides
+    from ..montecarlo.tasks import dask_client
     from ..montecarlo.stage_search import search_stage, stage_lines, stage_trial_rows
 
     check_counts(stage_trials=args.stage_trials, stage_draws=args.stage_draws, verify_top=args.verify_top,

@@ -11,7 +11,7 @@ from ..control.builder import MODES
 
 
 def _run_one(args):
-    from ..control.presets import controller_overrides
+    from ..control.designs import controller_overrides
     from ..scenarios import run_scenario
     name, mode, plant, design = args
     result = run_scenario(name, mode, plant, controller_overrides=controller_overrides(design) if design else None)

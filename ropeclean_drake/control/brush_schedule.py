@@ -1,7 +1,7 @@
 """The DOB's and the SMC's settings scheduled on the brush's commanded speed (issue 14; not in the
 thesis).
 
-The brush (``ropeclean_drake.brush``, Sec. 5.1.2) pushes the contact once a turn, at f_b = rpm/60,
+The brush (``ropeclean_drake.physics.brush``, Sec. 5.1.2) pushes the contact once a turn, at f_b = rpm/60,
 a speed the unit commands and so knows before it starts. Where the DOB's Q is near 1 but rolling
 off (about 0.85-1.1 of its cut-off with binomial coefficients), the inner loop 1 - Q + Q P/Pn is
 sensitive to the contact: on a stiff, lightly damped wall it amplifies the brush's tone 2-4 times

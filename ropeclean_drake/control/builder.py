@@ -29,20 +29,36 @@ from typing import Literal, Optional
 import numpy as np
 from pydrake.symbolic import MakeVectorVariable
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import (Adder, ConstantVectorSource, Demultiplexer, MatrixGain, Multiplexer,
-                                        Saturation, SymbolicVectorSystem, ZeroOrderHold)
+from pydrake.systems.primitives import (
+    Adder,
+    ConstantVectorSource,
+    Demultiplexer,
+    MatrixGain,
+    Multiplexer,
+    Saturation,
+    SymbolicVectorSystem,
+    ZeroOrderHold,
+)
 
-from ..model.gains import PRESETS, ImpedanceGains
-from ..model.loops import check_gains, check_loop, robust_stability
-from ..model.units import CONTACT_STIFFNESS
 from ..config import ConfigError, load_dataclass
 from ..expressions import symbolic_arithmetic
-from ..kinematics import Geometry
+from ..model.gains import PRESETS, ImpedanceGains
+from ..model.loops import check_gains, check_loop, robustness_at
+from ..model.units import CONTACT_STIFFNESS
+from ..physics.kinematics import Geometry
 from .brush_schedule import BrushStage, apply_stage, check_schedule, stage_for
 from .dob import DobConfig, dob_estimator_system
 from .impedance import FTIC_ROWS, adaptive_stiffness_system, ftic_law
-from .signals import (FORCE_STATE, POSE_ROWS, POSITION_STATE, OperatingPoint, force_input_law,
-                      inverse_kinematics_law, position_output_law, position_pose_law)
+from .signals import (
+    FORCE_STATE,
+    POSE_ROWS,
+    POSITION_STATE,
+    OperatingPoint,
+    force_input_law,
+    inverse_kinematics_law,
+    position_output_law,
+    position_pose_law,
+)
 from .smc import SMC_OUTPUTS, SMC_STATE, SmcConfig, sliding_mode_law
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
@@ -63,7 +79,7 @@ def check_controller(config: "ControllerConfig") -> dict:
     gains = config.impedance_gains()
     out = {"lambda": check_gains(gains, config.check_stiffness), "loop": check_loop(gains)}
     if config.mode != "ftic":
-        out["robust"] = robust_stability([config.dob.cutoff_hz], gains, config.dob.kind)[0]
+        out["robust"] = robustness_at(gains, config.dob)
     return out
 
 
@@ -96,15 +112,8 @@ class ControllerConfig:
     def __post_init__(self):
         if self.mode not in MODES:
             raise ConfigError(f"controller mode must be one of {list(MODES)}, got {self.mode!r}")
-        if isinstance(self.gains, dict):
-            self.gains = load_dataclass(ImpedanceGains, self.gains, "controller.gains")
-        elif isinstance(self.gains, str) and self.gains.endswith((".yaml", ".yml")):
-            self.gains = ImpedanceGains.from_file(self.gains)
-        elif isinstance(self.gains, str) and self.gains not in PRESETS and not self.gains.endswith((".yaml", ".yml")):
-            raise ConfigError(f"unknown gain preset {self.gains!r}; presets are {sorted(PRESETS)}")
-        elif not isinstance(self.gains, (str, ImpedanceGains)):
-            raise ConfigError(f"controller.gains: a preset name {sorted(PRESETS)}, a YAML file or a mapping of "
-                              f"gains, got {self.gains!r}")
+        if not (isinstance(self.gains, str) and self.gains in PRESETS):   # a preset keeps its name
+            self.gains = ImpedanceGains.load(self.gains)
         if not (0 < self.control_period <= 0.1 and self.force_ramp_rate > 0 and self.max_nut_speed > 0):
             raise ConfigError(f"controller: control_period in (0, 0.1], force_ramp_rate > 0, max_nut_speed > 0: {self}")
         self.brush_schedule = [s if isinstance(s, BrushStage) else load_dataclass(BrushStage, s, "brush_schedule")

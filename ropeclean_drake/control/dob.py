@@ -25,43 +25,14 @@ started; f is the force change from that point.
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Literal
-
 import control
 import numpy as np
 import scipy.linalg
 import scipy.signal
 from pydrake.systems.primitives import AffineSystem, LinearSystem
 
-from ..model.loops import Q_COEFFICIENTS, nominal_plant, q_filter
-from ..config import ConfigError
-
-
-@dataclasses.dataclass
-class DobConfig:
-    """Q-filter cut-off (Hz: tau = 1/(2 pi fc), see ``q_filter``) and kind, the estimate's bound, and
-    the whole sampling periods between the applied command and the force sample.
-
-    The default cut-off, 1.3 Hz, is the largest round value that the whole-loop small-gain test
-    ||W2 T'||_inf < 1 (Eq. 4.46) certifies for every preset with Butterworth coefficients (the
-    limits are 1.35 Hz for thesis-sim, 1.66 Hz for thesis-tuned); the thesis used 1-2 Hz.
-    """
-
-    cutoff_hz: float = 1.3
-    kind: Literal["butterworth", "binomial"] = "butterworth"
-    max_estimate: float = 0.10   # m: |d_hat| bound, the platform's adjusting range (Sec. 5.1)
-    delay_steps: int = 2
-
-    def __post_init__(self):
-        if isinstance(self.delay_steps, bool) or not isinstance(self.delay_steps, int) or not 0 <= self.delay_steps <= 50:
-            raise ConfigError(f"dob.delay_steps must be a whole number of periods in [0, 50], got {self.delay_steps!r}")
-        if not self.cutoff_hz > 0:
-            raise ConfigError(f"dob.cutoff_hz must be positive, got {self.cutoff_hz}")
-        if self.kind not in Q_COEFFICIENTS:
-            raise ConfigError(f"dob.kind must be one of {sorted(Q_COEFFICIENTS)}")
-        if not self.max_estimate > 0:
-            raise ConfigError(f"dob.max_estimate must be positive, got {self.max_estimate}")
+from ..model.dob import DobConfig
+from ..model.loops import nominal_plant, q_filter
 
 
 def _two_channel(tf_d: control.TransferFunction, period: float) -> LinearSystem:

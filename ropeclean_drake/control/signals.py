@@ -27,12 +27,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydrake.symbolic import asin, cos, if_then_else, logical_and, logical_not, logical_or, sin, sqrt
-from pydrake.symbolic import abs as sym_abs, pow as sym_pow
+from pydrake.symbolic import abs as sym_abs
+from pydrake.symbolic import (
+    asin,
+    cos,
+    if_then_else,
+    logical_and,
+    logical_not,
+    logical_or,
+    sin,
+    sqrt,
+)
+from pydrake.symbolic import pow as sym_pow
 from pydrake.systems.framework import LeafSystem
 
-from .. import kinematics
 from ..expressions import clamp, is_finite
+from ..physics import kinematics
 from ..status import Status
 
 OPERATING_POINT = {"force": ("f0", "target0"), "nuts": ("q0",), "pose": ("x0", "h0")}

@@ -9,7 +9,7 @@ import logging
 
 import numpy as np
 
-from ..kinematics import nut_travel
+from ..physics.kinematics import nut_travel
 from . import ds402
 from .epos2 import DriveError
 from .pdo import POSITION_MODE, describe_budget
@@ -78,8 +78,8 @@ def bring_up(io) -> np.ndarray:
     else:
         io.offset_mv = np.asarray(lc.offset_mv, float)
     io.last_position = None
-    if io.emulator is not None:
-        io.emulator.start_wall()
+    if io.peer is not None:
+        io.peer.start_wall()
     q, v, force, ir, status = io._read(fresh=True)
     if io.pipelined:            # the first cycle collects the answer to this SYNC
         io.send_sync(held, io.brush_rpm or 0)

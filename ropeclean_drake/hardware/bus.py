@@ -7,6 +7,7 @@ import collections
 import time
 
 import can
+from can.interfaces.pcan.basic import PCAN_ERROR_BUSOFF
 
 from ..config import ConfigError
 from .config import BenchConfig
@@ -66,7 +67,6 @@ class BusMonitor(can.Listener):
         status = getattr(self.bus, "status", None)
         if not callable(status) or type(self.bus).__name__ != "PcanBus":
             return False
-        from can.interfaces.pcan.basic import PCAN_ERROR_BUSOFF
         return bool(status() & PCAN_ERROR_BUSOFF)
 
     def faulted(self) -> bool:

@@ -33,10 +33,7 @@ _PATTERNS = [
     (0x4F, 0x08, State.FAULT),
 ]
 
-STATUSWORD = {state: value for _, value, state in _PATTERNS}
-STATUSWORD[State.READY_TO_SWITCH_ON] = 0x21
-STATUSWORD[State.SWITCHED_ON] = 0x23
-STATUSWORD[State.OPERATION_ENABLED] = 0x27
+STATUSWORD = {state: value for _, value, state in _PATTERNS}   # a statusword that decodes to each state
 
 # Controlword commands (bits 0-3, 7)
 SHUTDOWN = 0x0006

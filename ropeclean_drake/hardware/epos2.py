@@ -22,6 +22,9 @@ import dataclasses
 import logging
 import threading
 
+from canopen.objectdictionary import import_od
+from canopen.sdo.exceptions import SdoAbortedError
+
 from . import ds402
 from .pdo import COB_INVALID, HOMING_MODE, POSITION_MODE, DriveLayout
 
@@ -129,7 +132,6 @@ class Epos2Drive:
 
     @staticmethod
     def _sdo_error(err):
-        from canopen.sdo.exceptions import SdoAbortedError
         return DriveError if isinstance(err, SdoAbortedError) else DriveSilent
 
     def write_checked(self, index, sub, value, what: str = ""):
@@ -292,7 +294,6 @@ class Epos2Drive:
 def reset_faults(bench, network) -> list[str]:
     """The operator's action after a fault or a quick stop: controlword 0x00, the fault-reset edge
     0x80, 0x00 by SDO to each drive; returns each drive's state after it."""
-    from canopen.objectdictionary import import_od
     od = import_od(str(bench.resolve(bench.drives.object_dictionary)))
     out = []
     for node_id in (*bench.drives.screw_nodes, bench.drives.brush_node):

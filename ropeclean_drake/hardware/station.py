@@ -22,20 +22,24 @@ import logging
 import math
 import time
 
+import canopen
+import cantools
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer
 
 from ..config import ConfigError
 from ..model.units import rad_s_to_rpm
+from ..physics import kinematics
+from ..physics.kinematics import Geometry
 from ..status import Status
 from . import ds402
-from .calibration import ScrewEncoder, ir_distance
-from .config import BenchConfig
-from .epos2 import DriveError, DriveSilent, Epos2Drive
 from .bringup import bring_up
 from .bus import BusMonitor, check_budget
+from .config import BenchConfig
+from .epos2 import DriveError, DriveSilent, Epos2Drive
 from .pdo import RPDO_BASE, brush_every, brush_layout, screw_layout
+from .scaling import ScrewEncoder, ir_distance
 
 log = logging.getLogger(__name__)
 
@@ -47,13 +51,13 @@ KICK_GRACE = 0.5                       # s the master's heartbeat outlives the l
 
 
 class CanIo(LeafSystem):
-    def __init__(self, bench: BenchConfig, network, initial_position, geometry=None, emulator=None):
+    def __init__(self, bench: BenchConfig, network, initial_position, geometry=None, peer=None):
         super().__init__()
         self.bench = bench
         self._geometry = geometry
-        self.emulator = emulator
-        # emulated in lock-step: wait for what the emulator sent, not the clock
-        self.lockstep = emulator is not None and emulator.clock == "sync"
+        self.peer = peer
+        # emulated in lock-step: wait for what the peer sent, not the clock
+        self.lockstep = peer is not None and peer.clock == "sync"
         self.pipelined = bench.pipelined and not self.lockstep
         self.budget = check_budget(bench)
         d = bench.drives
@@ -70,7 +74,6 @@ class CanIo(LeafSystem):
         self.monitor = BusMonitor(network.bus, bench.limits.max_error_frames, bench.limits.error_window)
         network.notifier.add_listener(self.monitor)
         self.ir_volts = np.full(4, np.nan)
-        import cantools
         self.dbc = cantools.database.load_file(str(bench.resolve(bench.sensor_node.dbc)))
         listened = {base + n for base in RPDO_BASE for n in (*d.screw_nodes, d.brush_node)}
         for name in ("IrSensors", "LoadCells"):
@@ -131,18 +134,18 @@ class CanIo(LeafSystem):
             self.brush.setpoint, self.brush_rpm, self._brush_cw = brush_rpm, brush_rpm, self.brush.controlword
             self.brush.send_rpdo()
         self.beat()
-        if self.lockstep and self.emulator is not None:
-            self.emulator.cycle_done.clear()
+        if self.lockstep and self.peer is not None:
+            self.peer.cycle_done.clear()
         self.network.sync.transmit()
         self.sync_sent_at = time.perf_counter()
 
     def collect(self, timeout: float) -> bool:
         """The second half: wait for the screws' TPDOs of the last SYNC (at most ``timeout`` after
         it went out). True if all arrived; one that comes after its wait is discarded when it comes."""
-        if self.lockstep and self.emulator is not None:
-            self.emulator.cycle_done.wait(2.0)
-            sent = self.emulator.sent
-            for drive in self.screws:           # what the emulator sent has arrived (fresh or late)
+        if self.lockstep and self.peer is not None:
+            self.peer.cycle_done.wait(2.0)
+            sent = self.peer.sent
+            for drive in self.screws:           # what the peer sent has arrived (fresh or late)
                 if drive.tpdo_cob in sent:
                     drive.wait_arrival(2.0)
             return all([drive.wait_fresh(0.0) for drive in self.screws])
@@ -215,7 +218,6 @@ class CanIo(LeafSystem):
 
     @property
     def geometry(self):
-        from ..kinematics import Geometry
         return getattr(self, "_geometry", None) or Geometry.default()
 
     # --- readings --------------------------------------------------------------------------------------
@@ -334,48 +336,51 @@ CHECK = ("check that the drives are powered, the CAN cable is connected and term
 
 
 def make(config, meshcat=None):
-    """The hardware station Diagram (the station registry's entry point); it has no geometry to draw."""
+    """The hardware station Diagram on the real CAN bus (the station registry's entry point; an
+    emulated bench goes through ``emulator.station.make``); it has no geometry to draw."""
     if meshcat is not None:
         raise ValueError("Meshcat shows the multibody station's geometry; the hardware station has none")
     return build_hardware_station(config)
 
 
-def build_hardware_station(config):
+def open_network(bench: BenchConfig):
+    """The canopen Network on the bench's CAN interface; ``BenchUnreachable`` when it cannot open."""
+    network = canopen.Network()
+    try:
+        network.connect(interface=bench.interface, channel=bench.channel, bitrate=bench.bitrate)
+    except Exception as err:  # noqa: BLE001 - python-can raises per-interface types
+        raise BenchUnreachable(f"cannot open the CAN {bench_where(bench)}: {err}; check the interface name and "
+                               "that the adapter is plugged in and up (e.g. `ip link set can0 up type can bitrate "
+                               f"{bench.bitrate}`)") from err
+    return network
+
+
+def bench_where(bench: BenchConfig) -> str:
+    return f"interface {bench.interface!r}, channel {bench.channel!r}, {bench.bitrate} bit/s"
+
+
+def build_hardware_station(config, bench: BenchConfig | None = None, network=None, peer=None):
     """Diagram of the hardware station for a StationConfig of kind ``hardware``.
 
-    A bench that does not answer raises ``BenchUnreachable`` with one line naming the node, the
-    interface and what to check; whatever happens during bring-up (Ctrl-C included), the bus is
-    released."""
-    from .. import kinematics
-
-    hw = config.hardware
-    bench = BenchConfig.load(hw.bench or "hardware/bench.yaml")
-    emulator = None
-    where = f"interface {bench.interface!r}, channel {bench.channel!r}, {bench.bitrate} bit/s"
-    if hw.emulate:
-        from ..disturbances import Disturbance
-        from .emulator import EmulatedBench
-        emulator = EmulatedBench(bench, config, Disturbance.from_data(hw.emulated_wall or []),
-                                 clock=hw.emulated_clock)
-        network = emulator.connect_master()
-    else:
-        import canopen
-        network = canopen.Network()
-        try:
-            network.connect(interface=bench.interface, channel=bench.channel, bitrate=bench.bitrate)
-        except Exception as err:  # noqa: BLE001 - python-can raises per-interface types
-            raise BenchUnreachable(f"cannot open the CAN {where}: {err}; check the interface name and that the "
-                                   "adapter is plugged in and up (e.g. `ip link set can0 up type can bitrate "
-                                   f"{bench.bitrate}`)") from err
+    ``network``: the canopen Network to use (default: opened on the bench's interface); ``peer``:
+    the bus's other end when it is emulated (an object with ``clock``, ``cycle_done``, ``sent``,
+    ``start_wall()`` and ``close()``: the station waits for its frames in lock-step and closes it
+    with the bus). A bench that does not answer raises ``BenchUnreachable`` with one line naming
+    the node, the interface and what to check; whatever happens during bring-up (Ctrl-C
+    included), the bus is released."""
+    bench = bench or BenchConfig.load(config.hardware.bench or "hardware/bench.yaml")
+    where = bench_where(bench)
+    if network is None:
+        network = open_network(bench)
     geom = config.load_geometry()
     q0 = kinematics.inverse(geom, *config.initial_pose)
     builder = DiagramBuilder()
     try:
-        io = builder.AddNamedSystem("can_io", CanIo(bench, network, q0, geom, emulator))
+        io = builder.AddNamedSystem("can_io", CanIo(bench, network, q0, geom, peer))
     except BaseException as err:
         network.disconnect()
-        if emulator is not None:
-            emulator.close()
+        if peer is not None:
+            peer.close()
         if isinstance(err, DriveSilent):
             raise BenchUnreachable(f"the bench does not answer on the {where}: {err}; {CHECK}") from err
         raise

@@ -7,9 +7,11 @@ With x in metres, the target mass M, damping B and stiffness k0 of Eq. (4.3)-(4.
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
+
+import yaml
 
 from ..config import ConfigError, load_dataclass, yaml_problem
-
 from .units import MM_PER_M
 
 
@@ -41,24 +43,27 @@ class ImpedanceGains:
                 "kp": self.kp, "kd": self.kd, "ki": self.ki, "eta": self.eta}
 
     @staticmethod
-    def load(preset_or_file) -> "ImpedanceGains":
-        """A preset name, a YAML file of SI gains, or an ImpedanceGains."""
-        if isinstance(preset_or_file, ImpedanceGains):
-            return preset_or_file
-        if preset_or_file in PRESETS:
-            return PRESETS[preset_or_file]
-        if isinstance(preset_or_file, str) and not preset_or_file.endswith((".yaml", ".yml")):
-            raise ConfigError(f"unknown gain preset {preset_or_file!r}; presets are {sorted(PRESETS)} "
-                              "or give a YAML file")
-        return ImpedanceGains.from_file(preset_or_file)
+    def load(spec) -> "ImpedanceGains":
+        """The one resolver of a gains argument: a preset name (``PRESETS``), a YAML file of gains
+        (``from_file``), a mapping of SI gains, or an ImpedanceGains."""
+        if isinstance(spec, ImpedanceGains):
+            return spec
+        if isinstance(spec, dict):
+            return load_dataclass(ImpedanceGains, spec, "controller.gains")
+        if isinstance(spec, str) and spec in PRESETS:
+            return PRESETS[spec]
+        if isinstance(spec, str) and not spec.endswith((".yaml", ".yml")):
+            raise ConfigError(f"unknown gain preset {spec!r}; presets are {sorted(PRESETS)} or give a YAML file")
+        if not isinstance(spec, (str, Path)):
+            raise ConfigError(f"controller.gains: a preset name {sorted(PRESETS)}, a YAML file or a mapping of "
+                              f"gains, got {spec!r}")
+        return ImpedanceGains.from_file(spec)
 
     @staticmethod
     def from_file(path) -> "ImpedanceGains":
         """A gain file must give every gain (SI, or the thesis's units with ``units: thesis``).
 
         Thesis units use the thesis's names (M, B, K in N s^2/mm, N s/mm, N/mm)."""
-        import yaml
-        from pathlib import Path
         file = Path(path)
         if not file.is_file():
             raise ConfigError(f"gains: no such file {str(file)!r}")

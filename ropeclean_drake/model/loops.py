@@ -5,24 +5,20 @@ All in SI (N, m, s) unless a name says otherwise; python-control objects.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import math
+from typing import TYPE_CHECKING
 
 import control
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from . import thesis
+from .contact import ContactConfig
+from .dob import DobConfig, q_filter
+from .units import per_mm_to_per_m
 
 if TYPE_CHECKING:   # gains are duck-typed: anything with M, B, k0, kp, kd, ki, eta
     from .gains import ImpedanceGains
-
-Q_COEFFICIENTS = {
-    # 1 + a1 x + a2 x^2 + a3 x^3 + a4 x^4 with x = tau s (Eq. 4.25)
-    "butterworth": (2.613125929752753, 3.414213562373095, 2.613125929752753, 1.0),
-    "binomial": (4.0, 6.0, 4.0, 1.0),
-}
-
 
 def validate_transfer_function(tf, name: str = "transfer function", strictly_proper: bool = False):
     """Raise ``ValueError`` for an empty, non-SISO, non-finite or non-proper transfer function."""
@@ -46,35 +42,31 @@ def validate_transfer_function(tf, name: str = "transfer function", strictly_pro
     return tf
 
 
+def pn_coefficients(a0_scale: float = 1.0, b1_scale: float = 1.0, ke_scale: float = 1.0) -> tuple:
+    """(b1, b0, a1, a0) of Pn(s) = (b1 s + b0) / (s^2 + a1 s + a0), Eq. (4.23), in SI (N/m), with a0
+    and b1 scaled inside the band (+-2 %, +-100 %; b1 = be a0 scales with the contact's damping) and
+    b0 = ke a0 by ``ke_scale`` (the contact stiffness of a wall or brush the identification did not
+    see). The one source of Pn's numbers: the plants of the analysis, the linear station
+    (``physics.drive.side_plants``) and the identification's reference (``analysis.sysid``)."""
+    return (per_mm_to_per_m(thesis.PN_B1) * b1_scale, per_mm_to_per_m(thesis.PN_B0) * ke_scale,
+            thesis.PN_A1, thesis.PN_A0 * a0_scale)
+
+
+def plant_in_band(a0_scale: float = 1.0, b1_scale: float = 1.0, ke_scale: float = 1.0) -> control.TransferFunction:
+    """Pn of Eq. (4.23) moved inside its band (``pn_coefficients``), command position (m) -> force (N)."""
+    b1, b0, a1, a0 = pn_coefficients(a0_scale, b1_scale, ke_scale)
+    return control.tf([b1, b0], [1.0, a1, a0])
+
+
+def contact_plant(contact: ContactConfig, a0_scale: float = 1.0) -> control.TransferFunction:
+    """The plant of a contact other than the identified one (``plant_in_band`` at its scales)."""
+    ke_scale, be_scale = contact.scales()
+    return plant_in_band(a0_scale, be_scale, ke_scale)
+
+
 def nominal_plant() -> control.TransferFunction:
     """Pn(s) of Eq. (4.23), command position (m) -> force (N)."""
-    return control.tf([thesis.PN_B1 * 1000, thesis.PN_B0 * 1000], [1.0, thesis.PN_A1, thesis.PN_A0])
-
-
-def q_filter(fc: float, kind: str = "butterworth") -> control.TransferFunction:
-    """Q(s) = (1 + a1 tau s) / (1 + a1 tau s + a2 (tau s)^2 + a3 (tau s)^3 + a4 (tau s)^4), Eq. (4.25).
-
-    Order 4, relative degree 3. The cut-off ``fc`` (Hz) defines the time constant, tau = 1 / (2 pi fc)
-    (the thesis's "cut-off frequency"); it is *not* the -3 dB frequency. The numerator's zero makes
-    |Q| peak above 1: Butterworth coefficients peak at 2.16 at 0.85 fc and fall to -3 dB at 1.55 fc;
-    binomial ones peak at 1.43 at 0.50 fc and fall to -3 dB at 1.33 fc (``q_filter_shape``)."""
-    if not (isinstance(fc, (int, float)) and math.isfinite(fc) and fc > 0):
-        raise ValueError(f"Q-filter cut-off must be a positive frequency in Hz, got {fc!r}")
-    if kind not in Q_COEFFICIENTS:
-        raise ValueError(f"Q-filter kind must be one of {sorted(Q_COEFFICIENTS)}, got {kind!r}")
-    a1, a2, a3, a4 = Q_COEFFICIENTS[kind]
-    tau = 1.0 / (2 * math.pi * fc)
-    return control.tf([a1 * tau, 1.0], [a4 * tau ** 4, a3 * tau ** 3, a2 * tau ** 2, a1 * tau, 1.0])
-
-
-def q_filter_shape(fc: float, kind: str = "butterworth") -> dict:
-    """Peak |Q| and where it is, and the -3 dB frequency, in Hz, of ``q_filter(fc, kind)``."""
-    Q = q_filter(fc, kind)
-    f = np.logspace(-3, 2, 20001) * fc
-    mag = np.abs(Q(2j * math.pi * f))
-    i = int(np.argmax(mag))
-    return {"peak": float(mag[i]), "peak_hz": float(f[i]),
-            "minus_3db_hz": float(f[np.nonzero(mag >= 1 / math.sqrt(2))[0][-1]])}
+    return plant_in_band()
 
 
 def uncertainty_weight() -> control.TransferFunction:
@@ -225,10 +217,22 @@ def final_values(gains: "ImpedanceGains", ke: float) -> dict:
             "reference_step": float(np.real(control.dcgain(error_from_reference(gains, ke))))}
 
 
-def complementary_with_dob(gains: "ImpedanceGains", fc: float, kind: str = "butterworth") -> control.TransferFunction:
+def dob_design(dob) -> DobConfig | None:
+    """``dob`` checked: a ``DobConfig`` (the DOB's cut-off and kind), or None for no DOB (FTIC)."""
+    if dob is None or isinstance(dob, DobConfig):
+        return dob
+    raise TypeError(f"a DOB is described by a DobConfig (cutoff_hz, kind), or None for none; got {dob!r}")
+
+
+def dob_q_filter(dob: DobConfig) -> control.TransferFunction:
+    """``q_filter`` of the DOB ``dob``."""
+    return q_filter(dob_design(dob).cutoff_hz, dob.kind)
+
+
+def complementary_with_dob(gains: "ImpedanceGains", dob: DobConfig) -> control.TransferFunction:
     """T'(s) = -(Pn C' + Q)/(Pn C' + 1), Eq. (4.45): what the uncertainty sees around the whole loop."""
     L = open_loop(gains)
-    Q = q_filter(fc, kind)
+    Q = dob_q_filter(dob)
     return control.minreal(-(L + Q) / (L + 1), verbose=False)
 
 
@@ -239,21 +243,21 @@ def dob_inner_loop(Q, P, Pn):
     return 1 - Q + Q * P / Pn
 
 
-def effective_plant(P, fc: float, kind: str = "butterworth") -> control.TransferFunction:
-    """P_eff = P / ``dob_inner_loop``: the plant the FTIC sees through a DOB of cut-off ``fc``."""
-    return control.minreal(P / dob_inner_loop(q_filter(fc, kind), P, nominal_plant()), verbose=False)
+def effective_plant(P, dob: DobConfig) -> control.TransferFunction:
+    """P_eff = P / ``dob_inner_loop``: the plant the FTIC sees through the DOB ``dob``."""
+    return control.minreal(P / dob_inner_loop(dob_q_filter(dob), P, nominal_plant()), verbose=False)
 
 
-def closed_loop_from_reference(gains: "ImpedanceGains", fc: float | None = None, kind: str = "butterworth",
+def closed_loop_from_reference(gains: "ImpedanceGains", dob: DobConfig | None = None,
                                plant=None) -> control.TransferFunction:
-    """F / F_ref with FTIC (and a DOB of cut-off ``fc`` when given), P = Pn unless ``plant``.
+    """F / F_ref with FTIC (and the DOB ``dob`` when given), P = Pn unless ``plant``.
 
     With the DOB, u_t = u - Q (P_n^-1 F - u_t) and F = P u_t: the loop from u to F is
     P / (1 - Q + Q P Pn^-1), which is P when P = Pn."""
     P = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
     Cp = -impedance_controller(gains)
-    if fc is not None:
-        P = effective_plant(P, fc, kind)
+    if dob_design(dob) is not None:
+        P = effective_plant(P, dob)
     L = P * Cp
     return control.minreal(L / (1 + L), verbose=False)
 
@@ -270,7 +274,6 @@ def hinf_norm(tf: control.TransferFunction, w_min: float = 0.0, w_max: float = 1
     mag = np.abs(tf(1j * w))
     i = int(np.argmax(mag))
     lo, hi = w[max(i - 1, 0)], w[min(i + 1, n - 1)]
-    from scipy.optimize import minimize_scalar
     res = minimize_scalar(lambda x: -abs(tf(1j * x)), bounds=(lo, hi), method="bounded")
     if -res.fun > mag[i]:
         return float(-res.fun), float(res.x)
@@ -291,7 +294,8 @@ def robust_stability(fc_values, gains: "ImpedanceGains" | None = None, kind: str
     for fc in fc_values:
         Q = q_filter(fc, kind)
         row = {"fc_hz": float(fc), "kind": kind}
-        for label, tf in (("WQ", W2 * Q),) + ((("WT", W2 * complementary_with_dob(gains, fc, kind)),) if gains else ()):
+        wt = (("WT", W2 * complementary_with_dob(gains, DobConfig(cutoff_hz=float(fc), kind=kind))),) if gains else ()
+        for label, tf in (("WQ", W2 * Q),) + wt:
             whole, w_whole = hinf_norm(tf)
             away, w_away = hinf_norm(tf, w_min=away_from_dc)
             row[f"{label}_whole"] = whole
@@ -300,6 +304,11 @@ def robust_stability(fc_values, gains: "ImpedanceGains" | None = None, kind: str
             row[f"{label}_stable"] = away < 1.0
         rows.append(row)
     return rows
+
+
+def robustness_at(gains: "ImpedanceGains", dob: DobConfig) -> dict:
+    """``robust_stability``'s row at the DOB's own cut-off: (4.35) and (4.46) for this design."""
+    return robust_stability([dob_design(dob).cutoff_hz], gains, dob.kind)[0]
 
 
 def largest_stable_cutoff(gains=None, kind: str = "butterworth", lo: float = 0.05, hi: float = 20.0,
@@ -340,18 +349,9 @@ def closed_loop_poles(gains: "ImpedanceGains", plant=None) -> np.ndarray:
     return np.roots(np.polyadd(den, num))
 
 
-def plant_in_band(a0_scale: float = 1.0, b1_scale: float = 1.0, ke_scale: float = 1.0) -> control.TransferFunction:
-    """Pn of Eq. (4.23) moved inside its band: a0 and b1 scaled (+-2 %, +-100 %), and b0 scaled by
-    ``ke_scale`` (b0 = ke a0: the contact stiffness of a wall or brush the identification did not
-    see). The linear station's plant for the same scales (``drive.side_plants``)."""
-    return control.tf([thesis.PN_B1 * 1000 * b1_scale, thesis.PN_B0 * 1000 * ke_scale],
-                      [1.0, thesis.PN_A1, thesis.PN_A0 * a0_scale])
-
-
-def loop_polynomial(gains: "ImpedanceGains", plant=None, fc: float | None = None,
-                    kind: str = "butterworth") -> np.ndarray:
+def loop_polynomial(gains: "ImpedanceGains", plant=None, dob: DobConfig | None = None) -> np.ndarray:
     """Characteristic polynomial of the FTIC loop closed around the plant P = Np/Dp (Pn unless
-    given), with a DOB of cut-off ``fc`` designed on Pn = Nn/Dn when ``fc`` is given (delay-free).
+    given), with the DOB ``dob`` designed on Pn = Nn/Dn when given (delay-free).
 
     Without the DOB: Dc Dp + Nc Np (C' = Nc/Dc). With it the loop from u to F is
     P / (1 - Q + Q P Pn^-1) (``closed_loop_from_reference``), so with Q = Nq/Dq:
@@ -360,15 +360,15 @@ def loop_polynomial(gains: "ImpedanceGains", plant=None, fc: float | None = None
     Cp = -impedance_controller(gains)
     Nc, Dc = Cp.num[0][0], Cp.den[0][0]
     Np, Dp = P.num[0][0], P.den[0][0]
-    if fc is None:
+    if dob_design(dob) is None:
         return np.polyadd(np.polymul(Dc, Dp), np.polymul(Nc, Np))
-    Pn, Q = nominal_plant(), q_filter(fc, kind)
+    Pn, Q = nominal_plant(), dob_q_filter(dob)
     Nn, Dn = Pn.num[0][0], Pn.den[0][0]
     Nq, Dq = Q.num[0][0], Q.den[0][0]
     inner = np.polyadd(np.polymul(np.polymul(np.polysub(Dq, Nq), Dp), Nn), np.polymul(np.polymul(Nq, Np), Dn))
     return np.polyadd(np.polymul(Dc, inner), np.polymul(np.polymul(Nc, Np), np.polymul(Dq, Nn)))
 
 
-def loop_stable(gains: "ImpedanceGains", plant=None, fc: float | None = None, kind: str = "butterworth") -> bool:
+def loop_stable(gains: "ImpedanceGains", plant=None, dob: DobConfig | None = None) -> bool:
     """Routh-Hurwitz verdict on ``loop_polynomial``: the loop with that plant (and DOB) is stable."""
-    return bool(routh_hurwitz(loop_polynomial(gains, plant, fc, kind))["stable"])
+    return bool(routh_hurwitz(loop_polynomial(gains, plant, dob))["stable"])

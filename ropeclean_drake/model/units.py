@@ -18,10 +18,6 @@ def per_mm_to_per_m(value: float) -> float:
     return value * MM_PER_M
 
 
-def per_m_to_per_mm(value: float) -> float:
-    return value / MM_PER_M
-
-
 def rpm_to_rad_s(rpm: float) -> float:
     return rpm * 2.0 * math.pi / 60.0
 

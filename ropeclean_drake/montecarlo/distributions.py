@@ -28,9 +28,13 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+import yaml
 
-from ..config import ConfigError, load_dataclass
+from ..analysis.spectrum import amplitude_spectrum
+from ..config import ConfigError, load_dataclass, load_typed, yaml_problem
 from ..model import thesis
+from ..physics.disturbances import load_distance_log
+from ..scenarios.catalog import SCENARIO_DIR
 
 PACKAGED = Path(__file__).resolve().parent
 
@@ -74,13 +78,11 @@ class WallDraw:
 
 
 def _packaged(name: str = "default") -> dict:
-    import yaml
     return yaml.safe_load((PACKAGED / f"{name}.yaml").read_text()) or {}
 
 
 def _default_contact() -> dict:
     """The contact table of ``default.yaml`` (its one source)."""
-    from ..config import load_typed
     return load_typed(_packaged()["contact"], dict[str, dict[str, ContactRange]], "distributions.contact")
 
 
@@ -118,9 +120,7 @@ def load_distributions(name_or_path="default") -> Distributions:
     """A packaged set (``default``, ``climbing``), a YAML file or text, a mapping, or a
     ``Distributions``. Keys it leaves out are those of ``default.yaml``; a key it gives replaces
     that key whole (a ``contact`` table replaces the whole table)."""
-    import yaml
 
-    from ..config import yaml_problem
     if isinstance(name_or_path, Distributions):
         return name_or_path
     label = "distributions"
@@ -146,9 +146,6 @@ def load_distributions(name_or_path="default") -> Distributions:
 @functools.lru_cache(maxsize=4)
 def _spectrum_lines(log: str, f_max_hz: float):
     """(frequencies Hz, amplitudes m) of the log's spectrum in (0, f_max_hz]."""
-    from ..analysis.spectrum import amplitude_spectrum
-    from ..disturbances import load_distance_log
-    from ..scenarios.catalog import SCENARIO_DIR
     path = Path(log) if Path(log).is_file() else SCENARIO_DIR / log
     if not path.is_file():
         raise ConfigError(f"distributions.wall.log: no such file {log!r} (nor among the packaged scenario data)")

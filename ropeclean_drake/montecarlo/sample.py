@@ -4,6 +4,10 @@ harshest of them by brush severity, and the supervised runs of a design on them.
 
 from __future__ import annotations
 
+from ..scenarios import list_scenarios, load_scenario
+from .distributions import draw
+from .tasks import run_draw
+
 TUNE_SCENARIOS = ("sim_sine_0.4hz_30mm_brush", "sim_sine_0.1hz_30mm")
 TUNE_MODES = ("ftic+dob", "ftic+dob+smc")
 BASELINE = "thesis-tuned"
@@ -21,7 +25,6 @@ def brush_severity(params: dict, brushed: bool) -> float:
 
 def stress_draws(pool: dict, count: int) -> dict:
     """The ``count`` draws of each scenario's ``pool`` with the largest ``brush_severity``."""
-    from ..scenarios import load_scenario
     out = {}
     for scenario, draws in pool.items():
         brushed = load_scenario(scenario).brush != "none"
@@ -31,22 +34,18 @@ def stress_draws(pool: dict, count: int) -> dict:
 
 def thesis_scenarios(kind: str | None = None) -> list[str]:
     """The scenarios with thesis values (the comparison table's), of ``kind`` (sim, exp) if given."""
-    from ..scenarios import list_scenarios, load_scenario
     return [n for n in list_scenarios() if load_scenario(n).thesis and (kind is None or n.startswith(kind + "_"))]
 
 
 
 def supervised_calls(design, draws, plant, scenarios) -> list:
     """Supervised runs of every (scenario, mode, draw); ``draws`` maps a scenario to its draws."""
-    from .run import run_draw
     return [(run_draw, scenario, mode, plant, params, design, True)
             for scenario in scenarios for mode in TUNE_MODES for params in draws[scenario]]
 
 
 def scenario_draws(dist, seed: int, count: int, scenarios) -> dict:
     """Each scenario's draws, with the scenario's brush (as ``run_montecarlo`` draws them)."""
-    from ..scenarios import load_scenario
-    from .distributions import draw
     out = {}
     for scenario in scenarios:
         brush = load_scenario(scenario).brush

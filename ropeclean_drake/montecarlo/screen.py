@@ -27,14 +27,24 @@ import math
 import sys
 
 import numpy as np
+from tqdm import tqdm
+
+from ..analysis.disturbance_response import predict_draw
+from ..analysis.robust_design import nut_ratio
+from ..config import load_dataclass
+from ..control import ControllerConfig
+from ..physics.brush import BRUSH_PRESETS_M
+from ..physics.sensors import LoadCellConfig
+from ..safety import SafetyConfig
+from ..scenarios import load_scenario
+from .space import NOMINAL_TOLERANCE, design_certificates, design_from_params, suggest
+from .tasks import gather, loop_is_stable
 
 SCREEN_DRAWS = 200
 
 
 def scenario_lines(scenario_ref) -> tuple:
     """(the wall's sines [(amplitude m, frequency Hz)], the brush's eccentricity m or 0, F_ref)."""
-    from ..brush import BRUSH_PRESETS_M
-    from ..scenarios import load_scenario
     scenario = load_scenario(scenario_ref)
     walls = [(c.amplitude, c.frequency) for c in scenario.wall if c.kind == "sine"]
     return walls, BRUSH_PRESETS_M.get(scenario.brush, 0.0), scenario.force_reference
@@ -42,12 +52,6 @@ def scenario_lines(scenario_ref) -> tuple:
 
 def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
     """The 95th percentile over ``draws`` of the predicted STD x max(1, risk) (module docstring)."""
-    from ..analysis.disturbance_response import predict_draw
-    from ..analysis.robust_design import nut_ratio
-    from ..config import load_dataclass
-    from ..control import ControllerConfig
-    from ..safety import SafetyConfig
-    from .run import loop_is_stable
     config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
     walls, eccentricity, force_reference = scenario_lines(scenario_ref)
     safety = SafetyConfig(force_reference=force_reference)
@@ -59,8 +63,7 @@ def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
         if not loop_is_stable(d, mode, config):   # its frequency response means nothing
             scores.append(math.inf)
             continue
-        p = predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, d, walls,
-                         eccentricity * d["brush_amplitude_scale"], smc, ratio)
+        p = predict_draw(config.impedance_gains(), config.dob, d, walls, eccentricity * d["brush_amplitude_scale"], smc, ratio)
         risk = max(p["peak"] / margin, p["speed"] / safety.max_nut_speed)
         std = math.hypot(p["std"], d.get("load_cell_noise_std", 0.0))   # the noise floor
         scores.append(std * max(1.0, risk) if math.isfinite(risk) else math.inf)
@@ -74,24 +77,18 @@ NOMINAL_DRAW = {"a0_scale_left": 1.0, "a0_scale_right": 1.0, "be_scale": 1.0, "k
 def nominal_score(design, mode: str, scenario_ref) -> float:
     """The predicted STD of a scenario with sines only (its own brush at its speed) on Pn, with
     ``design`` or, when None, the scenario's own gains."""
-    from ..analysis.disturbance_response import predict_draw
-    from ..config import load_dataclass
-    from ..control import ControllerConfig
-    from ..scenarios import load_scenario
-    from ..sensors import LoadCellConfig
     scenario = load_scenario(scenario_ref)
     config = load_dataclass(ControllerConfig, {"gains": scenario.gains, **(design or {}),
                                                "allow_unstable_gains": True}, "design")
     walls, eccentricity, _ = scenario_lines(scenario)
     draw = dict(NOMINAL_DRAW, brush_rpm=scenario.brush_rpm)
-    std = predict_draw(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, draw, walls, eccentricity,
+    std = predict_draw(config.impedance_gains(), config.dob, draw, walls, eccentricity,
                        config.smc if "smc" in mode else None)["std"]
     return math.hypot(std, LoadCellConfig.noise_std)   # the noise floor
 
 
 def sine_scenarios(names) -> list:
     """Those of ``names`` whose wall is sines only (what ``nominal_score`` can predict)."""
-    from ..scenarios import load_scenario
     walls = {n: load_scenario(n).wall for n in names}
     return [n for n in names if walls[n] and all(c.kind == "sine" for c in walls[n])]
 
@@ -99,7 +96,6 @@ def sine_scenarios(names) -> list:
 def score_candidate(design: dict, requirements, draws: dict, modes, nominal=()) -> dict:
     """One task: {certificates, scores {(scenario, mode): case_score}, nominal {(scenario, mode):
     nominal_score} for the scenarios ``nominal``}; no scores when uncertified."""
-    from .space import design_certificates
     cert = design_certificates(design, requirements)
     scores, nominal_scores = {}, {}
     if cert["ok"]:
@@ -117,10 +113,7 @@ def screen(client, trials: int, seed: int, requirements, draws: dict, modes, bas
     which a candidate's predicted STD must be no worse than the scenario's own gains' (within
     ``space.NOMINAL_TOLERANCE``; a constraint), of which those with sine walls are used."""
     import optuna
-    from tqdm import tqdm
 
-    from .run import gather
-    from .space import NOMINAL_TOLERANCE, design_from_params, suggest
     nominal = tuple(sine_scenarios(nominal))
     base = {(scenario, mode): case_score(baseline, mode, scenario, sample)   # the baseline need not be certified
             for scenario, sample in draws.items() for mode in modes}

@@ -3,7 +3,11 @@ certificates over the band, and "no worse" within NOMINAL_TOLERANCE of the thesi
 
 from __future__ import annotations
 
+from ..analysis.robust_design import Requirements, certificates
+from ..config import load_dataclass
+from ..control import ControllerConfig
 from ..control.smc import SmcConfig
+from .distributions import load_distributions
 
 NOMINAL_TOLERANCE = 0.02   # "no worse": at most 2 % above the baseline's STD (the runs' repeatability)
 
@@ -29,13 +33,14 @@ def suggest(trial) -> dict:
     return p
 
 
-def design_certificates(design: dict, requirements=None) -> dict:
-    """``robust_design.certificates`` of a controller mapping (gains, dob), over the band of
+def config_certificates(config: ControllerConfig, requirements=None) -> dict:
+    """``robust_design.certificates`` of a controller's gains and DOB over the band of
     ``requirements`` (default: ``Requirements.covering`` the default distributions)."""
-    from ..analysis.robust_design import Requirements, certificates
-    from ..config import load_dataclass
-    from ..control import ControllerConfig
-    from .distributions import load_distributions
-    config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
     req = requirements or Requirements.covering(load_distributions("default"))
-    return certificates(config.impedance_gains(), config.dob.cutoff_hz, config.dob.kind, req=req)
+    return certificates(config.impedance_gains(), config.dob, req=req)
+
+
+def design_certificates(design: dict, requirements=None) -> dict:
+    """``config_certificates`` of a controller mapping (a design's YAML: gains, dob), loaded once."""
+    return config_certificates(load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design"),
+                               requirements)

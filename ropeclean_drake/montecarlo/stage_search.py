@@ -53,18 +53,33 @@ written.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import sys
 from typing import NamedTuple
 
 import numpy as np
+from tqdm import tqdm
 
-from ..config import ConfigError
+from ..analysis.robust_design import Requirements
+from ..config import ConfigError, load_dataclass
+from ..control import ControllerConfig
+from ..control.designs import controller_overrides
+from ..scenarios import load_scenario
+from .distributions import load_distributions
+from .sample import (
+    BASELINE,
+    STRESS,
+    TUNE_MODES,
+    TUNE_SCENARIOS,
+    brush_severity,
+    scenario_draws,
+    stress_draws,
+    supervised_calls,
+    thesis_scenarios,
+)
 from .screen import SCREEN_DRAWS
-from .space import SPACE, design_certificates
-from .sample import (BASELINE, STRESS, TUNE_MODES, TUNE_SCENARIOS, brush_severity, scenario_draws,
-                     stress_draws, supervised_calls, thesis_scenarios)
+from .space import SPACE, config_certificates
+from .tasks import gather
 
 STAGE_TRIALS = 20
 STAGE_DRAWS = 32
@@ -93,7 +108,6 @@ def stratified_sample(dist, seed: int, draws: int, stress: int, pool: int, scena
     the screen's pool), weight 1 / pool each, and ``draws`` random draws (seed + 2) below their
     threshold, sharing 1 - stress / pool (module docstring). A random draw at or above the threshold
     belongs to the top stratum and is dropped."""
-    from ..scenarios import load_scenario
     tails = stress_draws(scenario_draws(dist, seed + 1, pool, scenarios), stress)
     out = {}
     for scenario in scenarios:
@@ -155,18 +169,15 @@ def staged(base: dict, stage) -> dict:
 def stage_certificates(base: dict, stage: dict, requirements=None) -> dict:
     """The certificates over the band of the design in force above the stage's speed (the design
     built for a brush 1 rpm faster, ``ControllerConfig.scheduled``)."""
-    from ..config import load_dataclass
-    from ..control import ControllerConfig
     config = load_dataclass(ControllerConfig, {**staged(base, stage), "allow_unstable_gains": True,
                                                "brush_rpm": stage["above_rpm"] + 1.0}, "design").scheduled()
-    return design_certificates({**staged(base, None), "dob": dataclasses.asdict(config.dob)}, requirements)
+    return config_certificates(config, requirements)
 
 
 def _staged_scores(client, base: dict, stages, base_rows, sample, plant) -> list:
     """The ``case_scores`` of ``base`` with each of ``stages`` (None: without one) on ``plant``: only
     the draws above a stage's speed are run, the others are ``base_rows`` (the base's own, on
     ``plant``), reused."""
-    from .run import gather
     full = {s: draws for s, (draws, _) in sample.items()}
     calls, spans = [], []
     for stage in stages:
@@ -215,13 +226,7 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     larger of its two objectives}. ``objective`` and ``scores`` are those
     on ``plant``."""
     import optuna
-    from tqdm import tqdm
 
-    from ..analysis.robust_design import Requirements
-    from ..control.presets import controller_overrides
-    from ..scenarios import load_scenario
-    from .distributions import load_distributions
-    from .run import gather
 
     for name, value, low in (("trials", trials, 1), ("draws", draws, 1), ("stress", stress, 0), ("pool", pool, 1),
                              ("verify_top", verify_top, 1)):

@@ -31,22 +31,37 @@ Ks matter, ``SmcConfig``).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
+import yaml
 
+from ..analysis.robust_design import Requirements
 from ..config import ConfigError
+from ..control.designs import controller_overrides
+from ..scenarios import run_scenario
+from .distributions import load_distributions
+from .sample import (
+    BASELINE,
+    STRESS,
+    TUNE_MODES,
+    TUNE_SCENARIOS,
+    scenario_draws,
+    stress_draws,
+    supervised_calls,
+    thesis_scenarios,
+)
 from .screen import SCREEN_DRAWS
+from .screen import screen as screen_candidates
 from .space import NOMINAL_TOLERANCE
 from .stage_search import STAGE_DRAWS, search_stage
-from .sample import (BASELINE, STRESS, TUNE_MODES, TUNE_SCENARIOS, scenario_draws, stress_draws,
-                     supervised_calls, thesis_scenarios)
+from .tasks import dask_client, gather
 
 
 def nominal_std(scenario, mode: str, plant: str, design=None) -> float:
     """STD of one nominal run (no draw, no supervisor: the comparison table's run) with ``design``,
     or with the scenario's own gains when None; inf when the run raises (for a candidate, that
     is a violation)."""
-    from ..scenarios import run_scenario
     overrides = None if design is None else {**design, "allow_unstable_gains": True}
     try:
         return float(run_scenario(scenario, mode, plant, controller_overrides=overrides).metrics["std"])
@@ -77,7 +92,6 @@ def verify(client, candidates, plant: str, scenarios) -> tuple:
     every case): ``candidates`` in order of preference, each run nominally on ``plant`` on every
     scenario against the scenario's own gains; the first no worse (within NOMINAL_TOLERANCE) is
     chosen, else the one with the least excess."""
-    from .run import gather
     cases = [(s, m) for s in scenarios for m in TUNE_MODES]
     calls = _nominal_calls(None, plant, scenarios)
     for c in candidates:
@@ -113,11 +127,6 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     ``verify_plant`` None skips the verification. ``stage_trials`` > 0: then search the chosen
     design's brush stage (``montecarlo.stage_search``, ``stage_draws`` random draws; under the key
     ``stage_search``, and the design gets the stage found)."""
-    from ..analysis.robust_design import Requirements
-    from ..control.presets import controller_overrides
-    from .distributions import load_distributions
-    from .run import dask_client, gather
-    from .screen import screen as screen_candidates
 
     for name, value, low in (("the budget", budget, 1), ("draws", draws, 1), ("screen", screen, 1),
                              ("screen_draws", screen_draws, 1), ("stress", stress, 0)):
@@ -205,8 +214,6 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
 
 def write_design(result: dict, path) -> None:
     """The controller YAML (``ControllerConfig`` keys), its provenance and certificates as comments."""
-    import yaml
-    from pathlib import Path
     cert = result["certificates"]
     lines = ["# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective "
              "that the verification passed (module docstring of montecarlo/tune.py)",

@@ -7,7 +7,15 @@ the end of the run.
 """
 
 from .catalog import SCENARIO_DIR, Scenario, list_scenarios, load_scenario
-from .run import Result, ScenarioLoop, run_scenario, run_scenarios, scenario_loop
+from .runner import (
+           Result,
+           RunConfig,
+           ScenarioLoop,
+           run_config,
+           run_scenario,
+           run_scenarios,
+           scenario_loop,
+)
 
-__all__ = ["Scenario", "Result", "ScenarioLoop", "SCENARIO_DIR", "list_scenarios", "load_scenario", "run_scenario",
-           "run_scenarios", "scenario_loop"]
+__all__ = ["Scenario", "Result", "RunConfig", "ScenarioLoop", "SCENARIO_DIR", "list_scenarios", "load_scenario",
+           "run_config", "run_scenario", "run_scenarios", "scenario_loop"]

@@ -8,7 +8,7 @@ from typing import Literal, Optional
 
 from ..config import ConfigError, load_dataclass
 from ..model import thesis
-from ..disturbances import Disturbance, DisturbanceComponent
+from ..physics.disturbances import Disturbance, DisturbanceComponent
 
 SCENARIO_DIR = Path(__file__).resolve().parent
 

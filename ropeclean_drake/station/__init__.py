@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import importlib
 
-from ..station_config import SIMULATED_KINDS, STATION_KINDS, LinearPlantConfig, StationConfig
-from .ports import CONTRACT_PORTS, port_signature
 from ..status import Status
+from .config import SIMULATED_KINDS, STATION_KINDS, LinearPlantConfig, StationConfig
+from .ports import CONTRACT_PORTS, port_signature
 
 __all__ = ["StationConfig", "LinearPlantConfig", "make_station", "CONTRACT_PORTS", "STATION_KINDS",
            "SIMULATED_KINDS", "port_signature", "Status"]
@@ -26,4 +26,4 @@ def make_station(config: StationConfig | None = None, meshcat=None):
     elif not isinstance(config, StationConfig):
         config = StationConfig.from_yaml(config)
     kind = STATION_KINDS[config.kind]     # a known kind: StationConfig checked it
-    return importlib.import_module(kind.module).make(config, meshcat)
+    return importlib.import_module(kind.module_for(config)).make(config, meshcat)

@@ -5,9 +5,15 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.primitives import ConstantVectorSource, Multiplexer, PassThrough
 
-from ..brush import brush_eccentricity
-from ..sensors import add_load_cells, ir_distances, ir_sensor_system, quantizer_system, sensor_noise_sources
-from ..kinematics import nut_travel
+from ..physics.brush import brush_eccentricity
+from ..physics.kinematics import nut_travel
+from ..physics.sensors import (
+    add_load_cells,
+    ir_distances,
+    ir_sensor_system,
+    quantizer_system,
+    sensor_noise_sources,
+)
 from .monitor import station_monitor
 
 

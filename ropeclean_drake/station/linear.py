@@ -22,11 +22,11 @@ import scipy.signal
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import AffineSystem, Demultiplexer, Multiplexer
 
-from .. import kinematics
-from ..drive import pid_for_loaded_servo, side_plants
-from ..plant import PAD_RADIUS
-from ..sensors import load_cell_system
-from ..disturbances import wall_map
+from ..physics import kinematics
+from ..physics.disturbances import wall_map
+from ..physics.drive import pid_for_loaded_servo, side_plants
+from ..physics.plant import PAD_RADIUS
+from ..physics.sensors import load_cell_system
 from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading
 
 

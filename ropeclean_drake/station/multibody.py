@@ -15,11 +15,11 @@ import numpy as np
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import AffineSystem, MatrixGain, Multiplexer
 
-from .. import kinematics
-from ..drive import add_drive_servo, design_drive_gains
-from ..dynamics import actuator_forces
-from ..plant import add_unit_and_wall
-from ..disturbances import wall_map
+from ..physics import kinematics
+from ..physics.disturbances import wall_map
+from ..physics.drive import add_drive_servo, design_drive_gains
+from ..physics.dynamics import actuator_forces
+from ..physics.plant import add_unit_and_wall
 from .common import add_brush, add_sensor_noise, export_sensor_ports, initial_ir_reading
 
 
@@ -61,7 +61,7 @@ def add_plant_and_drives(builder, config, geom, holding_force: float | None = No
     """The unit and the wall (``add_unit_and_wall``) and the EPOS2 position loops on the nuts, holding
     ``holding_force`` per pad (default the initial contact force) from t = 0: (UnitPlant handles, the
     drives' nut-command input port)."""
-    handles = add_unit_and_wall(builder, geom, config.multibody.contact, config.time_step,
+    handles = add_unit_and_wall(builder, geom, config.contact, config.time_step,
                                 config.initial_pose, config.initial_force)
     gains = design_drive_gains(handles, config.multibody.servo_pose or config.initial_pose)
     x1, x2 = config.initial_pose

@@ -1,0 +1,366 @@
+"""The bench runner: the controller diagram on the hardware station, paced in real time.
+
+``run_bench`` wires the hardware station (real or emulated), the controller of ``mode`` and the
+scenario's force reference and brush speed; paces the Drake ``Simulator`` at real time (or runs
+as fast as the emulated bench allows); writes every sample (time, commands, measurements,
+status, wall-clock lateness) to a CSV log as it goes, flushed every 0.1 s; counts deadline
+misses; and stops in order: retract the unit, then disable the drives.
+
+Stops. The end of the run, Ctrl-C (SIGINT) and SIGTERM (what systemd and ``timeout`` send), at any
+moment including start-up, an error, a drive or bus fault: each leads to the same orderly stop
+(retract, disable, log closed), and the result carries the cause and an exit code (``EXIT_CODES``).
+
+The log. A commented header explains every column and the status codes; each row carries the
+codes and their names; a safety or station status change is written as a ``# event`` line when it
+happens; the stop reason, the bench time reached and the exit code close the file. ``read_log``
+reads it back (``pandas.read_csv(path, comment="#")`` does too).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import gc
+import logging
+import signal
+import sys
+import threading
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+
+from ..config import layered, to_dict
+from ..control import ControllerConfig, make_controller
+from ..hardware.config import BenchConfig
+from ..hardware.pdo import describe_budget
+from ..hardware.station import BenchUnreachable
+from ..physics.brush import BrushConfig
+from ..safety import SafetyConfig
+from ..scenarios import RunConfig, load_scenario
+from ..scenarios.runner import closed_loop, commanded_brush_rpm
+from ..station import StationConfig, make_station
+from ..station.config import HardwareStationConfig
+from ..status import Status
+
+LOG_COLUMNS = ["time", "wall_time", "lateness", "q_cmd_1", "q_cmd_2", "q_1", "q_2", "force_1", "force_2",
+               "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status", "safety_mode", "safety_reason",
+               "station_status_names", "safety_mode_name", "safety_reason_names"]
+INPUTS = (("q_cmd", 2), ("q", 2), ("force", 2), ("ir", 4), ("station_status", 1), ("controller_status", 1),
+          ("safety_mode", 1), ("safety_reason", 1))
+COLUMN_HELP = {
+    "time": "bench time of the sample, s (control periods since the start)",
+    "wall_time": "wall-clock time since the start, s",
+    "lateness": "wall_time - time, s (positive: behind the deadline; > one period counts as a miss)",
+    "q_cmd_1, q_cmd_2": "nut position commands sent to the drives (after the safety supervisor), m",
+    "q_1, q_2": "nut positions measured by the drives' encoders, m",
+    "force_1, force_2": "load-cell forces, N (compression positive; NaN = no valid reading)",
+    "ir_1 .. ir_4": "IR distances to the wall, m (NaN outside the sensor's valid range)",
+    "station_status, controller_status": "bit codes of station.Status: " + ", ".join(
+        f"{int(f)} {f.name.lower()}" for f in Status if f) + "; 0 ok",
+    "safety_mode": "safety supervisor: 0 run, 1 retract, 2 return",
+    "safety_reason": "what made the supervisor take over, station.Status bits (0: nothing)",
+    "station_status_names, safety_mode_name, safety_reason_names": "the same codes by name",
+}
+SAFETY_MODES = {0: "run", 1: "retract", 2: "return"}
+EXIT_CODES = {"end": 0, "error": 1, "interrupt": 3, "fault": 4, "supervisor": 5, "unreachable": 6}
+
+
+class BenchInterrupt(KeyboardInterrupt):
+    """SIGINT or SIGTERM received: stop in order."""
+
+
+def _stop_on_signal(signum, frame):
+    raise BenchInterrupt(signal.Signals(signum).name)
+
+
+class _LogToBenchLog:
+    """A ``logging`` handler that writes the libraries' messages (canopen, python-can) into the bench
+    log as comment lines, instead of onto the terminal."""
+
+    def __new__(cls, log):
+
+        class Handler(logging.Handler):
+            def emit(self, record):
+                log.note(f"{record.name} {record.levelname}: {record.getMessage()}")
+        return Handler(logging.INFO)
+
+
+def read_log(path) -> dict:
+    """The columns of a bench log (comment lines skipped): float arrays, names as strings."""
+    with open(path, newline="") as handle:
+        rows = [r for r in csv.reader(line for line in handle if not line.startswith("#"))]
+    if not rows:
+        raise ValueError(f"{path}: no header")
+    header, body = rows[0], rows[1:]
+    out = {}
+    for i, name in enumerate(header):
+        column = [r[i] for r in body]
+        try:
+            out[name] = np.array(column, float)
+        except ValueError:
+            out[name] = np.array(column, str)
+    return out
+
+
+def log_comments(path) -> list[str]:
+    """The comment lines of a bench log after its header (events and the stop), without '# '."""
+    with open(path) as handle:
+        lines = handle.read().splitlines()
+    first = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
+    return [line[2:] for line in lines[first:] if line.startswith("#")]
+
+
+class SampleLog(LeafSystem):
+    """Writes one CSV row per control period; tracks lateness against the wall clock."""
+
+    def __init__(self, path: Path, period: float, realtime: bool, title: str = ""):
+        super().__init__()
+        self.period = period
+        self.realtime = realtime
+        self.file = open(path, "w", newline="")
+        self.file.write(f"# ropeclean bench log{': ' + title if title else ''}\n# columns:\n")
+        for name, text in COLUMN_HELP.items():
+            self.file.write(f"#   {name}: {text}\n")
+        self.writer = csv.writer(self.file)
+        self.writer.writerow(LOG_COLUMNS)
+        self.file.flush()
+        self.events = []
+        self._last_codes = None
+        self.rows = 0
+        self.misses = 0
+        self.lateness = []
+        self.start = None
+        self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in INPUTS}
+        self.DeclarePeriodicPublishEvent(period, 0.0, self.Write)
+
+    def Write(self, context):
+        now = time.perf_counter()
+        if self.start is None:
+            self.start = now - context.get_time()
+        late = (now - self.start) - context.get_time()
+        if self.realtime:
+            self.lateness.append(late)
+            if late > self.period:
+                self.misses += 1
+        values = [self._inputs[n].Eval(context) for n, _ in INPUTS]
+        station, mode, reason = (int(self._inputs[n].Eval(context)[0]) for n in ("station_status", "safety_mode",
+                                                                                  "safety_reason"))
+        names = [Status.describe(station), SAFETY_MODES.get(mode, str(mode)), Status.describe(reason)]
+        self.writer.writerow([f"{context.get_time():.6f}", f"{now - self.start:.6f}", f"{late:.6f}",
+                              *(f"{v:.7g}" for arr in values for v in arr), *names])
+        if (station, mode, reason) != self._last_codes:
+            if self._last_codes is not None or (station, mode, reason) != (0, 0, 0):
+                event = (f"t = {context.get_time():.3f} s: safety {names[1]} (cause: {names[2]}), "
+                         f"station {names[0]}")
+                self.events.append(event)
+                self.note(f"event {event}")
+            self._last_codes = (station, mode, reason)
+        self.rows += 1
+        if self.rows % max(1, int(0.1 / self.period)) == 0:
+            self.file.flush()
+
+    def note(self, text: str):
+        """A comment line in the log (events, the stop)."""
+        if not self.file.closed:
+            self.file.write(f"# {text}\n")
+
+    def close(self):
+        if not self.file.closed:
+            self.file.flush()
+            self.file.close()
+
+
+@dataclasses.dataclass
+class BenchResult:
+    log: Path
+    rows: int
+    duration: float        # planned, s
+    wall_time: float
+    misses: int
+    lateness: np.ndarray
+    stopped_by: str        # "end", "interrupt", "interrupt (SIGTERM)", "error: ...", "fault: ...", "unreachable: ..."
+    force: np.ndarray
+    t: np.ndarray
+    bench_time: float = 0.0   # s of bench time actually run
+    events: list = dataclasses.field(default_factory=list)
+    supervised: bool = False   # the safety supervisor took over at some point
+
+    @property
+    def cause(self) -> str:
+        """The stop's kind: a key of ``EXIT_CODES``."""
+        kind = self.stopped_by.split(":")[0].split(" ")[0]
+        if kind == "end" and self.supervised:
+            return "supervisor"
+        return kind
+
+    @property
+    def exit_code(self) -> int:
+        """0 completed, 1 error, 3 interrupted (SIGINT/SIGTERM), 4 drive or bus fault, 5 completed but
+        the safety supervisor took over, 6 the bench did not answer (``EXIT_CODES``)."""
+        return EXIT_CODES.get(self.cause, 1)
+
+
+def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", mode="ftic+dob",
+              emulate: bool = True, realtime: bool = True, duration: float | None = None,
+              log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None,
+              controller_overrides=None) -> BenchResult:
+    """Run ``scenario``'s force reference with controller ``mode`` on the bench; see the module doc.
+    ``controller_overrides``: a controller design (``control.presets.controller_overrides``: gains,
+    dob, smc, a brush schedule) instead of the scenario's gains; the bench's own period, input hold
+    and nut-speed limit stay the bench's.
+
+    Configuration mistakes (bad YAML, unknown scenario) raise before anything is opened; from then
+    on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code."""
+
+    bench = BenchConfig.load(bench_path)
+    if control_rate is not None:
+        bench = dataclasses.replace(bench, control_rate=control_rate)
+    scen = load_scenario(scenario)
+    run = bench_run_config(bench, scen, mode, emulate, realtime, controller_overrides)   # a bad design is refused here
+    duration = scen.duration if duration is None else duration
+    log_path = Path(log_path)
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    log = SampleLog(log_path, bench.period, realtime,
+                    title=f"{scen.name}, {mode}, {'emulated' if emulate else bench.interface + ' ' + str(bench.channel)}, "
+                          f"{bench.control_rate:g} Hz")
+    library_log = _LogToBenchLog(log)
+    logging.getLogger().addHandler(library_log)
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            handlers[sig] = signal.signal(sig, _stop_on_signal)
+    stopped_by, simulator, started = "end", None, {}
+    switch = sys.getswitchinterval()
+    if realtime:          # the bus threads (TPDOs, the master's heartbeat) get the interpreter within 1 ms
+        sys.setswitchinterval(0.001)
+    start = time.perf_counter()
+    try:
+        simulator, station = _build(run, realtime, log, started)
+        io = started["io"]
+        t = 0.0
+        while t < duration - 1e-9:
+            t = min(duration, t + 0.05)
+            simulator.AdvanceTo(t)
+            status = int(station.GetOutputPort("station.status").Eval(station.GetMyContextFromRoot(simulator.get_context()))[0])
+            if on_cycle is not None:
+                on_cycle(t, io)
+            if status & (Status.DRIVE_FAULT | Status.COMMUNICATION):
+                stopped_by = f"fault: {Status.describe(status)}"
+                break
+    except BenchInterrupt as err:
+        stopped_by = f"interrupt ({err.args[0]})"
+    except KeyboardInterrupt:
+        stopped_by = "interrupt"
+    except Exception as err:  # noqa: BLE001 - every error must still stop the unit and close the log
+        stopped_by = f"{'unreachable' if isinstance(err, BenchUnreachable) else 'error'}: {err}"
+        for line in traceback.format_exc().rstrip().splitlines():
+            log.note(f"traceback {line}")
+    finally:
+        for sig in handlers:   # a second signal during the orderly stop is noted, not obeyed
+            signal.signal(sig, lambda signum, frame: log.note(f"{signal.Signals(signum).name} ignored during the stop"))
+        wall = time.perf_counter() - start
+        bench_time = simulator.get_context().get_time() if simulator is not None else 0.0
+        io, geom = started.get("io"), started.get("geom")
+        try:
+            if io is not None:
+                from ..physics import kinematics
+                report = io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
+                log.note(f"stop: retracted to x1_min; {report}")
+        finally:
+            if io is not None:
+                if io.peer is not None:
+                    io.peer.close()
+                io.network.disconnect()
+            result = BenchResult(log_path, log.rows, duration, wall, log.misses, np.asarray(log.lateness),
+                                 stopped_by, np.zeros((0, 2)), np.zeros(0), bench_time, list(log.events),
+                                 any("safety retract" in e or "safety return" in e for e in log.events))
+            log.note(f"stopped_by: {stopped_by}")
+            log.note(f"bench_time: {bench_time:.3f} s of {duration:g} s planned; wall time {wall:.1f} s")
+            log.note(f"exit_code: {result.exit_code} ({result.cause})")
+            log.close()
+            logging.getLogger().removeHandler(library_log)
+            for sig, old in handlers.items():
+                signal.signal(sig, old)
+            sys.setswitchinterval(switch)
+            gc.unfreeze()
+    data = read_log(log_path)
+    if data.get("time") is not None and data["time"].size:
+        result.force = np.column_stack([data["force_1"], data["force_2"]])
+        result.t = data["time"]
+    return result
+
+
+def bench_controller(scen, mode: str, bench, controller_overrides=None) -> ControllerConfig:
+    """The ``ControllerConfig`` the bench runs: the design given (or the scenario's gains) in
+    ``mode``, built for the scenario's commanded brush speed (its stage, if it has a schedule), at
+    the bench's period, holding its last input, within the bench's nut-speed limit."""
+    design = layered(ControllerConfig(gains=scen.gains), controller_overrides, "controller")
+    return dataclasses.replace(design, mode=mode, control_period=bench.period, hold_input=True,
+                               max_nut_speed=bench.limits.max_nut_speed,
+                               brush_rpm=commanded_brush_rpm(scen, BrushConfig(scen.brush)))
+
+
+def bench_run_config(bench, scen, mode: str, emulate: bool, realtime: bool, controller_overrides=None) -> RunConfig:
+    """The bench's ``RunConfig``, built once: the hardware station on ``bench`` (emulated, in real
+    time or lock-step, when asked), ``bench_controller`` and the supervisor within the bench's limits."""
+    station = StationConfig(kind="hardware", initial_force=scen.force_reference, brush=BrushConfig(preset=scen.brush),
+                            hardware=HardwareStationConfig(
+                                bench=bench, emulate=emulate,
+                                emulated_wall=[to_dict(c) for c in scen.wall] if emulate else None,
+                                emulated_clock="wall" if realtime else "sync"))
+    safety = SafetyConfig(force_reference=scen.force_reference, force_factor=bench.limits.force_factor,
+                          load_cell_capacity=bench.load_cells.capacity,
+                          ir_obstacle=bench.limits.ir_obstacle, max_nut_speed=bench.limits.max_nut_speed)
+    return RunConfig(scen, station, bench_controller(scen, mode, bench, controller_overrides), safety)
+
+
+def describe_controller(config) -> str:
+    """One log line: the mode, the DOB and SMC settings in force, and the brush speed that chose them."""
+    run = config.scheduled()
+    gains = run.impedance_gains()
+    text = f"controller {run.mode}: gains kp {gains.kp:.3g}, ki {gains.ki:.3g}"
+    if "dob" in run.mode:
+        text += f", DOB {run.dob.kind} {run.dob.cutoff_hz:.3g} Hz"
+    if "smc" in run.mode:
+        text += f", SMC Ks {run.smc.switching_gain * 1e3:.3g} mm, layer {run.smc.boundary_layer:.3g} N"
+    if config.brush_schedule:
+        text += f" (brush schedule at {config.brush_rpm:g} rpm)"
+    return text
+
+
+def _build(run: RunConfig, realtime: bool, log, started: dict):
+    """Start-up: the station (drives brought up), controller, supervisor and log in one Simulator.
+
+    ``started`` receives ``io`` and ``geom`` as soon as the drives are up, so that an interrupt or
+    an error later in start-up still stops them in order."""
+    if realtime:      # a full collection of a big heap stalls every thread (the master's heartbeat too)
+        gc.collect()
+        gc.freeze()
+    scen, station_config, design = run.scenario, run.station, run.controller
+    builder = DiagramBuilder()
+    # the controller first: once the drives are up, they watch the master's heartbeat
+    controller = builder.AddNamedSystem("controller", make_controller(design))
+    log.note(describe_controller(design))
+    station = builder.AddNamedSystem("station", make_station(station_config))
+    io = station.GetSubsystemByName("can_io")
+    log.note(describe_budget(io.budget))
+    started["io"], started["geom"] = io, station_config.load_geometry()   # from here on, stop in order
+    supervisor = closed_loop(builder, station, controller, scen, station_config, safety=run.safety)
+    builder.AddNamedSystem("log", log)
+    # the command the drives get: the supervisor's output
+    builder.Connect(supervisor.command_port, log.GetInputPort("q_cmd"))
+    builder.Connect(supervisor.mode_port, log.GetInputPort("safety_mode"))
+    builder.Connect(supervisor.reason_port, log.GetInputPort("safety_reason"))
+    for port, name in (("ball_screw.position_measured", "q"), ("load_cell.force_measured", "force"),
+                       ("ir.distance_measured", "ir"), ("station.status", "station_status")):
+        builder.Connect(station.GetOutputPort(port), log.GetInputPort(name))
+    builder.Connect(controller.GetOutputPort("controller.status"), log.GetInputPort("controller_status"))
+    simulator = Simulator(builder.Build())
+    if realtime:
+        simulator.set_target_realtime_rate(1.0)
+    simulator.Initialize()
+    return simulator, station

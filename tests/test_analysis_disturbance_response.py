@@ -1,0 +1,71 @@
+"""The linear loop's wall and brush response (``analysis.disturbance_response``) against the linear
+station's closed loops, and the screen built on it."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from ropeclean_drake.analysis.disturbance_response import band_response, predict_draw, wall_response
+from ropeclean_drake.config import load_dataclass
+from ropeclean_drake.control import ControllerConfig
+from ropeclean_drake.control.designs import controller_overrides
+from ropeclean_drake.montecarlo.tasks import contact_overrides
+from ropeclean_drake.scenarios import load_scenario, run_scenario
+
+
+# The first tuner's design (the ``robust`` preset before the screen; git history), which the
+# Monte-Carlo found overloading the wall on stiff contacts with little damping.
+RESONANT = {"gains": {"M": 2936.88, "B": 150931.5, "k0": 316167.1, "kp": 23.7807, "kd": 0.0103655, "ki": 1.17574,
+                      "eta": 6.45264},
+            "dob": {"cutoff_hz": 2.636778, "kind": "binomial"},
+            "smc": {"c": 1.0, "lam": 0.1302789, "switching_gain": 0.0087876, "boundary_layer": 6.99706}}
+
+
+def _overrides(name):
+    return {**(RESONANT if name == "resonant" else controller_overrides(name)), "allow_unstable_gains": True}
+
+
+def _design(name):
+    return load_dataclass(ControllerConfig, _overrides(name), "c")
+
+
+def _brush_ripple(name, mode, plant, rpm):
+    """Amplitude (N) of side 1's force at the brush frequency, brush alone (no wall, no noise)."""
+    scenario = dataclasses.replace(load_scenario("sim_sine_0.4hz_30mm_brush"), wall=[], brush_rpm=rpm)
+    station = {"brush": {"preset": "general", "side_phase": (0.0, 0.0), "amplitude": 3e-3},
+               "load_cell": {"noise_std": 0.0}, **contact_overrides("linear", plant[2], plant[1], (plant[0], plant[0]))}
+    r = run_scenario(scenario, mode, "linear", station_overrides=station, controller_overrides=_overrides(name))
+    keep = r.t > 4.0
+    x, t = r.force[keep, 0], r.t[keep]
+    return 2 * abs(np.mean((x - x.mean()) * np.exp(-2j * math.pi * rpm / 60 * t)))
+
+
+@pytest.mark.parametrize("name, mode, plant, rpm", [
+    ("resonant", "ftic+dob", (1.0, 0.14, 1.43), 156.0),        # near that design's peak on stone
+    ("thesis-tuned", "ftic+dob+smc", (1.0, 0.3, 1.3), 260.0),  # the SMC's in-layer PI counted
+])
+def test_the_predicted_brush_ripple_is_the_linear_stations(name, mode, plant, rpm):
+    c = _design(name)
+    F, _ = wall_response(c.impedance_gains(), c.dob, plant, [rpm / 60],
+                         c.smc if "smc" in mode else None)
+    predicted = abs(F[0]) * 3e-3
+    assert _brush_ripple(name, mode, plant, rpm) == pytest.approx(predicted, rel=0.12)
+
+
+def test_the_band_response_finds_the_first_tuned_designs_brush_resonance():
+    """The first tuned design amplifies the brush on a stiff contact with little damping (the
+    Monte-Carlo's takeovers, README), and not on the identified contact."""
+    c = _design("resonant")
+    plants = [(1.0, b, k) for b in (0.1, 1.0, 2.0) for k in (0.5, 1.0, 1.6)]
+    r = band_response(c.impedance_gains(), c.dob, plants, eccentricity=4.5e-3)
+    assert r["force_plant"] == (1.0, 0.1, 1.6) and r["force"] > 60.0
+    soft = band_response(c.impedance_gains(), c.dob, [(1.0, 1.0, 1.0)], eccentricity=4.5e-3)
+    assert soft["force"] < 25.0
+    # one draw's prediction: the worse side of the two band plants it names
+    draw = {"a0_scale_left": 1.0, "a0_scale_right": 1.0, "be_scale": 0.1, "ke_scale": 1.6, "brush_rpm": 200.0}
+    p = predict_draw(c.impedance_gains(), c.dob, draw, [(0.03, 0.4)], 4.5e-3)
+    F, _ = wall_response(c.impedance_gains(), c.dob, (1.0, 0.1, 1.6), [0.4, 200 / 60])
+    assert p["peak"] == pytest.approx(abs(F[0]) * 0.03 + abs(F[1]) * 4.5e-3)
+    assert p["std"] == pytest.approx(math.hypot(abs(F[0]) * 0.03, abs(F[1]) * 4.5e-3) / math.sqrt(2))

@@ -1,0 +1,68 @@
+"""What a new user tripped on (issue 9): gains unstable with the plant, margin frequencies, the
+default cut-off against the whole-loop test, and one overall verdict from ``analyse``."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from ropeclean_drake.model import loops
+from ropeclean_drake.cli.analysis import verdict_lines
+from ropeclean_drake.control import PRESETS, ControllerConfig, DobConfig, ImpedanceGains, RobustnessWarning, make_controller
+
+UNSTABLE_WITH_PLANT = ImpedanceGains.from_thesis_units(1, 50, 100, 6, 0.06, 500, 6)
+
+
+def test_gains_unstable_with_the_plant_are_refused():
+    assert loops.check_gains(UNSTABLE_WITH_PLANT, 2290.0)["stable"]          # Lambda(s) alone passes
+    loop = loops.check_loop(UNSTABLE_WITH_PLANT)
+    assert not loop["stable"] and loop["zeta"] < 0
+    with pytest.raises(ValueError, match=r"loop closed around the plant Pn \(4.23\) is unstable.*gain margin"):
+        make_controller(ControllerConfig(mode="ftic", gains=UNSTABLE_WITH_PLANT))
+    make_controller(ControllerConfig(mode="ftic", gains=UNSTABLE_WITH_PLANT, allow_unstable_gains=True))
+
+
+def test_margins_are_read_where_they_are_defined():
+    g = PRESETS["thesis-tuned"]
+    m = loops.margins(g)
+    L = loops.open_loop(g)
+    w_pc, w_gc = m["w_phase_crossover"], m["w_gain_crossover"]
+    assert np.degrees(np.angle(complex(L(1j * w_pc)))) == pytest.approx(-180.0, abs=0.5) or \
+        np.degrees(np.angle(complex(L(1j * w_pc)))) == pytest.approx(180.0, abs=0.5)
+    assert abs(complex(L(1j * w_pc))) == pytest.approx(1 / m["gain_margin"], rel=1e-3)
+    assert abs(complex(L(1j * w_gc))) == pytest.approx(1.0, rel=1e-3)
+    assert w_pc == pytest.approx(28.2, abs=0.1) and w_gc == pytest.approx(2.66, abs=0.01)
+
+
+def test_default_cutoff_passes_the_whole_loop_test_for_every_preset():
+    fc = DobConfig().cutoff_hz
+    for name, g in PRESETS.items():
+        assert loops.robust_stability([fc], g, "butterworth")[0]["WT_stable"], name
+
+
+def test_an_uncertified_cutoff_warns_once():
+    from ropeclean_drake.control import builder
+    builder._WARNED.clear()
+    config = ControllerConfig(mode="ftic+dob", dob=DobConfig(cutoff_hz=2.0))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        make_controller(config)
+        make_controller(config)
+    robust = [w for w in caught if issubclass(w.category, RobustnessWarning)]
+    assert len(robust) == 1 and "1.85" in str(robust[0].message)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RobustnessWarning)
+        make_controller(ControllerConfig(mode="ftic+dob"))                 # the default is certified
+
+
+def test_analyse_ends_with_one_verdict():
+    bad = "\n".join(verdict_lines(UNSTABLE_WITH_PLANT, 2290.0))
+    assert "loop with Pn (4.23): UNSTABLE" in bad and "REFUSED" in bad
+    good = "\n".join(verdict_lines(PRESETS["thesis-tuned"], 2290.0))
+    assert "gain margin 25.5" in good and "phase crossover 28.2 rad/s" in good
+    assert "gain crossover 2.66 rad/s" in good and "passes" in good and "usable" in good
+
+
+def test_analyse_verdict_judges_the_requested_cutoffs():
+    text = "\n".join(verdict_lines(PRESETS["thesis-sim"], 2290.0, [1.0, 2.0]))
+    assert "requested cut-offs (butterworth): 1 Hz passes, 2 Hz FAILS" in text
