@@ -12,11 +12,7 @@ Target: under 0.5 % misses.
 import argparse
 import dataclasses
 import os
-import random
-import subprocess
-import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -27,27 +23,9 @@ from ropeclean_drake.hardware.config import BenchConfig
 from ropeclean_drake.hardware.pdo import describe_budget, frame_bits, legacy_budget_bits
 from ropeclean_drake.realtime.runner import read_log, run_bench
 from ropeclean_drake.hardware.bus import budget_of
+from ropeclean_drake.emulator.process import start_emulator, udp_bench
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-def udp_bench(rate: float, pipelined: bool) -> Path:
-    """A bench YAML on a private udp_multicast group (concurrent runs must not hear each other)."""
-    bench = BenchConfig.load("hardware/bench.yaml")
-    bench = dataclasses.replace(bench, interface="udp_multicast", channel=f"239.74.{random.randint(1, 250)}.{random.randint(1, 250)}",
-                                control_rate=rate, pipelined=pipelined)
-    path = Path(tempfile.mkstemp(suffix=".yaml")[1])
-    path.write_text(yaml.safe_dump(to_dict(bench)))
-    return path
-
-
-def start_emulator(config: Path, seconds: float, summary: Path | None = None):
-    command = [sys.executable, "-m", "ropeclean_drake.cli", "emulate-bench", "--config", str(config),
-               "--duration", str(seconds)] + (["--summary", str(summary)] if summary else [])
-    proc = subprocess.Popen(command, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    proc.stdout.readline()          # "emulated bench on ..." once it listens
-    time.sleep(0.3)
-    return proc
 
 
 def run(rate: float, duration: float, in_process: bool, pipelined: bool) -> dict:

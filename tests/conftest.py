@@ -32,3 +32,13 @@ def short_scenario(tmp_path):
     path = tmp_path / "short_sine.yaml"
     path.write_text(SHORT_SCENARIO)
     return path
+
+
+@pytest.fixture(scope="session")
+def dask_cluster():
+    """One LocalCluster of two workers for the tests that run on Dask (``montecarlo.tasks.dask_client``):
+    started once per test process, not once per test. Results do not depend on the client (seeded
+    draws, rows sorted), so sharing it changes no number."""
+    from ropeclean_drake.montecarlo.tasks import dask_client
+    with dask_client(workers=2) as client:
+        yield client

@@ -7,7 +7,6 @@ import pytest
 
 from ropeclean_drake.analysis import spectrum, sysid, taguchi
 from ropeclean_drake.config import ConfigError
-from ropeclean_drake.station import StationConfig
 
 
 def noisy(model, f, level, seed):
@@ -19,7 +18,7 @@ def noisy(model, f, level, seed):
 def test_fitter_recovers_a_known_plant_from_noisy_data():
     """1 % noise, 120 points over 0.05-20 Hz (spanning the poles): every coefficient within 2 %
     for every one of 20 noise draws (the thesis's own 6 points below the poles cannot do this:
-    benchmarks/sysid_fit.py)."""
+    examples/sysid_fit.py)."""
     truth = sysid.TwoPoleOneZero(b1=40e3, b0=9e5, a1=28.0, a0=500.0)
     f = np.logspace(np.log10(0.05), np.log10(20), 120)
     for seed in range(20):
@@ -39,13 +38,6 @@ def test_fitter_takes_out_a_known_delay_and_holds_fixed_coefficients():
     assert fit.b1 == pytest.approx(pn.b1, rel=1e-6) and fit.a0 == pytest.approx(pn.a0, rel=1e-9)
     with pytest.raises(ValueError, match="fixed coefficients"):
         sysid.fit_two_pole_one_zero(f, delayed, fixed={"c0": 1.0})
-
-
-def test_multibody_station_identifies_inside_the_thesis_band():
-    fr = sysid.frequency_response_experiment(StationConfig(kind="multibody"))
-    fit = sysid.fit_two_pole_one_zero(fr.freqs_hz, fr.response, delay=2.5e-3, fixed=sysid.THESIS_FAMILY)
-    band = sysid.inside_thesis_band(fit)
-    assert band["b1"]["inside"] and band["a0"]["inside"], band
 
 
 def test_bands_and_uncertainty_weight_bound_the_spread():

@@ -46,19 +46,18 @@ def test_the_band_grid_spans_the_band_and_the_thesis_presets_fail_it():
         assert c["violations"]["band_unstable"] > 0
 
 
-def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_controller(tmp_path, short_scenario):
+def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_controller(tmp_path, short_scenario, dask_cluster):
+    client = dask_cluster
     from ropeclean_drake.control import ControllerConfig
     from ropeclean_drake.control.designs import controller_overrides
-    from ropeclean_drake.montecarlo.tasks import dask_client
     from ropeclean_drake.control.smc import SmcConfig
     from ropeclean_drake.montecarlo.space import NOMINAL_TOLERANCE, design_certificates
     from ropeclean_drake.montecarlo.tune import tune, write_design
 
     scenario = short_scenario
-    with dask_client(workers=2) as client:
-        result = tune(budget=3, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
-                      nominal_scenarios=[str(scenario)], verify_plant="linear", verify_top=2,
-                      verify_scenarios=[str(scenario)], screen=16, screen_draws=20, stress=2)
+    result = tune(budget=3, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
+                  nominal_scenarios=[str(scenario)], verify_plant="linear", verify_top=2,
+                  verify_scenarios=[str(scenario)], screen=16, screen_draws=20, stress=2)
     trials = result["trials"]
     assert len(trials) == 16 and sum(t["simulated"] for t in trials) == 3
     assert all(t["feasible"] for t in trials if t["simulated"]) and not all(t["feasible"] for t in trials)

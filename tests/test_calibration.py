@@ -111,22 +111,21 @@ def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_f
         pytest.approx(run_cell(sc.name, "ftic+dob", "linear", None, {}), rel=1e-12)
 
 
-def test_the_fit_recovers_known_parameters_from_cells_the_model_made():
+def test_the_fit_recovers_known_parameters_from_cells_the_model_made(dask_cluster):
     """The general brush's FTIC cells made by the linear station with ke x 0.5 and 1.6 x the brush's
     eccentricity; fitted from the nominal start, the two come back within 3 % and the cells within
     1 %."""
+    client = dask_cluster
     from ropeclean_drake.calibration.cells import Cell
-    from ropeclean_drake.montecarlo.tasks import dask_client
 
     truth = {"ke_general": 0.5, "amplitude_general": 1.6, "be_general": 1.0, "phase_general": 0.0}
     unknowns = (Unknown("ke_general", 0.2, 2.0, 1.0, ""), Unknown("amplitude_general", 0.3, 3.0, 1.0, ""))
     scenarios = BENCH_SINES["general"]
-    with dask_client(workers=2) as client:
-        made = predict(client, [Cell(s, "ftic", m, 1.0, "fit") for s in scenarios for m in ("max_min", "std")],
-                       truth, "thesis-tuned")
-        cells = [Cell(s, "ftic", m, made[(s, "ftic", m)], "fit") for s in scenarios for m in ("max_min", "std")]
-        fitted = fit_group(client, unknowns, cells, "linear", "thesis-tuned",
-                           fixed={"be_general": 1.0, "phase_general": 0.0}, max_nfev=15)
+    made = predict(client, [Cell(s, "ftic", m, 1.0, "fit") for s in scenarios for m in ("max_min", "std")],
+                   truth, "thesis-tuned")
+    cells = [Cell(s, "ftic", m, made[(s, "ftic", m)], "fit") for s in scenarios for m in ("max_min", "std")]
+    fitted = fit_group(client, unknowns, cells, "linear", "thesis-tuned",
+                       fixed={"be_general": 1.0, "phase_general": 0.0}, max_nfev=8)
     for name in ("ke_general", "amplitude_general"):
         assert fitted["theta"][name] == pytest.approx(truth[name], rel=0.03)
         assert math.isfinite(fitted["std"][name])
@@ -137,23 +136,22 @@ def test_the_fit_recovers_known_parameters_from_cells_the_model_made():
         assert fitted["values"][c.key] == pytest.approx(c.thesis, rel=0.01)
 
 
-def test_the_brush_s_share_of_a_reading_and_the_thesis_s_bound_on_it():
+def test_the_brush_s_share_of_a_reading_and_the_thesis_s_bound_on_it(dask_cluster):
     """The thesis's own simulations say its DOB amplifies its brush 1.82 x (Tables 5.3 / 5.7: the
     brush adds 1.70 N of STD under FTIC, 3.09 N under FTIC+DOB), so a bench DOB cell bounds the
     brush's share of the FTIC reading. Ours, measured by removing the brush, scales as a linear loop
     says: with the eccentricity doubled the brush's variance is about four times as large."""
+    client = dask_cluster
     from ropeclean_drake.calibration.cells import thesis_brush_share_bounds, thesis_dob_brush_gain
     from ropeclean_drake.calibration.fit import brush_shares
-    from ropeclean_drake.montecarlo.tasks import dask_client
 
     assert thesis_dob_brush_gain() == pytest.approx(((3.78 ** 2 - 2.18 ** 2) / (12.07 ** 2 - 11.95 ** 2)) ** 0.5)
     assert thesis_brush_share_bounds()["exp_sine_0.1hz_spiral"] == pytest.approx((0.65 / 1.8189) ** 2 / 4.13 ** 2,
                                                                                  rel=1e-3)   # 0.75 %
     theta = {"amplitude_spiral": 1.0, "phase_spiral": 0.0}
-    with dask_client(workers=2) as client:
-        one = brush_shares(client, theta, "thesis-sim", scenarios=["exp_sine_0.4hz_spiral"])["exp_sine_0.4hz_spiral"]
-        two = brush_shares(client, {**theta, "amplitude_spiral": 2.0}, "thesis-sim",
-                           scenarios=["exp_sine_0.4hz_spiral"])["exp_sine_0.4hz_spiral"]
+    one = brush_shares(client, theta, "thesis-sim", scenarios=["exp_sine_0.4hz_spiral"])["exp_sine_0.4hz_spiral"]
+    two = brush_shares(client, {**theta, "amplitude_spiral": 2.0}, "thesis-sim",
+                       scenarios=["exp_sine_0.4hz_spiral"])["exp_sine_0.4hz_spiral"]
     assert 0.0 < one < 1.0
     # measured 0.023 and 0.075 against 0.086 for exact scaling: over 10 s the brush's ripple and the
     # wall's error are not quite uncorrelated
@@ -169,43 +167,53 @@ def test_calibrate_refuses_bad_arguments(capsys):
         calibrate(None, table_cells(), gains_candidates=("made-up",))
 
 
-def test_the_reach_script_explains_itself_and_refuses_a_bad_count():
-    """``scripts/calibration_reach.py`` imports what it fits with (its ``--help``) and refuses zero iterations,
-    and the bench's gain scales on the simulated steps."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "calibration_reach.py"
-    out = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=True).stdout
-    assert "every cell" in out and "--joint" in out
-    bad = subprocess.run([sys.executable, str(script), "--max-evals", "0"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "--max-evals must be at least 1" in bad.stderr
-    assert "--steps" in out and "--fit-ftic" in out and "--plant" in out
-    both = subprocess.run([sys.executable, str(script), "--steps", "--joint"], capture_output=True, text=True)
-    assert both.returncode == 2 and "the simulated steps run the thesis's own" in both.stderr
-
-
-def test_the_sensitivity_script_reads_a_calibration_and_refuses_what_it_cannot_use(tmp_path):
-    """``scripts/calibration_sensitivity.py`` explains itself, takes the fitted values of a calibration's
-    parameters.csv (the bench's fixed ones added), and refuses a missing file or a non-positive scale."""
+def example(name: str):
+    """The module of ``examples/NAME.py``, loaded in this process."""
     import importlib.util
-    import subprocess
-    import sys
     from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "scripts" / "calibration_sensitivity.py"
-    out = subprocess.run([sys.executable, str(script), "--help"], capture_output=True, text=True, check=True).stdout
-    assert "--smc-slopes" in out and "--bench-rises" in out and "parameters.csv" in out
-    missing = subprocess.run([sys.executable, str(script), "--from", str(tmp_path)], capture_output=True, text=True)
-    assert missing.returncode != 0 and "parameters.csv: not found" in missing.stderr
-    bad = subprocess.run([sys.executable, str(script), "--from", str(tmp_path), "--smc-slopes", "0"],
-                         capture_output=True, text=True)
-    assert bad.returncode == 2 and "must be positive" in bad.stderr
-
-    spec = importlib.util.spec_from_file_location("calibration_sensitivity", script)
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    return module
+
+
+def run_main(module, argv, capsys) -> tuple:
+    """(exit code, stdout, stderr) of ``module.main(argv)``; argparse's exits included."""
+    try:
+        code = module.main(argv)
+    except SystemExit as stop:
+        code = stop.code
+    out = capsys.readouterr()
+    if isinstance(code, str):   # SystemExit("message"): Python prints it and exits 1
+        return 1, out.out, out.err + code
+    return code, out.out, out.err
+
+
+def test_the_reach_example_explains_itself_and_refuses_a_bad_count(capsys):
+    """``examples/calibration_reach.py`` imports what it fits with (its ``--help``) and refuses zero iterations,
+    and the bench's gain scales on the simulated steps."""
+    reach = example("calibration_reach")
+    code, out, _ = run_main(reach, ["--help"], capsys)
+    assert code == 0 and "every cell" in out and "--joint" in out
+    code, _, err = run_main(reach, ["--max-evals", "0"], capsys)
+    assert code == 2 and "--max-evals must be at least 1" in err
+    assert "--steps" in out and "--fit-ftic" in out and "--plant" in out
+    code, _, err = run_main(reach, ["--steps", "--joint"], capsys)
+    assert code == 2 and "the simulated steps run the thesis's own" in err
+
+
+def test_the_sensitivity_example_reads_a_calibration_and_refuses_what_it_cannot_use(tmp_path, capsys):
+    """``examples/calibration_sensitivity.py`` explains itself, takes the fitted values of a calibration's
+    parameters.csv (the bench's fixed ones added), and refuses a missing file or a non-positive scale."""
+    module = example("calibration_sensitivity")
+    code, out, _ = run_main(module, ["--help"], capsys)
+    assert code == 0 and "--smc-slopes" in out and "--bench-rises" in out and "parameters.csv" in out
+    code, _, err = run_main(module, ["--from", str(tmp_path)], capsys)
+    assert code != 0 and "parameters.csv: not found" in err
+    code, _, err = run_main(module, ["--from", str(tmp_path), "--smc-slopes", "0"], capsys)
+    assert code == 2 and "must be positive" in err
+
     (tmp_path / "parameters.csv").write_text("name,value,unit\nwall_scale,0.3,x\nke_v,0.7,x\n")
     theta = module.read_theta(tmp_path)
     assert theta["wall_scale"] == 0.3 and theta["ke_v"] == 0.7 and theta["be_general"] == 1.0

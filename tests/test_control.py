@@ -85,8 +85,10 @@ def test_step_error_vanishes_within_5_s_in_every_mode(plant):
     """After the 30 mm step, |E_f| < 0.5 N within 5 s (Eq. 4.16), with the tuned gains of Sec. 4.1.3.
 
     (With the Ch. 5.2 set FTIC alone needs ~7 s: Lambda(s) has a root at -0.41 1/s.)"""
-    for mode in ("ftic", "ftic+dob", "ftic+dob+smc"):
-        r = run_scenario("sim_step_30mm", mode, plant, controller_overrides={"gains": "thesis-tuned"})
+    from ropeclean_drake.scenarios import run_scenarios
+    jobs = [("sim_step_30mm", mode, plant) for mode in ("ftic", "ftic+dob", "ftic+dob+smc")]
+    for r in run_scenarios(jobs, threads=2, controller_overrides={"gains": "thesis-tuned"}):
+        mode = r.mode
         assert r.metrics["settling_time"] < 5.0, (mode, r.metrics["settling_time"])
         assert abs(r.metrics["steady_state_error"]) < 0.5
         # no limit hit, no bad sample (the 20 ms wall ramp's damping spike may exceed the load
@@ -130,12 +132,17 @@ def test_the_dobs_undershoot_after_a_wall_step_is_its_nominal_loops():
     assert min(undershoot["ftic"]) > -0.1 * 2.29 * amplitude * 1e3, undershoot
 
 
+@pytest.mark.slow
 def test_multibody_modes_rank_as_the_thesis_claims():
-    """STD(FTIC) > STD(+DOB) >= STD(+DOB+SMC) on the sines; the DOB cuts >= 60 %; SMC helps on the step."""
-    std = {}
-    for scenario in ("sim_sine_0.1hz_30mm", "sim_sine_0.4hz_30mm", "sim_step_30mm"):
-        for mode in ("ftic", "ftic+dob", "ftic+dob+smc"):
-            std[scenario, mode] = run_scenario(scenario, mode, "multibody").metrics["std"]
+    """STD(FTIC) > STD(+DOB) >= STD(+DOB+SMC) on the sines; the DOB cuts >= 60 %; SMC helps on the step.
+    Over one period of the 0.1 Hz sine, three of the 0.4 Hz one and 5 s after the step (the
+    scenarios run 20, 10 and 10 s in ``compare``), two loops at a time."""
+    import dataclasses
+    from ropeclean_drake.scenarios import load_scenario, run_scenarios
+    lengths = {"sim_sine_0.1hz_30mm": 11.0, "sim_sine_0.4hz_30mm": 8.5, "sim_step_30mm": 6.0}
+    jobs = [(dataclasses.replace(load_scenario(name), duration=duration), mode, "multibody")
+            for name, duration in lengths.items() for mode in ("ftic", "ftic+dob", "ftic+dob+smc")]
+    std = {(r.scenario, r.mode): r.metrics["std"] for r in run_scenarios(jobs, threads=2)}
     for scenario in ("sim_sine_0.1hz_30mm", "sim_sine_0.4hz_30mm"):
         assert std[scenario, "ftic"] > std[scenario, "ftic+dob"] >= std[scenario, "ftic+dob+smc"]
         assert std[scenario, "ftic+dob"] <= 0.4 * std[scenario, "ftic"]

@@ -165,7 +165,7 @@ def assert_episode_passed(episode, workdir, realtime: bool):
 @pytest.mark.parametrize("kind", [pytest.param(kind, marks=pytest.mark.realtime) if kind in REALTIME_ONLY else kind
                                   for kind in KINDS])
 def test_fault_episode(kind, tmp_path):
-    """One randomised episode of each kind (benchmarks/fault_injection.py runs 204); master loss on
+    """One randomised episode of each kind (examples/fault_injection.py runs 204); master loss on
     the real-time path, which it needs."""
     from ropeclean_drake.realtime.episodes import run_episode
     realtime = kind in REALTIME_ONLY

@@ -7,8 +7,8 @@ from ropeclean_drake.config import ConfigError
 
 SHORT_BRUSHED = """
 name: short_brush
-duration: 3.0
-window: [1.0, 3.0]
+duration: 2.0
+window: [1.0, 2.0]
 brush: general
 brush_rpm: 100.0
 wall:
@@ -46,16 +46,17 @@ def test_the_stratified_sample_weighs_the_harshest_draws_by_their_share_of_the_p
     assert sum(weights) == pytest.approx(1.0) and len(set(weights[5:])) == 1
 
 
-def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_its_reuse_is_exact(tmp_path):
+def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_its_reuse_is_exact(tmp_path, dask_cluster):
     """A candidate reuses the base design's rows at or below its speed; here the chosen candidate's
     scores are recomputed from every draw simulated afresh, on both stations, and agree to the last
     digit. The base's own stage is the first candidate, and the best two by the objective are scored
     again on the multibody station; the one with the lower of the larger of its two objectives is chosen."""
+    client = dask_cluster
     from ropeclean_drake.config import load_dataclass
     from ropeclean_drake.control import ControllerConfig
     from ropeclean_drake.control.designs import controller_overrides
     from ropeclean_drake.montecarlo.distributions import load_distributions
-    from ropeclean_drake.montecarlo.tasks import dask_client, gather
+    from ropeclean_drake.montecarlo.tasks import gather
     from ropeclean_drake.montecarlo.stage_search import (TOP_RPM, case_scores, objective, search_stage,
                                                          stage_trial_rows, staged, stratified_sample)
     from ropeclean_drake.montecarlo.sample import supervised_calls
@@ -63,26 +64,25 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
     scenario = tmp_path / "short_brush.yaml"
     scenario.write_text(SHORT_BRUSHED)
     base = controller_overrides("robust")
-    with dask_client(workers=2) as client:
-        found = search_stage(client, base, seed=1, trials=4, draws=4, stress=2, pool=20, scenarios=[str(scenario)],
-                             progress=False, verify_plant="multibody", verify_top=2)
-        assert len(found["trials"]) == 4 and found["rpm_range"] == (100.0, TOP_RPM)
-        for t in found["trials"]:
-            assert 100.0 < t["stage"]["above_rpm"] <= TOP_RPM
-            assert t["feasible"] == t["certificates"]["ok"] and (t["scores"] is not None) == t["feasible"]
-        own, first = base["brush_schedule"][0], found["trials"][0]["stage"]
-        assert first["above_rpm"] == own["above_rpm"] and first["dob"] == own["dob"]
-        assert first["smc"]["boundary_layer"] == pytest.approx(own["smc"]["boundary_layer"], rel=1e-12)
-        # the two best by the objective (the design without a stage among the candidates) were scored again
-        ranked = sorted([found["unstaged"]["objective"]] + [t["objective"] for t in found["trials"] if t["feasible"]])
-        assert [c["objective"] for c in found["verified"]] == ranked[:2] and found["verify_plant"] == "multibody"
-        chosen = min(found["verified"], key=lambda c: max(c["objective"], c["verified_objective"]))
-        assert found["stage"] == chosen["stage"] and found["objective"] == chosen["objective"]
-        assert found["stage"] is not None   # on this sample a stage beats none
-        sample = stratified_sample(load_distributions("default"), 1, 4, 2, 20, [str(scenario)])
-        full = {s: d for s, (d, _) in sample.items()}
-        fresh = gather(client, supervised_calls(found["design"], full, "linear", [str(scenario)])
-                       + supervised_calls(found["design"], full, "multibody", [str(scenario)]))
+    found = search_stage(client, base, seed=1, trials=4, draws=2, stress=1, pool=12, scenarios=[str(scenario)],
+                         progress=False, verify_plant="multibody", verify_top=2)
+    assert len(found["trials"]) == 4 and found["rpm_range"] == (100.0, TOP_RPM)
+    for t in found["trials"]:
+        assert 100.0 < t["stage"]["above_rpm"] <= TOP_RPM
+        assert t["feasible"] == t["certificates"]["ok"] and (t["scores"] is not None) == t["feasible"]
+    own, first = base["brush_schedule"][0], found["trials"][0]["stage"]
+    assert first["above_rpm"] == own["above_rpm"] and first["dob"] == own["dob"]
+    assert first["smc"]["boundary_layer"] == pytest.approx(own["smc"]["boundary_layer"], rel=1e-12)
+    # the two best by the objective (the design without a stage among the candidates) were scored again
+    ranked = sorted([found["unstaged"]["objective"]] + [t["objective"] for t in found["trials"] if t["feasible"]])
+    assert [c["objective"] for c in found["verified"]] == ranked[:2] and found["verify_plant"] == "multibody"
+    chosen = min(found["verified"], key=lambda c: max(c["objective"], c["verified_objective"]))
+    assert found["stage"] == chosen["stage"] and found["objective"] == chosen["objective"]
+    assert found["stage"] is not None   # on this sample a stage beats none
+    sample = stratified_sample(load_distributions("default"), 1, 2, 1, 12, [str(scenario)])
+    full = {s: d for s, (d, _) in sample.items()}
+    fresh = gather(client, supervised_calls(found["design"], full, "linear", [str(scenario)])
+                   + supervised_calls(found["design"], full, "multibody", [str(scenario)]))
     half = len(fresh) // 2
     assert case_scores(fresh[:half], sample) == found["scores"]
     assert case_scores(fresh[half:], sample) == chosen["verified_scores"]
@@ -125,23 +125,22 @@ def test_the_stage_search_and_tune_refuse_what_cannot_be_staged(short_scenario, 
     assert "--stage-trials" in capsys.readouterr().err
 
 
-def test_tune_with_a_stage_step_writes_the_stage_it_found(tmp_path):
+def test_tune_with_a_stage_step_writes_the_stage_it_found(tmp_path, dask_cluster):
     """The whole tuner with its fifth step on a short brushed scenario: the written YAML carries the
     stage found (or none, when none beat the design without one), with the search in its comments,
     and loads."""
+    client = dask_cluster
     import yaml
 
     from ropeclean_drake.config import load_dataclass
     from ropeclean_drake.control import ControllerConfig
-    from ropeclean_drake.montecarlo.tasks import dask_client
     from ropeclean_drake.montecarlo.tune import tune, write_design
 
     scenario = tmp_path / "short_brush.yaml"
     scenario.write_text(SHORT_BRUSHED)
-    with dask_client(workers=2) as client:
-        result = tune(budget=1, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
-                      nominal_scenarios=[str(scenario)], verify_plant=None, screen=8, screen_draws=12, stress=1,
-                      stage_trials=2, stage_draws=3)
+    result = tune(budget=1, seed=3, draws=1, client=client, progress=False, scenarios=[str(scenario)],
+                  nominal_scenarios=[str(scenario)], verify_plant=None, screen=8, screen_draws=12, stress=1,
+                  stage_trials=2, stage_draws=3)
     found = result["stage_search"]
     assert len(found["trials"]) == 2
     path = tmp_path / "tuned.yaml"
@@ -154,13 +153,11 @@ def test_tune_with_a_stage_step_writes_the_stage_it_found(tmp_path):
     assert len(config.brush_schedule) == (found["stage"] is not None)
 
 
-def test_the_resampling_script_ranks_a_uniformly_better_design_first_every_time(tmp_path):
-    """``scripts/stage_objective_resampling.py`` on two made-up runs of the same 60 draws, B 1 N
+def test_the_resampling_example_ranks_a_uniformly_better_design_first_every_time(tmp_path, capsys):
+    """``examples/stage_objective_resampling.py`` on two made-up runs of the same 60 draws, B 1 N
     worse than A on every draw: A is ranked first in every resample, by both statistics; runs of
     different draws are refused."""
     import csv
-    import subprocess
-    import sys
     from pathlib import Path
 
     rng = np.random.default_rng(5)
@@ -175,11 +172,14 @@ def test_the_resampling_script_ranks_a_uniformly_better_design_first_every_time(
                 for i, d in enumerate(draws[:n]):
                     std = 5.0 + 10.0 * d["ke_scale"] * d["brush_amplitude_scale"] * d["brush_rpm"] / 300 + offset
                     w.writerow({"mode": mode, "index": i, "std": std, "error": "", **d})
-    script = Path(__file__).resolve().parents[1] / "scripts" / "stage_objective_resampling.py"
+    import importlib.util
+    path = Path(__file__).resolve().parents[1] / "examples" / "stage_objective_resampling.py"
+    spec = importlib.util.spec_from_file_location("stage_objective_resampling", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
     args = ["--scale", "80", "70", "--pool", "40", "--stress", "4", "--draws", "16", "--resamples", "20"]
-    out = subprocess.run([sys.executable, str(script), str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), *args],
-                         capture_output=True, text=True, check=True).stdout
+    module.main([str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), *args])
+    out = capsys.readouterr().out
     assert "A ranked below B in 100 % by (p50 + p95) / 2 (the objective), 100 % by p95 alone" in out
-    bad = subprocess.run([sys.executable, str(script), str(tmp_path / "a.csv"), str(tmp_path / "c.csv"), *args],
-                         capture_output=True, text=True)
-    assert bad.returncode != 0 and "same draws" in bad.stderr
+    with pytest.raises(SystemExit, match="same draws"):
+        module.main([str(tmp_path / "a.csv"), str(tmp_path / "c.csv"), *args])

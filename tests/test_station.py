@@ -89,13 +89,18 @@ def test_loop_closure_holds_over_a_disturbance_run(geom):
     assert np.all(force > 0)
 
 
+@pytest.mark.slow
 def test_multibody_station_matches_the_identified_plant():
-    """Sec. 4.2.1.1 experiment (8 mm, 0.1-1.5 Hz) on the multibody station: Pn within 10 % / 10 deg."""
-    fr = sysid.frequency_response_experiment(StationConfig(kind="multibody"))
+    """Sec. 4.2.1.1 experiment (8 mm, 0.1-1.5 Hz) on the multibody station: Pn within 10 % / 10 deg,
+    and the two-pole-one-zero fit of the thesis's family (a1, b0 held) inside the band of (4.23)."""
+    fr = sysid.frequency_response_experiment(StationConfig(kind="multibody"), threads=2)
     ratio = fr.response / sysid.thesis_nominal_plant().frequency_response(fr.freqs_hz)
     assert len(fr.freqs_hz) >= 6
     assert np.all(np.abs(np.abs(ratio) - 1) < 0.10)
     assert np.all(np.abs(np.degrees(np.angle(ratio))) < 10.0)
+    fit = sysid.fit_two_pole_one_zero(fr.freqs_hz, fr.response, delay=2.5e-3, fixed=sysid.THESIS_FAMILY)
+    band = sysid.inside_thesis_band(fit)
+    assert band["b1"]["inside"] and band["a0"]["inside"], band
 
 
 def test_linear_station_is_pn_with_the_sampling_delay():

@@ -13,6 +13,8 @@ from __future__ import annotations
 import csv
 import dataclasses
 import math
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import control
@@ -129,8 +131,6 @@ def measure_at(station_config, freq_hz: float, amplitude: float = thesis.SYSID_A
                side: int = 0, settle_time: float = 1.5, measure_periods: int = 3,
                force_port: str = "load_cell.force_measured") -> complex:
     """Force / pad-distance command (N/m, complex) at one frequency on a simulated station."""
-
-
     geom = station_config.load_geometry()
     period = 1.0 / freq_hz
     settle = math.ceil(settle_time / period) * period
@@ -149,7 +149,8 @@ def measure_at(station_config, freq_hz: float, amplitude: float = thesis.SYSID_A
         builder.Connect(zero.get_output_port(), station.GetInputPort(name))
     log = LogVectorOutput(station.GetOutputPort(force_port), builder, dt)
     simulator = Simulator(builder.Build())
-    simulator.AdvanceTo(duration)
+    # Ctrl-C reaches only the main thread; elsewhere skip the per-step check, which takes the GIL
+    simulator.AdvanceTo(duration, interruptible=threading.current_thread() is threading.main_thread())
     data = log.FindLog(simulator.get_context())
     t, force = data.sample_times(), data.data()[side]
     keep = t >= settle - 1e-9
@@ -158,12 +159,19 @@ def measure_at(station_config, freq_hz: float, amplitude: float = thesis.SYSID_A
     return response / command
 
 
-def frequency_response_experiment(station_config, freqs_hz=DEFAULT_FREQS_HZ, **kwargs) -> FrequencyResponse:
-    """The experiment of Sec. 4.2.1.1 at each frequency (see ``measure_at`` for the options)."""
+def frequency_response_experiment(station_config, freqs_hz=DEFAULT_FREQS_HZ, threads: int = 1,
+                                  **kwargs) -> FrequencyResponse:
+    """The experiment of Sec. 4.2.1.1 at each frequency (see ``measure_at`` for the options), in
+    ``threads`` threads (a station's loop has no Python system, so its runs go in parallel; the
+    result does not depend on ``threads``)."""
     freqs = np.asarray(freqs_hz, float)
     if freqs.size == 0 or np.any(freqs <= 0):
         raise ValueError(f"frequencies must be positive, got {freqs_hz}")
-    return FrequencyResponse(freqs, np.array([measure_at(station_config, f, **kwargs) for f in freqs]))
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        response = list(pool.map(lambda f: measure_at(station_config, f, **kwargs), freqs))
+    return FrequencyResponse(freqs, np.array(response))
 
 
 def fit_two_pole_one_zero(freqs_hz, response, delay: float = 0.0, fixed: dict | None = None) -> TwoPoleOneZero:
@@ -178,7 +186,7 @@ def fit_two_pole_one_zero(freqs_hz, response, delay: float = 0.0, fixed: dict | 
     minimising the relative complex error |P(jw)/H(jw) - 1| with scipy's least_squares.
     Noise-free data are recovered to rounding; how well noisy data pin the coefficients depends
     on the frequencies: the thesis's 0.1-1.5 Hz lies below the poles (about 3.4 Hz), and there
-    1 % noise moves the free fit's coefficients by tens of percent (``benchmarks/sysid_fit.py``).
+    1 % noise moves the free fit's coefficients by tens of percent (``examples/sysid_fit.py``).
     """
     f = np.asarray(freqs_hz, float)
     H = np.asarray(response, complex)

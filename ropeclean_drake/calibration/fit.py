@@ -155,7 +155,7 @@ def run_parameters(scenario: str, theta: dict) -> dict:
 def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     """One Dask task: ``scenario`` in ``mode`` with the run parameters ``params`` (and the bench's
     ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised.
-    ``params`` may also hold, for ``scripts/calibration_sensitivity.py`` (no fitted cell sees them):
+    ``params`` may also hold, for ``examples/calibration_sensitivity.py`` (no fitted cell sees them):
     ``smc_slope_scale``, the SMC's boundary-layer slope as a scale of ``SmcConfig``'s, and
     ``disturbance_scale``, a scale of every wall component's amplitude.
 

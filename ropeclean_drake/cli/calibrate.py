@@ -80,7 +80,7 @@ def cmd_calibrate(args) -> int:
           f"({int(np.sum(fit_err <= 0.10))} within 10 %)")
     print(f"predicted cells: {pred_err.size}, median error {100 * np.median(pred_err):.1f} % (goal <= 30 %)")
     print("  not seen by any fitted cell, and deciding predicted ones: the SMC's constants, the rise of the bench's "
-          f"step, the scale of its step and angle (scripts/calibration_sensitivity.py --from {out} --gains "
+          f"step, the scale of its step and angle (examples/calibration_sensitivity.py --from {out} --gains "
           f"{result['gains']} predicts again over them)")
     for row in outputs.claim_rows(cells, ours):
         verdict = "reproduced" if row["reproduced"] else "refuted"

@@ -43,6 +43,10 @@ CAN_ERR_BUSOFF = 0x40          # SocketCAN error class bits (linux/can/error.h)
 CAN_ERR_CRTL = 0x04
 DRIVE_LATENCY = 100e-6         # s from the end of SYNC to a drive's first TPDO on the bus
 
+# s, how long a notifier's read waits for a frame before it looks whether it is stopped: canopen's
+# 1 s makes every disconnect of an emulated bus wait up to 1 s for its reader thread
+NOTIFIER_CYCLE = 0.05
+
 
 class EmulatedBench:
     """The bench: drives, sensor node and plant on a private virtual CAN channel.
@@ -111,6 +115,7 @@ class EmulatedBench:
         self._closed = False
         self.errors = 0                 # exceptions inside the emulator (a test asserts none)
         self.network = canopen.Network()
+        self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
         self.network.connect(interface=interface, channel=self.channel, receive_own_messages=False)
         od = object_dictionary or bench.resolve(d.object_dictionary)
         self.drives = {n: EmulatedDrive(self, n, od, "screw") for n in d.screw_nodes}
@@ -139,6 +144,7 @@ class EmulatedBench:
     def connect_master(self):
         """A canopen Network for the master side, on the bench's channel."""
         network = canopen.Network()
+        network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
         network.connect(interface=self.interface, channel=self.channel, receive_own_messages=False)
         return network
 

@@ -7,7 +7,6 @@ import collections
 import time
 
 import can
-from can.interfaces.pcan.basic import PCAN_ERROR_BUSOFF
 
 from ..config import ConfigError
 from .config import BenchConfig
@@ -67,6 +66,8 @@ class BusMonitor(can.Listener):
         status = getattr(self.bus, "status", None)
         if not callable(status) or type(self.bus).__name__ != "PcanBus":
             return False
+        # imported here: python-can's PCAN module warns on import where its uptime helper is missing
+        from can.interfaces.pcan.basic import PCAN_ERROR_BUSOFF
         return bool(status() & PCAN_ERROR_BUSOFF)
 
     def faulted(self) -> bool:

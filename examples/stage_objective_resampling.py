@@ -12,7 +12,7 @@ and the p95 alone (its objective before 2026-12-18). Each is scaled per mode by 
 thesis-tuned gains' p95 over the same draws), as the search scales by the thesis-tuned gains'
 p95 on its sample.
 
-    python scripts/stage_objective_resampling.py A.csv B.csv --scale 85.6 76.3
+    python examples/stage_objective_resampling.py A.csv B.csv --scale 85.6 76.3
 """
 
 import argparse
@@ -45,7 +45,7 @@ def scores(table, sel, weights) -> dict:
                                 weighted_percentile(table[m][0][sel], weights, 50), 0) for m in TUNE_MODES}
 
 
-def main():
+def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("a")
     p.add_argument("b")
@@ -56,7 +56,7 @@ def main():
     p.add_argument("--pool", type=int, default=200)
     p.add_argument("--resamples", type=int, default=400)
     p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args()
+    args = p.parse_args(argv)
     a, b = read(args.a), read(args.b)
     n = len(a[TUNE_MODES[0]][0])
     if any(len(t[m][0]) != n for t in (a, b) for m in TUNE_MODES) or \

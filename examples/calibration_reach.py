@@ -8,8 +8,8 @@ reproduce the bench's DOB and SMC numbers, and a calibration to the FTIC cells c
 With ``--steps``, the same for the simulated steps: their unknowns (rise time, contact damping,
 metrics window) fitted to every cell of Tables 5.2 and 5.6 at once.
 
-    python scripts/calibration_reach.py --brush spiral [--joint] [--gains thesis-sim] [--max-evals 15]
-    python scripts/calibration_reach.py --steps [--plant multibody] [--max-evals 15]
+    python examples/calibration_reach.py --brush spiral [--joint] [--gains thesis-sim] [--max-evals 15]
+    python examples/calibration_reach.py --steps [--plant multibody] [--max-evals 15]
 
 ``--fit-ftic`` fits the rows' FTIC cells only and predicts the rest, as ``ropeclean calibrate`` does
 for that group: a quick look at one group, on either station.

@@ -19,7 +19,7 @@ group: the span of medians that the same calibration gives over choices the data
 Choosing one of them by its median would fit the predicted cells, so none is a prediction; the span
 says how far the data alone can bound the median.
 
-    python scripts/calibration_sensitivity.py --from cal/ [--gains thesis-sim] \\
+    python examples/calibration_sensitivity.py --from cal/ [--gains thesis-sim] \\
         [--smc-slopes 0.1 0.25 0.5 1] [--bench-rises 0.5 1 2 4] [--no-scaled-others] [--csv FILE]
 """
 

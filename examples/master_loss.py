@@ -16,8 +16,8 @@ from pathlib import Path
 
 from ropeclean_drake.hardware.config import BenchConfig
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_timing import REPO, start_emulator, udp_bench  # noqa: E402
+from ropeclean_drake.emulator.process import start_emulator, udp_bench
+from ropeclean_drake.hardware.config import REPO_DIR as REPO
 
 
 def trial(kill_after: float) -> dict:
