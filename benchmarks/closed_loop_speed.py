@@ -37,7 +37,8 @@ def loop_factors(plant, mode):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--skip-demo", action="store_true", help="do not time the full comparison")
+    parser.add_argument("--demo", action="store_true", help="also time the full comparison (make demo, about 2 min)")
+    parser.add_argument("--skip-demo", action="store_true", help=argparse.SUPPRESS)   # the default now
     args = parser.parse_args()
     static, affine = realtime_factor(plant_reference(), 10.0), realtime_factor(affine_reference(), 200.0)
     print(f"references: bare plant + servo pressing the wall at rest {static:.1f}x, one AffineSystem "
@@ -52,7 +53,7 @@ def main():
             else:
                 print(f"{plant:10s} {mode:14s} {rt:12.1f} {floor:7.1f} {rt / floor:7.3f} {rt / static:9.3f}   "
                       f"target {target}")
-    if not args.skip_demo:
+    if args.demo and not args.skip_demo:
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
             subprocess.run([sys.executable, "-m", "ropeclean_drake.cli", "compare", "--quiet", "--out", out],

@@ -1,8 +1,8 @@
 """Monte-Carlo scaling (issue 14): the wall time of N linear-station draws on a LocalCluster of 1
 and of 2 workers, the speed-up, and the cost of one draw (a worker's seconds per run).
 
-Target: speed-up >= 1.7x with 2 workers for 1000 draws (``--samples 1000``, the default; about
-25 minutes on 2 cores). The CSVs of the two runs must be identical (checked here too).
+Target: speed-up >= 1.7x with 2 workers for 1000 draws (``--samples 1000``, about 25 minutes on
+2 cores; the default, 100, takes about 3). The CSVs of the two runs must be identical (checked here too).
 """
 
 import argparse
@@ -19,7 +19,7 @@ from ropeclean_drake.montecarlo import run_montecarlo, write_csv  # noqa: E402
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--samples", type=int, default=1000)
+    parser.add_argument("--samples", type=int, default=100, help="draws per run (default 100; the target is for 1000)")
     parser.add_argument("--scenario", default="sim_sine_0.4hz_30mm")
     parser.add_argument("--mode", default="ftic+dob")
     args = parser.parse_args()

@@ -46,6 +46,7 @@ def test_the_band_grid_spans_the_band_and_the_thesis_presets_fail_it():
         assert c["violations"]["band_unstable"] > 0
 
 
+@pytest.mark.slow
 def test_the_tuner_simulates_only_certified_designs_and_writes_a_loadable_controller(tmp_path, short_scenario, dask_cluster):
     client = dask_cluster
     from ropeclean_drake.control import ControllerConfig

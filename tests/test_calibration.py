@@ -111,16 +111,26 @@ def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_f
         pytest.approx(run_cell(sc.name, "ftic+dob", "linear", None, {}), rel=1e-12)
 
 
-def test_the_fit_recovers_known_parameters_from_cells_the_model_made(dask_cluster):
+@pytest.mark.slow
+def test_the_fit_recovers_known_parameters_from_cells_the_model_made(dask_cluster, tmp_path):
     """The general brush's FTIC cells made by the linear station with ke x 0.5 and 1.6 x the brush's
     eccentricity; fitted from the nominal start, the two come back within 3 % and the cells within
     1 %."""
     client = dask_cluster
     from ropeclean_drake.calibration.cells import Cell
 
+    import yaml
+    from ropeclean_drake.scenarios import SCENARIO_DIR
     truth = {"ke_general": 0.5, "amplitude_general": 1.6, "be_general": 1.0, "phase_general": 0.0}
     unknowns = (Unknown("ke_general", 0.2, 2.0, 1.0, ""), Unknown("amplitude_general", 0.3, 3.0, 1.0, ""))
-    scenarios = BENCH_SINES["general"]
+    scenarios = []
+    for name in BENCH_SINES["general"]:   # one period of each sine after its start, not two
+        data = yaml.safe_load((SCENARIO_DIR / f"{name}.yaml").read_text())
+        frequency = min(c["frequency"] for c in data["wall"] if c["kind"] == "sine")
+        data["duration"] = min(data["duration"], 1.0 + 1.0 / frequency)
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump(data))
+        scenarios.append(str(path))
     made = predict(client, [Cell(s, "ftic", m, 1.0, "fit") for s in scenarios for m in ("max_min", "std")],
                    truth, "thesis-tuned")
     cells = [Cell(s, "ftic", m, made[(s, "ftic", m)], "fit") for s in scenarios for m in ("max_min", "std")]

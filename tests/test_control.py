@@ -80,6 +80,7 @@ def test_dob_estimation_error_follows_q_minus_one():
         assert abs((ratio - 1) - (Q_theory - 1)) < 0.02 * max(abs(Q_theory - 1), 0.05)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plant", ["linear", "multibody"])
 def test_step_error_vanishes_within_5_s_in_every_mode(plant):
     """After the 30 mm step, |E_f| < 0.5 N within 5 s (Eq. 4.16), with the tuned gains of Sec. 4.1.3.

@@ -120,6 +120,7 @@ def test_reaching_report_measures_the_premise_against_the_true_disturbance():
     assert 0.002 < m["smc_dob_error_p95"] < 0.02    # the DOB's leftover |1 - Q| d is millimetres
 
 
+@pytest.mark.slow
 def test_anti_windup_recovers_from_a_wall_step_beyond_the_stroke():
     """120 mm toward the unit (75 mm of stroke left), back at 30 mm/s: within 3 s of the wall's
     return every mode tracks within 0.5 N, and never overshoots 2 F_ref after it."""

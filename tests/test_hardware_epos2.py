@@ -253,6 +253,7 @@ def test_the_tpdo_wait_covers_the_modelled_bus():
         close(io)
 
 
+@pytest.mark.slow
 def test_one_error_frame_is_not_a_fault_but_a_burst_and_bus_off_are(tmp_path):
     for change, expect in ((dict(error_frames=1), False), (dict(error_frames=20), True), (dict(bus_off=True), True)):
         def hook(t, io, change=change):

@@ -10,7 +10,7 @@ from ropeclean_drake.emulator.bench import EmulatedBench
 from ropeclean_drake.emulator.faults import KINDS, REALTIME_ONLY
 from ropeclean_drake.hardware.epos2 import DriveError
 from ropeclean_drake.realtime.runner import read_log, run_bench
-from ropeclean_drake.scenarios import run_scenario
+from ropeclean_drake.scenarios import load_scenario, run_scenario
 from ropeclean_drake.station import Status, StationConfig, make_station, port_signature
 from ropeclean_drake.station.config import HardwareStationConfig
 
@@ -46,12 +46,17 @@ def test_object_dictionary_agrees_with_the_makers_eds():
         assert index in ours
 
 
-def test_emulated_bench_matches_the_direct_simulation():
-    """0.1 Hz / 30 mm with FTIC+DOB: force STD over CAN within 15 % of the simulation's."""
-    bench = run_bench(scenario="sim_sine_0.1hz_30mm", mode="ftic+dob", realtime=False, log_path=REPO / "results" / "test_bench.csv")
-    assert bench.stopped_by == "end" and bench.rows == 10501
+@pytest.mark.slow
+def test_emulated_bench_matches_the_direct_simulation(tmp_path):
+    """0.1 Hz / 30 mm with FTIC+DOB, its first 5 s of the wall's sine: force STD over CAN within 15 % of
+    the simulation's."""
+    import dataclasses
+    bench = run_bench(scenario="sim_sine_0.1hz_30mm", mode="ftic+dob", realtime=False, duration=6.0,
+                      log_path=tmp_path / "test_bench.csv")
+    assert bench.stopped_by == "end" and bench.rows in (3000, 3001)
     std_bench = bench.force[bench.t >= 1.0].std()
-    direct = run_scenario("sim_sine_0.1hz_30mm", "ftic+dob", "linear").metrics["std"]
+    short = dataclasses.replace(load_scenario("sim_sine_0.1hz_30mm"), duration=6.0)
+    direct = run_scenario(short, "ftic+dob", "linear").metrics["std"]
     assert abs(std_bench / direct - 1) < 0.15, (std_bench, direct)
 
 

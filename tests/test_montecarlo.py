@@ -89,6 +89,7 @@ def test_the_band_plant_is_the_linear_station_plant():
         assert np.allclose(den, [1.0, a1, a0]) and np.allclose(num, [be * a0, ke * a0])
 
 
+@pytest.mark.slow
 def test_a_small_montecarlo_on_a_local_cluster_gives_the_same_csv_with_one_and_two_workers(tmp_path, short_scenario):
     scenario = short_scenario
     from ropeclean_drake.montecarlo.tasks import dask_client

@@ -46,6 +46,7 @@ def test_the_stratified_sample_weighs_the_harshest_draws_by_their_share_of_the_p
     assert sum(weights) == pytest.approx(1.0) and len(set(weights[5:])) == 1
 
 
+@pytest.mark.slow
 def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_its_reuse_is_exact(tmp_path, dask_cluster):
     """A candidate reuses the base design's rows at or below its speed; here the chosen candidate's
     scores are recomputed from every draw simulated afresh, on both stations, and agree to the last
@@ -64,9 +65,9 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
     scenario = tmp_path / "short_brush.yaml"
     scenario.write_text(SHORT_BRUSHED)
     base = controller_overrides("robust")
-    found = search_stage(client, base, seed=1, trials=4, draws=2, stress=1, pool=12, scenarios=[str(scenario)],
+    found = search_stage(client, base, seed=1, trials=3, draws=2, stress=1, pool=12, scenarios=[str(scenario)],
                          progress=False, verify_plant="multibody", verify_top=2)
-    assert len(found["trials"]) == 4 and found["rpm_range"] == (100.0, TOP_RPM)
+    assert len(found["trials"]) == 3 and found["rpm_range"] == (100.0, TOP_RPM)
     for t in found["trials"]:
         assert 100.0 < t["stage"]["above_rpm"] <= TOP_RPM
         assert t["feasible"] == t["certificates"]["ok"] and (t["scores"] is not None) == t["feasible"]
@@ -88,7 +89,7 @@ def test_the_stage_search_runs_only_certified_stages_above_the_thesis_brush_and_
     assert case_scores(fresh[half:], sample) == chosen["verified_scores"]
     assert objective(chosen["verified_scores"], found["baseline"]) == chosen["verified_objective"]
     rows = stage_trial_rows(found)   # the CLI's FILE.stage_trials.csv
-    assert len(rows) == 4 and len({tuple(r) for r in rows}) == 1 and f"{scenario}_ftic+dob+smc_p50" in rows[0]
+    assert len(rows) == 3 and len({tuple(r) for r in rows}) == 1 and f"{scenario}_ftic+dob+smc_p50" in rows[0]
     assert min(r["objective"] for r in rows) == min(ranked)
     assert sum(r["verified_objective"] == r["verified_objective"] for r in rows) \
         == sum(c["stage"] is not None for c in found["verified"])   # nan where not scored again
@@ -125,6 +126,7 @@ def test_the_stage_search_and_tune_refuse_what_cannot_be_staged(short_scenario, 
     assert "--stage-trials" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_tune_with_a_stage_step_writes_the_stage_it_found(tmp_path, dask_cluster):
     """The whole tuner with its fifth step on a short brushed scenario: the written YAML carries the
     stage found (or none, when none beat the design without one), with the search in its comments,

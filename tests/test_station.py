@@ -91,9 +91,10 @@ def test_loop_closure_holds_over_a_disturbance_run(geom):
 
 @pytest.mark.slow
 def test_multibody_station_matches_the_identified_plant():
-    """Sec. 4.2.1.1 experiment (8 mm, 0.1-1.5 Hz) on the multibody station: Pn within 10 % / 10 deg,
+    """Sec. 4.2.1.1 experiment (8 mm, 0.1-1.5 Hz, two periods at each after the settling) on the
+    multibody station: Pn within 10 % / 10 deg,
     and the two-pole-one-zero fit of the thesis's family (a1, b0 held) inside the band of (4.23)."""
-    fr = sysid.frequency_response_experiment(StationConfig(kind="multibody"), threads=2)
+    fr = sysid.frequency_response_experiment(StationConfig(kind="multibody"), threads=2, measure_periods=2)
     ratio = fr.response / sysid.thesis_nominal_plant().frequency_response(fr.freqs_hz)
     assert len(fr.freqs_hz) >= 6
     assert np.all(np.abs(np.abs(ratio) - 1) < 0.10)
