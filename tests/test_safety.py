@@ -7,7 +7,7 @@ import pytest
 
 from ropeclean_drake.physics import kinematics
 from ropeclean_drake.safety import RETRACT, RUN, SafetyConfig, SafetySupervisor
-from ropeclean_drake.scenarios import run_scenario
+from ropeclean_drake.scenarios import load_scenario, run_scenario
 from ropeclean_drake.station import Status
 
 
@@ -34,7 +34,10 @@ def test_obstacle_retracts_and_resumes(plant):
 
 
 def test_operator_off_retracts_and_on_ramps_back():
-    r = run_scenario("sim_sine_0.1hz_30mm", "ftic+dob", "multibody", supervised=True,
+    """Switched off at 2 s, on at 4 s: retract, stay off the wall, ramp back, track again by 12-14 s."""
+    import dataclasses
+    scenario = dataclasses.replace(load_scenario("sim_sine_0.1hz_30mm"), duration=14.0)
+    r = run_scenario(scenario, "ftic+dob", "multibody", supervised=True,
                      operator_schedule=[(2.0, 0.0), (4.0, 1.0)], station_overrides={})
     events = switches(r)
     assert events[0] == (pytest.approx(2.0, abs=0.005), RETRACT)
