@@ -18,10 +18,9 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/ropeclean compare --out results
 
-# the tests in three processes (many wait on threads or a bus: three keep two cores busy), then the
-# real-time ones alone (they judge deadlines on a quiet machine)
+# the tests in two processes, then the real-time ones alone (they judge deadlines on a quiet machine)
 test: $(STAMP)
-	$(PY) -m pytest -q -n 3 --dist worksteal -m "not realtime"
+	$(PY) -m pytest -q -n 2 --dist worksteal -m "not realtime"
 	$(PY) -m pytest -q -m realtime
 
 bench: $(STAMP)

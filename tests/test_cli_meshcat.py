@@ -48,7 +48,6 @@ def test_the_recorded_scene_is_drawn_in_headless_chromium(tmp_path):
     assert (~grey).mean() > 0.005, "only the empty background"
 
 
-@pytest.mark.realtime
 def test_meshcat_keeps_serving_until_ctrl_c(tmp_path):
     import signal
     import time

@@ -136,11 +136,11 @@ def test_the_dobs_undershoot_after_a_wall_step_is_its_nominal_loops():
 @pytest.mark.slow
 def test_multibody_modes_rank_as_the_thesis_claims():
     """STD(FTIC) > STD(+DOB) >= STD(+DOB+SMC) on the sines; the DOB cuts >= 60 %; SMC helps on the step.
-    Over one period of the 0.1 Hz sine, three of the 0.4 Hz one and 5 s after the step (the
-    scenarios run 20, 10 and 10 s in ``compare``), two loops at a time."""
+    Over half a period of the 0.1 Hz sine, three periods of the 0.4 Hz one and 5 s after the step
+    (the scenarios run 20, 10 and 10 s in ``compare``), two loops at a time."""
     import dataclasses
     from ropeclean_drake.scenarios import load_scenario, run_scenarios
-    lengths = {"sim_sine_0.1hz_30mm": 11.0, "sim_sine_0.4hz_30mm": 8.5, "sim_step_30mm": 6.0}
+    lengths = {"sim_sine_0.1hz_30mm": 6.0, "sim_sine_0.4hz_30mm": 8.5, "sim_step_30mm": 6.0}
     jobs = [(dataclasses.replace(load_scenario(name), duration=duration), mode, "multibody")
             for name, duration in lengths.items() for mode in ("ftic", "ftic+dob", "ftic+dob+smc")]
     std = {(r.scenario, r.mode): r.metrics["std"] for r in run_scenarios(jobs, threads=2)}

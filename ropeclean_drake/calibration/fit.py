@@ -40,6 +40,8 @@ from ..analysis.metrics import force_metrics
 from ..config import ConfigError
 from ..montecarlo.distributions import load_distributions
 from ..montecarlo.tasks import contact_overrides, gather
+from ..control.smc import SmcConfig
+from ..model.gains import ImpedanceGains
 from ..physics.brush import BRUSH_PRESETS_M
 from ..scenarios import load_scenario, run_scenario
 from .cells import (
@@ -173,12 +175,10 @@ def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
     controller = {}
     scaled = {g: params[f"{g}_scale"] for g in GAIN_SCALED if f"{g}_scale" in params}
     if scaled:   # the preset's gains with some scaled
-        from ..model.gains import ImpedanceGains
         base = ImpedanceGains.load(sc.gains)
         controller = {"gains": dataclasses.replace(base, **{g: getattr(base, g) * v for g, v in scaled.items()}),
                       "allow_unstable_gains": True}
     if "smc_slope_scale" in params and "smc" in mode:   # the SMC's layer slope Ks c / phi scaled (phi / scale)
-        from ..control.smc import SmcConfig
         controller["smc"] = {"boundary_layer": SmcConfig().boundary_layer / params["smc_slope_scale"]}
     station = contact_overrides(plant, params.get("ke", 1.0), params.get("be", 1.0))
     if sc.brush != "none":

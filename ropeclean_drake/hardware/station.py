@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 import time
 
 import canopen
@@ -170,7 +171,6 @@ class CanIo(LeafSystem):
             return
         self.alive_until = time.perf_counter() + KICK_GRACE
         if self._heart is None:
-            import threading
             self._heart = threading.Thread(target=self._heartbeat_loop, daemon=True, name="master-heartbeat")
             self._heart.start()
 

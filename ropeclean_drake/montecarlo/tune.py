@@ -39,7 +39,7 @@ import yaml
 from ..analysis.robust_design import Requirements
 from ..config import ConfigError
 from ..control.designs import controller_overrides
-from ..scenarios import run_scenario
+from ..scenarios import load_scenario, run_scenario
 from .distributions import load_distributions
 from .sample import (
     BASELINE,
@@ -54,7 +54,7 @@ from .sample import (
 from .screen import SCREEN_DRAWS
 from .screen import screen as screen_candidates
 from .space import NOMINAL_TOLERANCE
-from .stage_search import STAGE_DRAWS, search_stage
+from .stage_search import STAGE_DRAWS, search_stage, stage_lines
 from .tasks import dask_client, gather
 
 
@@ -135,7 +135,6 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     if isinstance(stage_trials, bool) or not isinstance(stage_trials, int) or stage_trials < 0:
         raise ConfigError(f"tune: the stage trials must be a whole number >= 0, got {stage_trials!r}")
     if stage_trials:
-        from ..scenarios import load_scenario
         if all(load_scenario(s).brush == "none" for s in scenarios):
             raise ConfigError("tune: a brush stage needs a tuning scenario with a brush; use --stage-trials 0")
     if budget > screen:
@@ -240,6 +239,5 @@ def write_design(result: dict, path) -> None:
         lines.append(f"# verified on the {result['verify_plant']} station, every thesis scenario: no worse "
                      f"{result['verified_ok']}; worst {scenario} {mode} {ours:.3f} N against {base:.3f} N")
     if result.get("stage_search"):
-        from .stage_search import stage_lines
         lines += stage_lines(result["stage_search"])
     Path(path).write_text("\n".join(lines) + "\n" + yaml.safe_dump(result["design"], sort_keys=False))

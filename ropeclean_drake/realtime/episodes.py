@@ -21,9 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..emulator.bench import EmulatedBench
 from ..emulator.faults import KINDS, REALTIME_ONLY, fault_for
 from ..hardware.config import BenchConfig
 from ..hardware.epos2 import DriveError
+from ..hardware.station import CanIo
 from ..physics.kinematics import Geometry, nut_travel
 from .runner import read_log, run_bench
 
@@ -47,8 +49,6 @@ def run_episode(kind: str, seed: int = 0, bench_path="hardware/bench.yaml", dura
     rng = np.random.default_rng(seed)
     t_fault = float(rng.uniform(0.2, 0.6))
     if kind == "sdo_timeout":   # the drives stop answering SDO before configuration: a clean refusal
-        from ..emulator.bench import EmulatedBench
-        from ..hardware.station import CanIo
         bench = BenchConfig.load(bench_path)
         emulator = EmulatedBench(bench)
         emulator.inject(sdo_silent=True)

@@ -38,6 +38,7 @@ from ..control import ControllerConfig, make_controller
 from ..hardware.config import BenchConfig
 from ..hardware.pdo import describe_budget
 from ..hardware.station import BenchUnreachable
+from ..physics import kinematics
 from ..physics.brush import BrushConfig
 from ..safety import SafetyConfig
 from ..scenarios import RunConfig, load_scenario
@@ -267,7 +268,6 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
         io, geom = started.get("io"), started.get("geom")
         try:
             if io is not None:
-                from ..physics import kinematics
                 report = io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
                 log.note(f"stop: retracted to x1_min; {report}")
         finally:
