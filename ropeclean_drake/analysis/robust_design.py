@@ -40,7 +40,7 @@ class Requirements:
     gain_margin_db: float = 6.0
     phase_margin_deg: float = 45.0
     wt_max: float = 1.0
-    max_nut_speed: float = SafetyConfig.max_nut_speed   # m/s: the controller's under the supervisor (``scenarios.run``)
+    max_nut_speed: float = SafetyConfig.max_nut_speed   # m/s: the controller's under the supervisor (``scenarios.runner``)
     ke_scale: tuple[float, float] = (0.5, 1.6)
     a0_scale: tuple[float, float] = (1.0 - thesis.PN_BAND["a0"], 1.0 + thesis.PN_BAND["a0"])
     b1_scale: tuple[float, float] = (0.1, 1.0 + thesis.PN_BAND["b1"])   # the Monte-Carlo's lower end

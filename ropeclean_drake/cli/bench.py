@@ -1,6 +1,6 @@
 """``ropeclean bench``: the controller on the hardware station, real or emulated.
 
-Exit codes (``bench.runner.EXIT_CODES``): 0 completed, 1 error during the run, 2 bad
+Exit codes (``realtime.runner.EXIT_CODES``): 0 completed, 1 error during the run, 2 bad
 configuration, 3 interrupted (Ctrl-C / SIGTERM), 4 drive or bus fault, 5 completed but the safety
 supervisor took over, 6 the bench did not answer at bring-up.
 """

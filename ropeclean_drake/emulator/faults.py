@@ -1,6 +1,6 @@
 """The faults the emulated bench can be made to show (``EmulatedBench.inject``), by kind.
 
-``Faults`` is what is wrong now; ``KINDS`` names the episodes of ``bench.episodes`` and
+``Faults`` is what is wrong now; ``KINDS`` names the episodes of ``realtime.episodes`` and
 ``fault_for(kind, rng)`` the fault fields each sets.
 """
 

@@ -14,7 +14,7 @@ peak / (force limit - F_ref) and speed / speed limit; a case's score is the 95th
 the draws, and a candidate's the worst case's score relative to the thesis-tuned gains' (the
 simulated objective's form).
 
-A draw whose loop is unstable (Routh-Hurwitz, ``montecarlo.run.loop_is_stable``) scores inf.
+A draw whose loop is unstable (Routh-Hurwitz, ``montecarlo.tasks.loop_is_stable``) scores inf.
 Nominally, a candidate's predicted STD on the thesis's sine scenarios with Pn must be no worse
 than the scenario's own gains' (a constraint, as in the simulated stage). A candidate that fails
 ``robust_design.certificates`` is not scored. The search is Optuna's TPE

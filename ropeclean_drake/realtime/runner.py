@@ -210,7 +210,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
               log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None,
               controller_overrides=None) -> BenchResult:
     """Run ``scenario``'s force reference with controller ``mode`` on the bench; see the module doc.
-    ``controller_overrides``: a controller design (``control.presets.controller_overrides``: gains,
+    ``controller_overrides``: a controller design (``control.designs.controller_overrides``: gains,
     dob, smc, a brush schedule) instead of the scenario's gains; the bench's own period, input hold
     and nut-speed limit stay the bench's.
 

@@ -163,7 +163,7 @@ def speed_limit_under(safety, controller_overrides=None) -> dict:
 def commanded_brush_rpm(scenario, brush) -> float:
     """The brush speed a controller is built for (it picks the design's ``brush_schedule`` stage):
     the scenario's commanded speed when the run's ``brush`` (a ``BrushConfig``) is active, else 0.
-    The one rule of ``run_scenario``, ``montecarlo.run.run_draw`` and the bench runner."""
+    The one rule of ``run_scenario``, ``montecarlo.tasks.run_draw`` and the bench runner."""
     return float(scenario.brush_rpm) if brush.active else 0.0
 
 
