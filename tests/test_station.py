@@ -104,6 +104,63 @@ def test_multibody_station_matches_the_identified_plant():
     assert band["b1"]["inside"] and band["a0"]["inside"], band
 
 
+def wall_run(config, wall, duration: float):
+    """(t, true force (N, 2), nut positions (m, 2)) of ``config``'s station holding its start pose
+    while the wall moves by ``wall`` (disturbance components)."""
+    geom = config.load_geometry()
+    builder = DiagramBuilder()
+    station = builder.AddSystem(make_station(config))
+    q0 = k.inverse(geom, *config.initial_pose)
+    builder.Connect(builder.AddSystem(ConstantVectorSource(np.array(q0))).get_output_port(),
+                    station.GetInputPort("ball_screw.position_command"))
+    builder.Connect(builder.AddSystem(ConstantVectorSource(np.zeros(1))).get_output_port(),
+                    station.GetInputPort("brush.speed_command"))
+    builder.Connect(add_disturbance_source(builder, Disturbance.from_data(wall), duration, config.control_period),
+                    station.GetInputPort("sim.wall_offset"))
+    force = LogVectorOutput(station.GetOutputPort("sim.true_contact_force"), builder, config.control_period)
+    nuts = LogVectorOutput(station.GetOutputPort("ball_screw.position_measured"), builder, config.control_period)
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(duration)
+    f, q = force.FindLog(simulator.get_context()), nuts.FindLog(simulator.get_context())
+    return f.sample_times(), f.data().T, q.data().T
+
+
+def test_the_thesis_disturbance_model_is_pn_at_the_plants_input():
+    """``contact.disturbance: plant-input`` (Eq. 4.18-4.21): with the command held, a 5 mm, 0.4 Hz
+    wall gives F - F0 = Pn w, against python-control's forced response of Pn (within 1 % of its peak,
+    the 1 ms sampling aside), and leaves the nuts where they were. On a fast wall step the default model,
+    the wall pushing the pad through the contact onto the yielding servo, peaks twice as high."""
+    import control
+
+    from ropeclean_drake.model.loops import nominal_plant
+    wall = [{"kind": "sine", "amplitude": 0.005, "frequency": 0.4, "start": 0.5}]
+    quiet = {"kind": "linear", "load_cell": {"noise_std": 0.0}, "ir": {"noise_std": 0.0}}
+    thesis = load_station({**quiet, "contact": {"disturbance": "plant-input"}})
+    t, force, nuts = wall_run(thesis, wall, 4.0)
+    w = Disturbance.from_data(wall).evaluate(t)[:, 0]
+    expected = control.forced_response(nominal_plant(), t, w).outputs
+    peak = np.max(np.abs(expected))
+    late = t > 1.5
+    assert np.max(np.abs(force[late, 0] - thesis.initial_force - expected[late])) < 0.01 * peak
+    assert np.ptp(nuts[:, 0]) < 1e-12
+    # a 30 mm step over 20 ms: Pn's own overshoot (69.6 N above F0, settling at ke w = 68.7 N), against
+    # the default model's contact damping pushing the pad (136 N) onto a servo that yields 10 mm
+    step = [{"kind": "step", "amplitude": 0.03, "start": 0.5, "rise_time": 0.02}]
+    _, thesis_step, thesis_nuts = wall_run(thesis, step, 2.0)
+    _, pushed_step, pushed_nuts = wall_run(load_station(quiet), step, 2.0)
+    ke_w = thesis.contact.stiffness * 0.03
+    assert thesis_step[-1, 0] - thesis.initial_force == pytest.approx(ke_w, rel=2e-3)
+    assert np.max(thesis_step[:, 0]) - thesis.initial_force < 1.05 * ke_w < 0.6 * (np.max(pushed_step[:, 0]) - 30.0)
+    assert np.ptp(thesis_nuts[:, 0]) < 1e-12 and np.ptp(pushed_nuts[:, 0]) > 5e-3
+    with pytest.raises(ConfigError, match="plant-input"):
+        load_station({"kind": "multibody", "contact": {"disturbance": "plant-input"}})
+
+
+def load_station(data: dict) -> StationConfig:
+    from ropeclean_drake.config import load_dataclass
+    return load_dataclass(StationConfig, data, "station")
+
+
 def test_linear_station_is_pn_with_the_sampling_delay():
     """Linear station: |H| = |Pn| within 1 %; phase = Pn's less the 2.5-step 1 kHz pipeline delay.
 

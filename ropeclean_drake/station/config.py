@@ -135,6 +135,9 @@ class StationConfig:
                               f"noise_horizon={self.noise_horizon}, noise_seed={self.noise_seed!r}")
         if self.initial_force < 0:
             raise ConfigError(f"station.initial_force must be >= 0, got {self.initial_force}")
+        if self.contact.disturbance == "plant-input" and self.kind != "linear":
+            raise ConfigError(f"station.contact.disturbance 'plant-input' (the thesis's model, F = Pn (u_t + w)) is "
+                              f"a model of the linear station; the {self.kind} station's wall pushes the pads")
         be_scale = self.contact.scales()[1]
         if self.kind == "linear" and not self.linear.allow_outside_band and abs(be_scale - 1) > thesis.PN_BAND["b1"] + 1e-12:
             raise ConfigError(f"station.contact.damping {self.contact.damping:g} N s/m puts b1 = be a0 at {be_scale:g} x "

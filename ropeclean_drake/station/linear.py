@@ -13,6 +13,11 @@ and, with the kinematics map, the contact, the wall rate and the load cells, for
 initial pose (``linear.kinematics: linearised``) or the exact forward kinematics (``exact``).
 The contact is bilateral here: the force may go below zero, which the multibody station's
 unilateral contact does not allow.
+
+With ``contact.disturbance: plant-input`` the station is the thesis's own disturbance model instead
+(Eq. 4.18-4.21, Fig. 4.20): the wall's displacement is added to the servo's command, so that
+F_i = F0 + Pn_i (dh_cmd_i + w_i); the pads themselves move with the command only (the nut
+positions, their speeds and the pose leave the wall's share out).
 """
 
 from __future__ import annotations
@@ -85,24 +90,37 @@ def _plant_system(config, geom, exact: bool):
     nu = 8
     # u = [c, wall_offset, brush, noise] -> [dh_cmd, w, wdot]: wdot by backward difference on w_prev.
     Uw = np.hstack([np.zeros((2, 2)), W, np.eye(2), np.zeros((2, 2))])
-    n = 10   # state: 6 servo states, w_prev (2), load-cell samples (2)
+    plant_input = config.contact.disturbance == "plant-input"
+    # state: 6 servo states, w_prev (2), load-cell samples (2); in the thesis's model also the servo's
+    # response to the wall alone (6), the share of the wall in the servo's state (not the pads' motion)
+    n = 16 if plant_input else 10
     A = np.zeros((n, n)); B = np.zeros((n, nu)); f0 = np.zeros(n)
     A[:6, :6] = Ad
     B[:6, :2] = Bd[:, :2] @ cmd_map
     f0[:6] = Bd[:, :2] @ cmd_offset
-    B[:6, :] += (Bd[:, 2:4] + Bd[:, 4:6] / T) @ Uw
-    A[:6, 6:8] = -Bd[:, 4:6] / T
+    if plant_input:   # the thesis's model: w added to the plant's input, F = Pn (u_t + w)
+        B[:6, :] += Bd[:, :2] @ Uw
+        A[10:, 10:], B[10:, :] = Ad, Bd[:, :2] @ Uw
+    else:             # the wall pushes the pad through the contact onto the yielding servo
+        B[:6, :] += (Bd[:, 2:4] + Bd[:, 4:6] / T) @ Uw
+        A[:6, 6:8] = -Bd[:, 4:6] / T
     B[6:8, :] = Uw
 
     dh = np.zeros((2, n)); dh[0, 0] = dh[1, 3] = 1.0
     hdot = np.zeros((2, n)); hdot[0, 1] = hdot[1, 4] = 1.0
     w_prev = np.zeros((2, n)); w_prev[:, 6:8] = np.eye(2)
-    force_C = np.diag(ke) @ dh + np.diag(be) @ hdot - np.diag(be / T) @ w_prev
-    force_D = np.diag(ke + be / T) @ Uw
-    measured = np.zeros((2, n)); measured[:, 8:] = np.eye(2)
-    C = np.vstack([Jinv @ dh, Jinv @ hdot, force_C,
-                   np.array([[0.5, 0.5], [0.5, -0.5]]) / np.array([[1.0], [geom.d * np.cos(x2)]]) @ dh,
-                   np.zeros((2, n)), measured])
+    if plant_input:   # the force of the pad's own motion: the wall has moved its command
+        force_C, force_D = np.diag(ke) @ dh + np.diag(be) @ hdot, np.zeros((2, nu))
+    else:
+        force_C = np.diag(ke) @ dh + np.diag(be) @ hdot - np.diag(be / T) @ w_prev
+        force_D = np.diag(ke + be / T) @ Uw
+    measured = np.zeros((2, n)); measured[:, 8:10] = np.eye(2)
+    # the pads' own motion: the servo's state, less the wall's share of it in the thesis's model
+    pad, vel = dh.copy(), hdot.copy()
+    if plant_input:
+        pad[0, 10] = pad[1, 13] = vel[0, 11] = vel[1, 14] = -1.0
+    pose = np.array([[0.5, 0.5], [0.5, -0.5]]) / np.array([[1.0], [geom.d * np.cos(x2)]])
+    C = np.vstack([Jinv @ pad, Jinv @ vel, force_C, pose @ pad, np.zeros((2, n)), measured])
     D = np.zeros((12, nu))
     D[4:6, :] = force_D
     D[8:10, :] = -Uw
@@ -110,13 +128,13 @@ def _plant_system(config, geom, exact: bool):
     y0 = np.r_[q0, 0.0, 0.0, config.initial_force, config.initial_force, x1, x2, face0, 0.0, 0.0]
     # load cells: s' = F + offset + noise_std n, sampled with the plant
     cells = load_cell_system(config.load_cell, T)
-    A[8:, :] = force_C
-    B[8:, :] = force_D
-    B[8:, 6:] += cells.B()[:, 2:]
-    f0[8:] = config.initial_force + cells.f0()
+    A[8:10, :] = force_C
+    B[8:10, :] = force_D
+    B[8:10, 6:] += cells.B()[:, 2:]
+    f0[8:10] = config.initial_force + cells.f0()
     system = AffineSystem(A, B, f0, C, D, y0, T)
     x_default = np.zeros(n)
-    x_default[8:] = config.initial_force + cells.f0()
+    x_default[8:10] = config.initial_force + cells.f0()
     system.configure_default_state(x_default)
     return system
 
