@@ -42,3 +42,30 @@ def dask_cluster():
     from ropeclean_drake.montecarlo.tasks import dask_client
     with dask_client(workers=2) as client:
         yield client
+
+
+def listening_sockets() -> set:
+    """(address, port) of every TCP socket listening on this machine (``/proc/net/tcp``, ``tcp6``)."""
+    import ipaddress
+    out = set()
+    for name, width in (("/proc/net/tcp", 8), ("/proc/net/tcp6", 32)):
+        try:
+            lines = open(name).read().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            local, state = line.split()[1], line.split()[3]
+            if state != "0A":   # LISTEN
+                continue
+            hex_ip, hex_port = local.split(":")
+            raw = bytes.fromhex(hex_ip)
+            # the kernel prints each 32-bit word in host (little-endian) order
+            raw = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+            out.add((ipaddress.ip_address(raw), int(hex_port, 16)))
+    return out
+
+
+def off_loopback(sockets) -> list:
+    """The sockets of ``sockets`` that listen beyond this machine (not on 127.0.0.0/8 or ::1)."""
+    return sorted(str(a) + f":{p}" for a, p in sockets
+                  if not (a.is_loopback or getattr(a, "ipv4_mapped", None) and a.ipv4_mapped.is_loopback))

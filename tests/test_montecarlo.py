@@ -152,3 +152,20 @@ def test_a_bad_controller_or_mode_is_refused_before_any_run():
                        client=object())
     with pytest.raises(ConfigError, match="mode"):
         run_montecarlo("sim_sine_0.4hz_30mm", ["pid"], 2, client=object())
+
+
+def test_the_servers_the_project_starts_listen_on_this_machine_only():
+    """A Monte-Carlo's LocalCluster (scheduler, workers, no dashboard unless asked) and the Meshcat of
+    ``simulate --meshcat/--html`` listen on loopback addresses only; both do listen (so the socket
+    table is read right)."""
+    from conftest import listening_sockets, off_loopback
+    from ropeclean_drake.cli.simulation import local_meshcat
+    from ropeclean_drake.montecarlo.tasks import dask_client
+    before = listening_sockets()
+    with dask_client(workers=1) as client:
+        during = listening_sockets() - before
+        port = int(client.scheduler_info()["address"].rsplit(":", 1)[1])
+    assert off_loopback(during) == [] and port in {p for _, p in during}
+    meshcat = local_meshcat()
+    opened = listening_sockets() - before
+    assert off_loopback(opened) == [] and meshcat.port() in {p for _, p in opened}

@@ -38,6 +38,8 @@ def add_calibrate_parser(sub, plants):
     p.add_argument("--max-evals", type=int, default=30, help="least-squares iterations per group (default 30)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
+    p.add_argument("--dashboard", metavar="HOST:PORT", help="serve the LocalCluster's Dask dashboard there "
+                   "(default: none; 127.0.0.1:8787 for this machine only)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.set_defaults(func=cmd_calibrate)
 
@@ -59,7 +61,7 @@ def cmd_calibrate(args) -> int:
     start = time.perf_counter()
     print(f"calibrating on the {args.plant} station: {sum(c.role == 'fit' for c in cells)} fitted cells, "
           f"{sum(c.role == 'predict' for c in cells)} predicted")
-    with dask_client(args.workers, args.scheduler) as client:
+    with dask_client(args.workers, args.scheduler, args.dashboard) as client:
         result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
                            joint=args.joint, brush_bound=args.brush_bound)
         ours = predict(client, cells, result["theta"], result["gains"], args.plant)

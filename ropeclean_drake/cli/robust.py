@@ -39,6 +39,8 @@ def add_montecarlo_parser(sub, modes, plants):
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler (e.g. tcp://host:8786) "
                    "instead of a LocalCluster; its workers need this package installed")
+    p.add_argument("--dashboard", metavar="HOST:PORT", help="serve the LocalCluster's Dask dashboard there "
+                   "(default: none; 127.0.0.1:8787 for this machine only)")
     p.add_argument("--plant", choices=plants, default="linear", help="station (default linear)")
     p.add_argument("--gains", help="a gain preset (thesis-tuned, ...), a controller design (robust) or a gains or "
                    "controller YAML (default: the scenario's gains)")
@@ -60,9 +62,11 @@ def cmd_montecarlo(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    rows = run_montecarlo(args.scenario, args.modes, args.samples, args.seed, distributions, args.plant,
-                          workers=args.workers, scheduler=args.scheduler, controller_overrides=overrides,
-                          progress=not args.quiet, indices=args.indices)
+    from ..montecarlo.tasks import dask_client
+    with dask_client(args.workers, args.scheduler, args.dashboard) as client:
+        rows = run_montecarlo(args.scenario, args.modes, args.samples, args.seed, distributions, args.plant,
+                              client=client, controller_overrides=overrides, progress=not args.quiet,
+                              indices=args.indices)
     elapsed = time.perf_counter() - start
     write_csv(rows, out / "montecarlo.csv")
     summary = summarise(rows)
@@ -123,6 +127,8 @@ def add_tune_parser(sub, plants):
     p.add_argument("--seed", type=int, default=0, help="seed of the sampler and the draws (default 0)")
     p.add_argument("--workers", type=int, default=None, help="LocalCluster worker processes (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="use a running Dask scheduler instead of a LocalCluster")
+    p.add_argument("--dashboard", metavar="HOST:PORT", help="serve the LocalCluster's Dask dashboard there "
+                   "(default: none; 127.0.0.1:8787 for this machine only)")
     p.add_argument("--plant", choices=plants, default="linear", help="station (default linear)")
     p.add_argument("--verify-plant", choices=list(plants) + ["none"], default="multibody",
                    help="station on which the best candidates are checked against the thesis's gains on every "
@@ -163,7 +169,7 @@ def cmd_tune_stage(args) -> int:
             break
         header.append(line)
     start = time.perf_counter()
-    with dask_client(args.workers, args.scheduler) as client:
+    with dask_client(args.workers, args.scheduler, args.dashboard) as client:
         found = search_stage(client, base, args.seed, args.stage_trials, args.stage_draws, args.stress,
                              args.screen_draws, args.plant, progress=not args.quiet,
                              verify_plant=None if args.verify_plant == "none" else args.verify_plant,
@@ -193,11 +199,12 @@ def cmd_tune(args) -> int:
     check_counts(budget=args.budget, draws=args.draws, verify_top=args.verify_top, workers=args.workers,
                  screen=args.screen, screen_draws=args.screen_draws)
     start = time.perf_counter()
-    result = tune(args.budget, args.seed, args.draws, workers=args.workers, scheduler=args.scheduler,
-                  plant=args.plant, progress=not args.quiet,
-                  verify_plant=None if args.verify_plant == "none" else args.verify_plant, verify_top=args.verify_top,
-                  screen=args.screen, screen_draws=args.screen_draws, stress=args.stress,
-                  stage_trials=args.stage_trials, stage_draws=args.stage_draws)
+    from ..montecarlo.tasks import dask_client
+    with dask_client(args.workers, args.scheduler, args.dashboard) as client:
+        result = tune(args.budget, args.seed, args.draws, client=client, plant=args.plant, progress=not args.quiet,
+                      verify_plant=None if args.verify_plant == "none" else args.verify_plant,
+                      verify_top=args.verify_top, screen=args.screen, screen_draws=args.screen_draws,
+                      stress=args.stress, stage_trials=args.stage_trials, stage_draws=args.stage_draws)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went

@@ -10,6 +10,13 @@ from pathlib import Path
 from ..control.builder import MODES
 
 
+def local_meshcat():
+    """A Meshcat server on this machine only (localhost, a free port): pydrake's default listens on
+    every interface."""
+    from pydrake.geometry import Meshcat, MeshcatParams
+    return Meshcat(MeshcatParams(host="localhost", port=0))
+
+
 def _run_one(args):
     from ..control.designs import controller_overrides
     from ..scenarios import run_scenario
@@ -71,8 +78,7 @@ def cmd_simulate(args) -> int:
     scenario = load_scenario(args.scenario)
     meshcat = None
     if args.meshcat or args.html:
-        from pydrake.geometry import Meshcat, MeshcatParams
-        meshcat = Meshcat(MeshcatParams(host="localhost", port=0))
+        meshcat = local_meshcat()
         print(f"Meshcat at {meshcat.web_url()} ({'live, real time' if args.meshcat else 'recording'})", flush=True)
         if args.html:
             meshcat.StartRecording(set_visualizations_while_recording=bool(args.meshcat))

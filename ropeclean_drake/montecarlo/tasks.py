@@ -137,10 +137,12 @@ WORKER_MEMORY = "3GiB"
 
 
 @contextlib.contextmanager
-def dask_client(workers: int | None = None, scheduler: str | None = None):
+def dask_client(workers: int | None = None, scheduler: str | None = None, dashboard: str | None = None):
     """A ``dask.distributed.Client``: on ``scheduler`` (an address such as tcp://host:8786) when
     given, else on a ``LocalCluster`` of ``workers`` single-threaded processes (default: one per
-    core, each restarted by its nanny at WORKER_MEMORY), closed on exit."""
+    core, each restarted by its nanny at WORKER_MEMORY), closed on exit. The cluster's scheduler
+    and workers listen on 127.0.0.1 only, and it serves no dashboard unless ``dashboard`` names an
+    address for it (for example 127.0.0.1:8787; a bare :PORT would listen on every interface)."""
     if scheduler:
         with Client(scheduler) as client:
             yield client
@@ -154,7 +156,7 @@ def dask_client(workers: int | None = None, scheduler: str | None = None):
               # connect and TCP timeouts then broke a 1000-draw run; wait longer instead
               "distributed.comm.timeouts.connect": "300s", "distributed.comm.timeouts.tcp": "300s"}
     with dask.config.set(memory), LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                               dashboard_address=":0", silence_logs=40,
+                                               host="127.0.0.1", dashboard_address=dashboard, silence_logs=40,
                                                memory_limit=WORKER_MEMORY) as cluster, Client(cluster) as client:
         yield client
 
