@@ -69,3 +69,26 @@ def test_the_band_response_finds_the_first_tuned_designs_brush_resonance():
     F, _ = wall_response(c.impedance_gains(), c.dob, (1.0, 0.1, 1.6), [0.4, 200 / 60])
     assert p["peak"] == pytest.approx(abs(F[0]) * 0.03 + abs(F[1]) * 4.5e-3)
     assert p["std"] == pytest.approx(math.hypot(abs(F[0]) * 0.03, abs(F[1]) * 4.5e-3) / math.sqrt(2))
+
+
+def test_the_thesis_models_sine_cell_bound_and_the_stations_steady_state_agree():
+    """Under the thesis's model (``contact.disturbance: plant-input``) with the Sec. 5.2 gains, the
+    linear station's FTIC force max-min over the last period of the 0.1 Hz, 30 mm sine is the analytic
+    2 A |F/w| at Pn (within 2 %: the station samples at 1 ms). Over every wall whose loop is stable
+    the steady max-min stays below 21.6 N +- 2 N, and a stiff wall tends to 2 A / |C'(j w)|, C' of
+    (4.39) written out here: the thesis's 37.66 N is out of reach of its own model."""
+    import math
+
+    from ropeclean_drake.analysis.cell_bounds import sine_cell_bound
+    from ropeclean_drake.model.gains import PRESETS
+    g = PRESETS["thesis-sim"]
+    bound = sine_cell_bound(g, None, 0.03, 0.1)
+    r = run_scenario("sim_sine_0.1hz_30mm", "ftic", "linear",
+                     station_overrides={"contact": {"disturbance": "plant-input"}, "load_cell": {"noise_std": 0.0}})
+    steady = r.t > r.t[-1] - 10.0
+    assert np.ptp(r.force[steady, 0]) == pytest.approx(bound["nominal"], rel=0.02)
+    s = 2j * math.pi * 0.1
+    c = (g.eta + 1) * (g.kd * s ** 2 + (g.kp + 1) * s + g.ki) / (g.M * s ** 3 + g.B * s ** 2 + g.k0 * s)
+    assert bound["stiff_limit"] == pytest.approx(2 * 0.03 / abs(c), rel=1e-9)
+    assert 19.6 < bound["sup"] < 23.6 and bound["nominal"] <= bound["sup"] <= bound["stiff_limit"] * 1.001
+    assert bound["unstable"] > 0   # the stiffest walls destabilise FTIC with these gains: no steady state there

@@ -59,16 +59,25 @@ def _wall_push_to_force(ke_scale: float = 1.0, be_scale: float = 1.0, servo_mass
 
 
 def wall_response(gains, dob: DobConfig, plant_scales, freqs_hz, smc=None,
-                  servo_mass: float | None = None, delay: float = LOOP_DELAY) -> tuple:
+                  servo_mass: float | None = None, delay: float = LOOP_DELAY,
+                  disturbance: str = "wall-push") -> tuple:
     """(F/w in N/m, u_t/w in m/m) at ``freqs_hz`` for the plant of ``plant_scales`` (a0, b1 or be,
-    ke scales, ``model.loops.plant_in_band``), the DOB ``dob`` and the controller of
-    ``controller_response`` (module docstring)."""
+    ke scales, ``model.loops.plant_in_band``), the DOB ``dob`` (None: FTIC alone) and the controller
+    of ``controller_response`` (module docstring). ``disturbance`` (``ContactConfig.disturbance``):
+    ``wall-push``, w through the yielding servo, Pd; ``plant-input``, the thesis's model, Pd = P
+    (F = P (u_t + w), Eq. 4.18-4.21)."""
     a0s, bes, kes = plant_scales
     s = 2j * math.pi * np.asarray(freqs_hz, float)
     P = loops.plant_in_band(a0s, bes, kes)(s)
-    Pn, Q = loops.nominal_plant()(s), loops.dob_q_filter(dob)(s)
-    num, den = _wall_push_to_force(kes, bes, servo_mass)
-    Pd = np.polyval(num, s) / np.polyval(den, s)
+    Pn = loops.nominal_plant()(s)
+    Q = loops.dob_q_filter(dob)(s) if dob is not None else np.zeros_like(s)
+    if disturbance == "plant-input":
+        Pd = P
+    elif disturbance == "wall-push":
+        num, den = _wall_push_to_force(kes, bes, servo_mass)
+        Pd = np.polyval(num, s) / np.polyval(den, s)
+    else:
+        raise ValueError(f"disturbance must be 'wall-push' or 'plant-input', got {disturbance!r}")
     inner = loops.dob_inner_loop(Q, P, Pn)
     loop = P / inner * controller_response(gains, s, smc) * np.exp(-s * delay)
     force = (1 - Q) / inner * Pd / (1 + loop)
