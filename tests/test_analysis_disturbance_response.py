@@ -87,6 +87,8 @@ def test_the_thesis_models_sine_cell_bound_and_the_stations_steady_state_agree()
                      station_overrides={"contact": {"disturbance": "plant-input"}, "load_cell": {"noise_std": 0.0}})
     steady = r.t > r.t[-1] - 10.0
     assert np.ptp(r.force[steady, 0]) == pytest.approx(bound["nominal"], rel=0.02)
+    assert r.metrics["max_min_steady_left"] == pytest.approx(np.ptp(r.force[r.t >= 11.0 - 1e-9, 0]), rel=1e-12)
+    assert r.metrics["max_min_left"] > r.metrics["max_min_steady_left"]   # the thesis's window holds the start-up
     s = 2j * math.pi * 0.1
     c = (g.eta + 1) * (g.kd * s ** 2 + (g.kp + 1) * s + g.ki) / (g.M * s ** 3 + g.B * s ** 2 + g.k0 * s)
     assert bound["stiff_limit"] == pytest.approx(2 * 0.03 / abs(c), rel=1e-9)

@@ -127,3 +127,13 @@ def test_analyse_command_prints_and_draws(tmp_path, capsys):
     assert "largest stable cut-off" in out and "Drake Linearize" in out
     for name in ("root_locus.png", "bode.png", "robust_stability.png"):
         assert (tmp_path / name).stat().st_size > 10000
+
+
+def test_which_test_admits_a_cutoff():
+    """With the Sec. 5.2 gains the thesis's own test (4.35) admits Butterworth cut-offs up to 2.18 Hz, the
+    whole-loop test (4.46) up to 1.35 Hz: both admit 0.5-1.3 Hz, only (4.35) 1.5 and 2 Hz, neither 2.5 Hz."""
+    g = PRESETS["thesis-sim"]
+    verdicts = {fc: loops.admitting_tests(g, DobConfig(cutoff_hz=fc)) for fc in (0.5, 1.0, 1.3, 1.5, 2.0, 2.5)}
+    assert verdicts == {0.5: "both", 1.0: "both", 1.3: "both", 1.5: "(4.35)", 2.0: "(4.35)", 2.5: "neither"}
+    assert 2.1 < loops.largest_stable_cutoff(None, "butterworth") < 2.25
+    assert 1.3 < loops.largest_stable_cutoff(g, "butterworth", key="WT") < 1.4

@@ -128,3 +128,16 @@ def test_replay_floor_does_the_loops_own_physics(monkeypatch):
     got = floor_plant.GetPositionsAndVelocities(floor_plant.GetMyContextFromRoot(floor_sim.get_context()))
     assert np.abs(expected).max() > 0.1
     np.testing.assert_array_equal(got, expected)
+
+
+def test_the_steady_window_is_whole_periods_after_the_transient():
+    """The steady state of a wall of sines: the last whole periods of the slowest sine after its start
+    plus the longer of 5 s and one period; none for a step, a stopped sine or too short a run."""
+    from ropeclean_drake.analysis.metrics import steady_window
+    from ropeclean_drake.physics.disturbances import DisturbanceComponent as C
+    from ropeclean_drake.scenarios import load_scenario
+    windows = {n: steady_window(load_scenario(n).wall, load_scenario(n).duration)
+               for n in ("sim_sine_0.1hz_30mm", "sim_sine_0.4hz_30mm", "sim_step_30mm")}
+    assert windows == {"sim_sine_0.1hz_30mm": (11.0, 21.0), "sim_sine_0.4hz_30mm": (6.0, 11.0), "sim_step_30mm": None}
+    assert steady_window([C(kind="sine", amplitude=0.01, frequency=0.4, start=1.0, stop=5.0)], 11.0) is None
+    assert steady_window([C(kind="sine", amplitude=0.01, frequency=0.1, start=1.0)], 15.0) is None

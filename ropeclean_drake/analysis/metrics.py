@@ -1,9 +1,12 @@
 """Force-tracking metrics of Ch. 5: the thesis's max-min and STD, plus settling, overshoot and
 steady-state error, per side (``left`` = side 1, ``right`` = side 2) and combined (``both``:
-the two sides' samples pooled). All over the window [start, end] of the run.
+the two sides' samples pooled). All over the window [start, end] of the run: the thesis's (from the
+disturbance's start) or, for a wall of sines, the steady state (``steady_window``).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -37,3 +40,20 @@ def force_metrics(t, force, reference: float, window, band: float = 0.5, final_s
         out[f"settling_time{name}"] = float(settled)
         out[f"steady_state_error{name}"] = float(np.mean(reference - f[tail]))
     return out
+
+
+STEADY_TRANSIENT = 5.0   # s: at least this long after the wall starts before the steady state (thesis-sim's slowest root is -0.41 1/s)
+
+
+def steady_window(components, duration: float, transient: float = STEADY_TRANSIENT):
+    """(start, end) of the steady state of a run whose wall holds only sines (``components``: the
+    scenario's wall): the last whole periods of the slowest sine that fit after the latest start
+    plus the longer of ``transient`` and one period; None for any other wall (a step's cells are
+    its transient) or when not one whole period fits."""
+    sines = [c for c in components if c.kind != "sine" or c.amplitude != 0]
+    if not sines or any(c.kind != "sine" or (c.stop is not None and c.stop < duration) for c in sines):
+        return None
+    period = 1.0 / min(c.frequency for c in sines)
+    start = max(c.start for c in sines) + max(transient, period)
+    periods = math.floor((duration - start) / period + 1e-9)
+    return (duration - periods * period, duration) if periods >= 1 else None

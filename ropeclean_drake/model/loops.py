@@ -311,6 +311,15 @@ def robustness_at(gains: "ImpedanceGains", dob: DobConfig) -> dict:
     return robust_stability([dob_design(dob).cutoff_hz], gains, dob.kind)[0]
 
 
+def admitting_tests(gains: "ImpedanceGains", dob: DobConfig) -> str:
+    """Which small-gain test certifies the DOB ``dob`` with ``gains`` (away from DC, ``robustness_at``):
+    ``both``, ``(4.35)`` (the DOB alone, ||W2 Q||_inf < 1: the thesis's own test), ``(4.46)`` (the
+    whole loop, ||W2 T'||_inf < 1: the default cut-off's) or ``neither``."""
+    row = robustness_at(gains, dob)
+    return {(True, True): "both", (True, False): "(4.35)", (False, True): "(4.46)",
+            (False, False): "neither"}[(bool(row["WQ_stable"]), bool(row["WT_stable"]))]
+
+
 def largest_stable_cutoff(gains=None, kind: str = "butterworth", lo: float = 0.05, hi: float = 20.0,
                           key: str = "WQ", away_from_dc: float = 0.1, tol: float = 1e-3) -> float:
     """Largest fc (Hz) with the away-from-DC norm of ``key`` ('WQ' or 'WT') below 1, by bisection."""

@@ -18,7 +18,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from ..analysis.metrics import force_metrics
+from ..analysis.metrics import force_metrics, steady_window
 from ..config import ConfigError, layered
 from ..control import ControllerConfig, make_controller
 from ..control.dob import dob_error_stats, lumped_disturbance
@@ -302,6 +302,10 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     t = data["force"][0][first:]
     force = data["force"][1][first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
+    steady = steady_window(scenario.wall, scenario.duration)   # the same metrics in the steady state
+    steady_metrics = force_metrics(t, force, scenario.force_reference, steady) if steady else {}
+    metrics.update({f"{key}_steady{side}": steady_metrics.get(f"{key}{side}", float("nan"))
+                    for key in ("max_min", "std") for side in ("", "_left", "_right")})
     extras = {name: data[name] for name in ("x_dc", "stiffness", "dob_estimate", "smc_sliding", "safety_mode",
                                              "safety_reason", "applied_correction", "force_change") if name in data}
     if "dob" in mode:
