@@ -141,3 +141,5 @@ def test_the_steady_window_is_whole_periods_after_the_transient():
     assert windows == {"sim_sine_0.1hz_30mm": (11.0, 21.0), "sim_sine_0.4hz_30mm": (6.0, 11.0), "sim_step_30mm": None}
     assert steady_window([C(kind="sine", amplitude=0.01, frequency=0.4, start=1.0, stop=5.0)], 11.0) is None
     assert steady_window([C(kind="sine", amplitude=0.01, frequency=0.1, start=1.0)], 15.0) is None
+    step = run_scenario("sim_step_30mm", "ftic", "linear").metrics   # no steady state: no such key
+    assert "std" in step and not any(key.endswith(("_steady", "_steady_left", "_steady_right")) for key in step)

@@ -302,10 +302,11 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     t = data["force"][0][first:]
     force = data["force"][1][first:]
     metrics = force_metrics(t, force, scenario.force_reference, scenario.metrics_window)
-    steady = steady_window(scenario.wall, scenario.duration)   # the same metrics in the steady state
-    steady_metrics = force_metrics(t, force, scenario.force_reference, steady) if steady else {}
-    metrics.update({f"{key}_steady{side}": steady_metrics.get(f"{key}{side}", float("nan"))
-                    for key in ("max_min", "std") for side in ("", "_left", "_right")})
+    steady = steady_window(scenario.wall, scenario.duration)   # a wall of sines: the same in the steady state
+    if steady:
+        steady_metrics = force_metrics(t, force, scenario.force_reference, steady)
+        metrics.update({f"{key}_steady{side}": steady_metrics[f"{key}{side}"]
+                        for key in ("max_min", "std") for side in ("", "_left", "_right")})
     extras = {name: data[name] for name in ("x_dc", "stiffness", "dob_estimate", "smc_sliding", "safety_mode",
                                              "safety_reason", "applied_correction", "force_change") if name in data}
     if "dob" in mode:
