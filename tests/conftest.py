@@ -69,3 +69,15 @@ def off_loopback(sockets) -> list:
     """The sockets of ``sockets`` that listen beyond this machine (not on 127.0.0.0/8 or ::1)."""
     return sorted(str(a) + f":{p}" for a, p in sockets
                   if not (a.is_loopback or getattr(a, "ipv4_mapped", None) and a.ipv4_mapped.is_loopback))
+
+
+def example(name: str):
+    """The module of ``examples/NAME.py``, loaded in this process (its ``main(argv)`` runs without a
+    new interpreter)."""
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

@@ -5,6 +5,7 @@ import math
 
 import pytest
 
+from conftest import example
 from ropeclean_drake.calibration import CLAIMS, table_cells
 from ropeclean_drake.calibration.cells import BENCH_SINES
 from ropeclean_drake.calibration.fit import Unknown, brush_unknowns, fit_group, noise_bound, predict, run_parameters
@@ -175,17 +176,6 @@ def test_calibrate_refuses_bad_arguments(capsys):
     from ropeclean_drake.config import ConfigError
     with pytest.raises(ConfigError, match="bench gains"):
         calibrate(None, table_cells(), gains_candidates=("made-up",))
-
-
-def example(name: str):
-    """The module of ``examples/NAME.py``, loaded in this process."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[1] / "examples" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def run_main(module, argv, capsys) -> tuple:

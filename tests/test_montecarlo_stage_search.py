@@ -160,7 +160,6 @@ def test_the_resampling_example_ranks_a_uniformly_better_design_first_every_time
     worse than A on every draw: A is ranked first in every resample, by both statistics; runs of
     different draws are refused."""
     import csv
-    from pathlib import Path
 
     rng = np.random.default_rng(5)
     fields = ["mode", "index", "std", "error", "ke_scale", "brush_amplitude_scale", "brush_rpm"]
@@ -174,11 +173,8 @@ def test_the_resampling_example_ranks_a_uniformly_better_design_first_every_time
                 for i, d in enumerate(draws[:n]):
                     std = 5.0 + 10.0 * d["ke_scale"] * d["brush_amplitude_scale"] * d["brush_rpm"] / 300 + offset
                     w.writerow({"mode": mode, "index": i, "std": std, "error": "", **d})
-    import importlib.util
-    path = Path(__file__).resolve().parents[1] / "examples" / "stage_objective_resampling.py"
-    spec = importlib.util.spec_from_file_location("stage_objective_resampling", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    from conftest import example
+    module = example("stage_objective_resampling")
     args = ["--scale", "80", "70", "--pool", "40", "--stress", "4", "--draws", "16", "--resamples", "20"]
     module.main([str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), *args])
     out = capsys.readouterr().out

@@ -135,7 +135,7 @@ def test_the_thesis_disturbance_model_is_pn_at_the_plants_input():
     from ropeclean_drake.model.loops import nominal_plant
     wall = [{"kind": "sine", "amplitude": 0.005, "frequency": 0.4, "start": 0.5}]
     quiet = {"kind": "linear", "load_cell": {"noise_std": 0.0}, "ir": {"noise_std": 0.0}}
-    thesis = load_station({**quiet, "contact": {"disturbance": "plant-input"}})
+    thesis = StationConfig.from_yaml({**quiet, "contact": {"disturbance": "plant-input"}})
     t, force, nuts = wall_run(thesis, wall, 4.0)
     w = Disturbance.from_data(wall).evaluate(t)[:, 0]
     expected = control.forced_response(nominal_plant(), t, w).outputs
@@ -147,18 +147,13 @@ def test_the_thesis_disturbance_model_is_pn_at_the_plants_input():
     # the default model's contact damping pushing the pad (136 N) onto a servo that yields 10 mm
     step = [{"kind": "step", "amplitude": 0.03, "start": 0.5, "rise_time": 0.02}]
     _, thesis_step, thesis_nuts = wall_run(thesis, step, 2.0)
-    _, pushed_step, pushed_nuts = wall_run(load_station(quiet), step, 2.0)
+    _, pushed_step, pushed_nuts = wall_run(StationConfig.from_yaml(quiet), step, 2.0)
     ke_w = thesis.contact.stiffness * 0.03
     assert thesis_step[-1, 0] - thesis.initial_force == pytest.approx(ke_w, rel=2e-3)
     assert np.max(thesis_step[:, 0]) - thesis.initial_force < 1.05 * ke_w < 0.6 * (np.max(pushed_step[:, 0]) - 30.0)
     assert np.ptp(thesis_nuts[:, 0]) < 1e-12 and np.ptp(pushed_nuts[:, 0]) > 5e-3
     with pytest.raises(ConfigError, match="plant-input"):
-        load_station({"kind": "multibody", "contact": {"disturbance": "plant-input"}})
-
-
-def load_station(data: dict) -> StationConfig:
-    from ropeclean_drake.config import load_dataclass
-    return load_dataclass(StationConfig, data, "station")
+        StationConfig.from_yaml({"kind": "multibody", "contact": {"disturbance": "plant-input"}})
 
 
 def test_linear_station_is_pn_with_the_sampling_delay():
