@@ -16,9 +16,9 @@ always), evaluated exactly at z = e^{sT}. The loop's sampling delay (LOOP_DELAY,
 
 The brush spins at 100-300 rpm (1.7-5 Hz, the Monte-Carlo's range): where |F/w| peaks there on a
 stiff contact with little damping, the ripple of a 3 mm eccentricity overloads the wall (the
-supervisor's 2 F_ref) (measured in the Monte-Carlo, README); where |u_t/w| w is more than the
+supervisor's 2 F_ref) (measured in the Monte-Carlo, docs/montecarlo.md); where |u_t/w| w is more than the
 drives' speed allows, the loop runs against the rate limit (but raising that limit leaves most
-takeovers of the hardest draws: README, "What bounds the p95"). ``band_response``
+takeovers of the hardest draws: docs/montecarlo.md, "What bounds the p95"). ``band_response``
 predicts, over the band's plants, the largest force ripple and nut speed of the wall's sine and
 the brush's, added as if their peaks met (they do, over a run: the frequencies are incommensurate).
 """

@@ -1,7 +1,7 @@
 """Calibration of the bench's physical unknowns to the thesis's FTIC cells (issue 15).
 
 The unknowns (``all_unknowns()``, also ``UNKNOWNS``, read when asked for; each bounded to a physical
-range the README justifies):
+range docs/calibration.md justifies):
 
 - of the test bench: the amplitude of its sines as a scale of the stated 30 mm (``WALL_SCALE``: the
   thesis's "magnitude" may be peak to peak, and the bench's mount is compliant; its own bench FTIC
@@ -85,7 +85,7 @@ BENCH_WALL = "glass"   # the test bench's wall (Fig. 5.13)
 
 def ke_band(brush: str) -> tuple:
     """The contact stiffness band (x 2.29 N/mm) of ``brush`` on the bench's glass: the Monte-Carlo's
-    (``montecarlo/default.yaml``, the project's one statement of it; README "Monte-Carlo")."""
+    (``montecarlo/default.yaml``, the project's one statement of it; docs/montecarlo.md)."""
     return tuple(load_distributions().contact[BENCH_WALL][brush].ke_scale)
 
 

@@ -6,14 +6,14 @@ a speed the unit commands and so knows before it starts. Where the DOB's Q is ne
 off (about 0.85-1.1 of its cut-off with binomial coefficients), the inner loop 1 - Q + Q P/Pn is
 sensitive to the contact: on a stiff, lightly damped wall it amplifies the brush's tone 2-4 times
 over what the contact alone passes, and the SMC's switching term chases that ripple into a limit
-cycle; the wall is overloaded and the supervisor takes over (README, "What bounds the p95"). A
+cycle; the wall is overloaded and the supervisor takes over (docs/montecarlo.md, "What bounds the p95"). A
 design's cut-off suits the thesis's brush (100 rpm) and may sit right on a faster one. So a
 design may carry stages: above a brush speed, other DOB and SMC settings replace its own (a step,
 not an interpolation: an interpolated cut-off would carry the DOB's sensitive band along with the
 brush). Each stage is a fixed linear design, certified on its own (``ropeclean analyse --gains``).
 
 A notch on the measured force at f_b, the other way to stop the loop answering the brush, was
-measured worse (README): the notch's phase lag just below f_b, where the DOB's loop crosses over,
+measured worse (docs/montecarlo.md): the notch's phase lag just below f_b, where the DOB's loop crosses over,
 moves the amplification there (52 N/mm at 3 Hz for a 230 rpm notch on a stiff wall).
 """
 

@@ -57,7 +57,7 @@ from .impedance import windup_gate
 class SmcConfig:
     """c (-), lambda (1/s: K2 = c lambda T), switching gain Ks (m), boundary layer phi (N).
 
-    The rule (README, "The SMC"), checked by ``tests/test_control_laws.py``:
+    The rule (docs/controllers.md, "The SMC"), checked by ``tests/test_control_laws.py``:
     - the layer's slope Ks c / phi = 1.5 mm/N is the PI gain at which the loop with Pn, FTIC and
       the 4.5 ms sampling delay keeps ||W2 T||_inf <= 0.75 against the thesis's uncertainty weight
       (4.27) (0.73 with thesis-sim; 25 % to spare for the plant's stroke-end variation);

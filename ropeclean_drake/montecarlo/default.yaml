@@ -1,4 +1,4 @@
-# Monte-Carlo distributions (ropeclean montecarlo --distributions default). The README's
+# Monte-Carlo distributions (ropeclean montecarlo --distributions default). docs/montecarlo.md's
 # "Monte-Carlo" section states where each range comes from; the short form:
 #
 # a0 of Pn (4.23): its identified band, +-2 % per side, uniform.

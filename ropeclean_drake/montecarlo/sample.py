@@ -18,7 +18,7 @@ def brush_severity(params: dict, brushed: bool) -> float:
     """How hard a draw presses the loop: the brush's passive ripple rate ke e omega (as the product
     of the drawn scales), or the contact stiffness alone without a brush. Over 200 draws (seed 21)
     of the ``robust`` preset, every takeover was a draw in the top 32 % by it, in both DOB modes,
-    and 7 (+DOB) and 8 (+DOB+SMC) of the 12 harshest were takeovers (README)."""
+    and 7 (+DOB) and 8 (+DOB+SMC) of the 12 harshest were takeovers (docs/montecarlo.md)."""
     scale = params["brush_amplitude_scale"] * params["brush_rpm"] if brushed else 1.0
     return params["ke_scale"] * scale
 

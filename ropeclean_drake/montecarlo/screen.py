@@ -4,10 +4,10 @@ Monte-Carlo, before any simulation.
 For each draw, ``analysis.disturbance_response.predict_draw`` gives the force's STD and peak and
 the nut speed of the scenario's wall sines and the brush's ripple (its eccentricity times the
 drawn scale, at the drawn speed) with the drawn plant. On the linear station that prediction is
-within 10 % of the simulated STD for the median draw (README). What it leaves out is what makes a
+within 10 % of the simulated STD for the median draw (docs/montecarlo.md). What it leaves out is what makes a
 run fail: a peak above the supervisor's force limit (a takeover), and a nut speed above the
 supervisor's limit (the drives' rate limit; a proxy since measured to be a weak one: with the
-limit raised to 0.2 or 1 m/s, most takeovers of the hardest draws remain, README, "What bounds
+limit raised to 0.2 or 1 m/s, most takeovers of the hardest draws remain, docs/montecarlo.md, "What bounds
 the p95"). So each draw scores its predicted STD (with the drawn load-cell noise added in quadrature, a
 floor the loop cannot go below) times max(1, risk), with risk the larger of
 peak / (force limit - F_ref) and speed / speed limit; a case's score is the 95th percentile over

@@ -4,7 +4,7 @@ design hands over.
 
 Simulated, not screened. The screen's linear prediction stays inside the SMC's layer, so it does not
 see the switching cycle that a faster brush drives on a stiff wall. It rates a wider layer worse
-(draw 180 of seed 21: predicted peak 5.3 N -> 18.7 N), while the simulation takes over less (README).
+(draw 180 of seed 21: predicted peak 5.3 N -> 18.7 N), while the simulation takes over less (docs/montecarlo.md).
 A stage has three numbers, so each candidate is simulated directly, under the supervisor, on the
 brushed tuning scenarios in both DOB modes.
 
@@ -18,17 +18,17 @@ are without over-weighting it:
 A case's score is the weighted median and 95th percentile of the STD over the sample
 (``weighted_percentile``), ``CaseScore``. Over 1000 draws, the p95 is set by whether more than 5 %
 of the draws are taken over: 9 % for the design without its stage, 2.5 % with the hand-chosen one
-(README). A plain percentile of a sample built to over-weight the tail would measure only the stress
+(docs/montecarlo.md). A plain percentile of a sample built to over-weight the tail would measure only the stress
 draws. The objective is the mean over the cases (the DOB modes) of (p50 + p95) / 2 divided by the
 thesis-tuned gains' p95 on the same sample:
 - The mean over the modes, not phase 1's worst case: the speed and the cut-off act on both modes,
   the layer only on the SMC's, so a worst-case objective leaves the layer free whenever the DOB's
-  case is the worse. The first search did just that (a 50 N layer, README).
+  case is the worse. The first search did just that (a 50 N layer, docs/montecarlo.md).
 - The median beside the p95: the top stratum carries 6 % of the weight, so the weighted p95 falls
   at the stratum's edge and sees little of the bulk of the draws above the stage's speed, where a
   wider layer costs (the SMC's median over 1000 linear draws: 7.9 N with a 50 N layer against 6.5 N
   with 12 N). Resampling those 1000 draws as the search samples them, the objective ranks the
-  12 N stage first in 77 % of 400 samples, the p95 alone in 72 % (README).
+  12 N stage first in 77 % of 400 samples, the p95 alone in 72 % (docs/montecarlo.md).
 
 The best ``verify_top`` by the objective are then scored again on ``verify_plant`` (the multibody
 station) on the same sample, and the one whose worse objective of the two stations is the lowest is
@@ -37,7 +37,7 @@ gains' p95 on the search's station (they are not run again). On the linear stati
 and the hand-chosen one tied within 3 %; on 200 multibody draws they differed by 7.5 points of the
 30 % line. And the multibody sample alone would choose a stage that is bad on the linear one (above
 228 rpm: objective 0.140 there, 0.327 on the linear station, against 0.145 and 0.142 for the
-hand-chosen stage; README). The base design's own stage, if it has one inside the
+hand-chosen stage; docs/montecarlo.md). The base design's own stage, if it has one inside the
 searched ranges, is the first candidate (Optuna's ``enqueue_trial``), so the search replaces it
 only with a stage that scores better.
 

@@ -15,9 +15,9 @@ over the draws divided by the thesis-tuned gains' p95 on the same draws: < 0.7 m
 The simulated draws are ``draws`` random ones and ``stress`` from the tail: the screen's draws
 with the harshest brush (``brush_severity``). What fails in a run is a takeover (the supervisor's
 overload: the DOB resonating with the brush on a stiff, lightly damped contact, or the SMC's
-switching cycle; not the drives' speed, README), and takeovers come in a few per cent of the
+switching cycle; not the drives' speed, docs/montecarlo.md), and takeovers come in a few per cent of the
 draws: a handful of random draws misses them about half the time, and the screen's steady, linear
-prediction does not see the SMC's cycle (measured, README). The stress draws over-weight the tail on
+prediction does not see the SMC's cycle (measured, docs/montecarlo.md). The stress draws over-weight the tail on
 purpose, so a candidate scores well only when it takes over on few of them.
 
 **Brush stage** (``--stage-trials``, ``montecarlo.stage_search``): the chosen design's stage
