@@ -44,9 +44,9 @@ def controller_response(gains, s, smc=None, period: float = 1e-3) -> np.ndarray:
     """C(s) at the points ``s``: FTIC's C' = -C of (4.39), plus the SMC's in-layer PI when ``smc``
     (an ``SmcConfig``) is given."""
     C = -loops.impedance_controller(gains)(s)
-    if smc is not None and smc.boundary_layer > 0:
+    if smc is not None and smc.layer > 0:
         zi = np.exp(-s * period)   # z^-1
-        C = C + smc.switching_gain / smc.boundary_layer * zi * (smc.c + smc.c * smc.lam * period * zi / (1 - zi))
+        C = C + smc.switching_gain / smc.layer * zi * (smc.c + smc.sliding_k2(period) * zi / (1 - zi))
     return C
 
 

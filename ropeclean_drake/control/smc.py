@@ -34,6 +34,11 @@ Sign: the thesis derives s_k = s_{k-1} - c Kbar (Ks sign(s_{k-1}) + d~) from the
 equation, in its coordinate x (away from the wall). On the plant moving away from the wall
 *raises* E_f, so the switching must move toward the wall when s > 0: dh_sw = +Ks sat(s/phi).
 
+Two kinds (``SmcConfig.kind``). ``project``, this project's design: the boundary layer above, its
+constants set by the rule of ``SmcConfig``. ``thesis``, the law as (4.61)-(4.63) write it with the
+s/S slip corrected: the pure sign law u_sw = Ks sign(s_{k-1}), with c, K2 and Ks as given (the
+thesis states none of them; ``k2`` None takes K2 = c lam T), no boundary layer.
+
 Anti-windup: the sum S and the equivalent-control recursion are held, like FTIC's state, while a
 limit holds against the error (``impedance.windup_gate``). One C++ ``SymbolicVectorSystem``.
 """
@@ -41,6 +46,7 @@ limit holds against the error (``impedance.windup_gate``). One C++ ``SymbolicVec
 from __future__ import annotations
 
 import dataclasses
+from typing import Literal, Optional
 
 import numpy as np
 from pydrake.symbolic import MakeVectorVariable, if_then_else
@@ -67,29 +73,48 @@ class SmcConfig:
     - phi = Ks c / slope = 8.7 N follows; it is 170 times the load-cell noise (0.05 N), so noise
       cannot chatter the switch.
     Inside the layer, which is almost always, the SMC is the PI 1.5 mm/N (E + lam int E).
+
+    ``kind: thesis`` is the thesis's law instead (module docstring): the sign law, no layer
+    (``boundary_layer`` is not used), and K2 = ``k2`` when given (else c lam T).
     """
 
+    kind: Literal["project", "thesis"] = "project"
     c: float = 1.0
     lam: float = 1.0
     switching_gain: float = 13e-3
     boundary_layer: float = 13e-3 / 1.5e-3
+    k2: Optional[float] = None
 
     def __post_init__(self):
+        if self.kind not in ("project", "thesis"):
+            raise ConfigError(f"smc.kind must be 'project' (this project's boundary layer) or 'thesis' "
+                              f"(the sign law of Eq. 4.63), got {self.kind!r}")
         if not (self.c > 0 and self.lam >= 0 and self.switching_gain >= 0 and self.boundary_layer >= 0):
             raise ConfigError(f"smc: need c > 0, lam >= 0, switching_gain >= 0, boundary_layer >= 0: {self}")
+        if self.k2 is not None and not (self.k2 >= 0 and self.kind == "thesis"):
+            raise ConfigError(f"smc.k2 (K2 of Eq. 4.61) is set only with kind: thesis, and >= 0: {self}")
+
+    @property
+    def layer(self) -> float:
+        """The boundary layer phi in force (N): 0 for the thesis's sign law."""
+        return 0.0 if self.kind == "thesis" else self.boundary_layer
 
     @property
     def layer_slope(self) -> float:
         """Ks c / phi (m/N): the proportional gain of the switching term inside the layer."""
-        return self.switching_gain * self.c / self.boundary_layer if self.boundary_layer > 0 else float("inf")
+        return self.switching_gain * self.c / self.layer if self.layer > 0 else float("inf")
+
+    def sliding_k2(self, period: float) -> float:
+        """K2 of s = c E + K2 S (Eq. 4.61) at the control ``period`` (s)."""
+        return self.k2 if self.k2 is not None else self.c * self.lam * period
 
 
 def equivalent_control_coefficients(gains: ImpedanceGains, config: SmcConfig, period: float) -> dict:
     """Mbar, Bbar, Kbar of (4.60) and the corrected (4.62)'s extra coefficient K2/c - 1."""
     T = period
     return {"Mbar": gains.M / T ** 2, "Bbar": -2 * gains.M / T ** 2 - gains.B / T,
-            "Kbar": gains.M / T ** 2 + gains.B / T + gains.k0, "K2": config.c * config.lam * T,
-            "unit_delayed": config.lam * T - 1.0}   # K2 / c - 1
+            "Kbar": gains.M / T ** 2 + gains.B / T + gains.k0, "K2": config.sliding_k2(T),
+            "unit_delayed": config.sliding_k2(T) / config.c - 1.0}
 
 
 SMC_OUTPUTS = {"position": slice(0, 2), "sliding": slice(2, 4)}
@@ -111,8 +136,8 @@ def sliding_mode_law(x, error, shortfall, config: SmcConfig, gains: ImpedanceGai
         y = (-k["Mbar"] * y2 - k["Bbar"] * y1 + E + k["unit_delayed"] * e1) / k["Kbar"]
         dynamics += [S + gate * E, config.c * E + k["K2"] * S,
                      y1 + gate * (y - y1), y2 + gate * (y1 - y2), e1 + gate * (E - e1)]
-        if config.boundary_layer > 0:
-            switch = clamp(s / config.boundary_layer, -1.0, 1.0)
+        if config.layer > 0:
+            switch = clamp(s / config.layer, -1.0, 1.0)
         else:
             switch = if_then_else(s > 0, 1.0, if_then_else(s < 0, -1.0, 0.0))
         position.append(-(gains.eta + 1) * y + config.switching_gain * switch)
@@ -141,7 +166,7 @@ def reaching_report(sliding, config: SmcConfig, dob_error=None) -> dict:
     with Kbar ~ 1e9 N/m the impedance model's step would overshoot by orders of magnitude.
     """
     s = np.asarray(sliding, float)
-    inside = np.abs(s) <= config.boundary_layer
+    inside = np.abs(s) <= config.layer
     prev, new = np.abs(s[:-1]), np.abs(s[1:])
     outside = ~inside[:-1]
     out = {"inside_layer": float(inside.mean()),

@@ -326,7 +326,7 @@ def describe_controller(config) -> str:
     if "dob" in run.mode:
         text += f", DOB {run.dob.kind} {run.dob.cutoff_hz:.3g} Hz"
     if "smc" in run.mode:
-        text += f", SMC Ks {run.smc.switching_gain * 1e3:.3g} mm, layer {run.smc.boundary_layer:.3g} N"
+        text += f", SMC Ks {run.smc.switching_gain * 1e3:.3g} mm, layer {run.smc.layer:.3g} N" + (" (sign law)" if run.smc.kind == "thesis" else "")
     if config.brush_schedule:
         text += f" (brush schedule at {config.brush_rpm:g} rpm)"
     return text
