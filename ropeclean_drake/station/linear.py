@@ -140,7 +140,10 @@ def _plant_system(config, geom, exact: bool):
 
 
 class ExactEnds(LeafSystem):
-    """Pad distances relative to h0 from nut positions, by the exact forward kinematics."""
+    """Pad distances relative to h0 from nut positions, by the exact forward kinematics.
+
+    At t = 0 the controller has not latched its operating point yet and its command is not a pose:
+    the pads are then at h0 (0). Later, nut commands no pose reaches stop the run with an error."""
 
     def __init__(self, geom, h0):
         super().__init__()
@@ -151,10 +154,15 @@ class ExactEnds(LeafSystem):
     def CalcOutput(self, context, output: BasicVector):
         q = self.get_input_port(0).Eval(context)
         try:
-            h = np.array(kinematics.ends_from_nuts(self._geom, *q))
+            with np.errstate(all="ignore"):   # a non-pose (before the latch) may divide by zero
+                h = np.array(kinematics.ends_from_nuts(self._geom, *q)) if np.all(np.isfinite(q)) else None
         except ValueError:
-            h = np.full(2, np.nan)
-        output.SetFromVector(h - self._h0)
+            h = None
+        if h is not None and not np.all(np.isfinite(h)):
+            h = None
+        if h is None and context.get_time() > 0:
+            raise RuntimeError(f"linear station (exact kinematics): nut command {q} (m) reaches no pose")
+        output.SetFromVector(np.zeros(2) if h is None else h - self._h0)
 
 
 OUTPUT_ROWS = {"nut_position": slice(0, 2), "nut_velocity": slice(2, 4), "true_force": slice(4, 6),
