@@ -22,6 +22,8 @@ positions, their speeds and the pose leave the wall's share out).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.signal
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
@@ -152,16 +154,17 @@ class ExactEnds(LeafSystem):
         self.DeclareVectorOutputPort("dh", 2, self.CalcOutput)
 
     def CalcOutput(self, context, output: BasicVector):
-        q = self.get_input_port(0).Eval(context)
-        try:
-            with np.errstate(all="ignore"):   # a non-pose (before the latch) may divide by zero
-                h = np.array(kinematics.ends_from_nuts(self._geom, *q)) if np.all(np.isfinite(q)) else None
-        except ValueError:
-            h = None
-        if h is not None and not np.all(np.isfinite(h)):
-            h = None
+        q1, q2 = self.get_input_port(0).Eval(context)
+        h = None
+        if math.isfinite(q1) and math.isfinite(q2):
+            try:
+                with np.errstate(all="ignore"):   # a non-pose (before the latch) may divide by zero
+                    h1, h2 = kinematics.ends_from_nuts(self._geom, q1, q2)
+                h = np.array([h1, h2]) if math.isfinite(h1) and math.isfinite(h2) else None
+            except ValueError:
+                pass
         if h is None and context.get_time() > 0:
-            raise RuntimeError(f"linear station (exact kinematics): nut command {q} (m) reaches no pose")
+            raise RuntimeError(f"linear station (exact kinematics): nut command ({q1}, {q2}) (m) reaches no pose")
         output.SetFromVector(np.zeros(2) if h is None else h - self._h0)
 
 
