@@ -87,3 +87,18 @@ def test_every_commands_help_renders_without_escapes_left_in():
         text = command.format_help()
         assert "%%" not in text and "%(" not in text, name
     assert "%%" not in parser.format_help()
+
+
+def test_a_missing_scenario_file_is_named_as_such(capsys, tmp_path):
+    assert main(["simulate", str(tmp_path / "mine.yaml"), "--plant", "linear", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "no such scenario file" in err and "known:" not in err
+
+
+def test_a_closed_pipe_stops_quietly():
+    """`ropeclean scenarios | true` (the reader gone before the first line): no error, no traceback."""
+    import subprocess
+    import sys
+    run = subprocess.run(f"{sys.executable} -m ropeclean_drake.cli scenarios | true", shell=True,
+                         capture_output=True, text=True, timeout=60)
+    assert run.stderr == ""

@@ -22,6 +22,7 @@ from .analysis import cmd_analyse
 from .calibrate import add_calibrate_parser
 from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
+from .reproduce import add_reproduce_parser
 from .robust import add_montecarlo_parser, add_tune_parser
 from .simulation import MODES, cmd_compare, cmd_scenarios, cmd_simulate
 
@@ -52,6 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_compare)
 
+    add_reproduce_parser(sub)
     add_montecarlo_parser(sub, MODES, SIMULATED_KINDS)
     add_tune_parser(sub, SIMULATED_KINDS)
     add_calibrate_parser(sub, SIMULATED_KINDS)
@@ -193,7 +195,12 @@ def main(argv=None) -> int:
         from ..analysis.taguchi import TABLE_2_2
         args.data = TABLE_2_2
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()   # a closed pipe shows here, not at the interpreter's exit
+        return code
+    except BrokenPipeError:   # the reader went away (`ropeclean scenarios | head`): stop quietly, as cat does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except (ValueError, FileNotFoundError, OSError) as err:
         print(f"ropeclean: error: {err}", file=sys.stderr)
         return 2

@@ -57,6 +57,8 @@ def load_scenario(name_or_path) -> Scenario:
         path = SCENARIO_DIR / f"{name_or_path}.yaml"
     else:
         path = Path(name_or_path)
+        if path.suffix in (".yaml", ".yml") and not path.is_file():
+            raise FileNotFoundError(f"no such scenario file: {str(path)!r}")
         if path.suffix not in (".yaml", ".yml") or not path.is_file():
             raise ConfigError(f"unknown scenario {str(name_or_path)!r} (not a packaged name nor a YAML file); "
                               f"known: {', '.join(list_scenarios())}")
