@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 
+import control
+
 import numpy as np
 
 from ..model import loops
@@ -51,3 +53,34 @@ def sine_cell_bound(gains, dob: DobConfig | None, amplitude: float, frequency: f
         s = 2j * math.pi * frequency
         out["stiff_limit"] = 2.0 * amplitude / abs(-loops.impedance_controller(gains)(s))
     return out
+
+
+PADE_ORDER = 3
+
+
+def plant_input_loop(gains, dob: DobConfig | None, plant_scales=(1.0, 1.0, 1.0), delay: float = 0.0):
+    """F/w of the thesis's model (Eq. 4.18-4.21, Fig. 4.20) as one transfer function: the wall w at
+    the input of the plant P of ``plant_scales`` (a0, b1, ke scales), FTIC's C' (4.39), the DOB
+    ``dob`` designed on Pn (None: FTIC alone) and the loop's ``delay`` (s, a Pade approximant):
+
+        F/w = (1 - Q) P / (1 - Q + Q P/Pn + P C' e^{-s delay}),
+
+    multiplied out over the polynomials (no cancellation), so that every wall gives the same order."""
+    P, Pn = loops.plant_in_band(*plant_scales), loops.nominal_plant()
+    C = -loops.impedance_controller(gains)
+    Q = loops.dob_q_filter(dob) if dob is not None else control.tf([0.0], [1.0])
+    lag = control.tf(*control.pade(delay, PADE_ORDER)) if delay > 0 else control.tf([1.0], [1.0])
+    (nq, dq), (np_, dp), (nn, dn), (nc, dc), (nd, dd) = (
+        (np.ravel(g.num[0][0]), np.ravel(g.den[0][0])) for g in (Q, P, Pn, C, lag))
+    mul = np.polymul
+    num = mul(mul(mul(np.polysub(dq, nq) if dob is not None else dq, np_), mul(nn, dc)), dd)
+    inner = np.polyadd(mul(mul(np.polysub(dq, nq), dp), nn), mul(mul(nq, np_), dn)) if dob is not None \
+        else mul(mul(dq, dp), nn)
+    den = np.polyadd(mul(mul(inner, dc), dd), mul(mul(mul(np_, nc), nd), mul(dq, nn)))
+    return control.tf(num, den)
+
+
+def cell_force(loop, t, w) -> np.ndarray:
+    """The force's deviation (N) of ``loop`` (``plant_input_loop``) over times ``t`` (s, evenly
+    spaced) for the wall ``w`` (m, at the plant's input, from rest)."""
+    return np.asarray(control.forced_response(loop, np.asarray(t, float), np.asarray(w, float)).outputs)

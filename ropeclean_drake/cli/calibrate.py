@@ -85,7 +85,7 @@ def cmd_calibrate(args) -> int:
           f"step, the scale of its step and angle (examples/calibration_sensitivity.py --from {out} --gains "
           f"{result['gains']} predicts again over them)")
     for row in outputs.claim_rows(cells, ours):
-        verdict = "reproduced" if row["reproduced"] else "refuted"
+        verdict = "reproduced" if row["reproduced"] else "not reproduced on our model"
         print(f"  {row['claim']:52s} thesis {row['thesis_percent']:5.1f} %, ours {row['ours_percent']:6.1f} %: {verdict}")
     share_rows = outputs.brush_share_rows(shares)
     report.write_csv(share_rows, out / "brush_shares.csv")
