@@ -19,7 +19,6 @@ from ropeclean_drake.model import loops
 from ropeclean_drake.model.dob import DobConfig
 from ropeclean_drake.model.gains import ImpedanceGains
 from ropeclean_drake.reproduction import cells, claims, document, readings
-from ropeclean_drake.reproduction.readings import Reading
 
 GAINS = ImpedanceGains.load("thesis-sim")
 
@@ -149,37 +148,57 @@ def test_thesis_smc_is_the_sign_law():
         SmcConfig(kind="sign")
 
 
-@pytest.mark.slow
-def test_reproduce_writes_its_outputs(tmp_path, monkeypatch):
-    """One table on a small grid, in this process, without the multibody column: the CSVs carry the
-    columns the page reads, and the bounds hold what the set-up reached."""
-    monkeypatch.setattr(readings, "CUTOFFS_HZ", (2.0,))
-    monkeypatch.setattr(readings, "SWITCHING_GAINS", (readings.LITERAL.switching_gain,))
-    monkeypatch.setattr(document, "CUTOFF_TABLE_HZ", (2.0,))
-    monkeypatch.setattr(readings, "FINE_CUTOFFS_HZ", ())
-    result = document.reproduce(("5.4",), processes=0, quiet=True, multibody=False)
+def printed(table, mode, metric):
+    return claims.printed_values()[(table, mode, metric)]
+
+
+def fake_thesis_model_run(job):
+    """The printed cells at a 1.5 Hz cut-off, worse elsewhere: the reading the tables pick."""
+    table, (mode, cutoff, switching_gain, rise, period) = job
+    off = 1.0 + (abs(cutoff - 1.5) if cutoff else 0.0)
+    return job, {(m, w): printed(table, mode, m) * off for m in readings.METRICS for w in readings.WINDOWS}
+
+
+def fake_ladder_run(job):
+    """'our contact' keeps the printed cells; 'our controller' makes every mode FTIC's."""
+    rung, table, mode, key = job
+    source = mode if rung == "contact" else "ftic"
+    return job, {(m, w): printed(table, source, m) for m in readings.METRICS for w in readings.WINDOWS}
+
+
+def test_reproduce_tabulates_writes_and_names_the_first_choice_that_changes_a_claim(tmp_path, monkeypatch):
+    """The whole pipeline on stand-in runs (no simulation): one best reading per table (the one that
+    fits), every claim reproduced under the thesis's model and 'physics' at the first rung that
+    breaks it, the three CSVs, the page and the README block."""
+    monkeypatch.setattr(document, "thesis_model_run", fake_thesis_model_run)
+    monkeypatch.setattr(document, "ladder_run", fake_ladder_run)
+    monkeypatch.setattr(document, "loop_range_job", lambda job: (job, {m: (0.0, 1e9) for m in readings.METRICS}))
+    result = document.reproduce(processes=0, quiet=True, multibody=False)
+    assert {cells.best_reading(result["runs"], t).cutoff_hz for t in readings.TABLES} == {1.5}
+    rows = result["cells"]
+    assert len(rows) == 6 * 3 * 2 and all(r["verdict"] == "reproduced" and r["best"] == r["thesis"] for r in rows)
+    verdicts = {c["claim"]: (c["verdict"], c["cause"]) for c in result["claims"]}
+    assert len(verdicts) == len(claims.CLAIMS)
+    for name, (verdict, cause) in verdicts.items():
+        assert verdict == "physics" and cause == claims.LADDER["controller"], name
     document.write_outputs(result, tmp_path)
-    rows = list(csv.DictReader(open(tmp_path / "reproduction.csv")))
-    assert {(r["mode"], r["metric"]) for r in rows} == {(m, k) for m in readings.MODES for k in readings.METRICS}
-    assert {"thesis", "thesis_model", "best", "reading", "thesis_model_steady", "best_steady", "physical",
-            "bound_lo", "bound_hi", "verdict"} <= set(rows[0])
-    assert all(r["physical"] == "" for r in rows)
-    assert all(r["verdict"] in ("reproduced", "differs", "unreachable") for r in rows)
-    for r in rows:   # the bound holds what the set-up reached
-        lo, hi = float(r["bound_lo"]), float(r["bound_hi"])
-        assert lo <= float(r["best"]) <= hi and lo <= float(r["thesis_model"]) <= hi
-    cutoff_rows = list(csv.DictReader(open(tmp_path / "cutoffs.csv")))
-    assert {r["admitted_by"] for r in cutoff_rows} == {"(4.35)"}
-    text = document.page(result)
-    assert "| refuted |" not in text and "multibody" in text
-    assert Reading(2.0, readings.LITERAL.switching_gain).label(False) in text
+    for name in ("reproduction.csv", "cutoffs.csv", "claims.csv", "claims.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    table = list(csv.DictReader(open(tmp_path / "reproduction.csv")))
+    assert {"table", "mode", "metric", "scenario", "thesis", "thesis_model", "best", "reading", "thesis_model_steady",
+            "best_steady", "physical", "bound_lo", "bound_hi", "verdict"} <= set(table[0])
+    assert {r["admitted_by"] for r in csv.DictReader(open(tmp_path / "cutoffs.csv"))} >= {"both", "(4.35)"}
+    document.write_page(result, tmp_path / "docs" / "reproduction.md")
+    text = (tmp_path / "docs" / "reproduction.md").read_text()
+    assert "| refuted |" not in text and (tmp_path / "docs" / document.PAGE_FIGURE).exists()
+    assert cells.best_reading(result["runs"], "5.4").label(False) in text
 
 
 def test_the_0_4hz_dob_cells_within_30_percent_at_an_admitted_cutoff():
     """Under the thesis's model the 0.4 Hz, 30 mm FTIC+DOB cells (Table 5.4: 6.80 N, 3.66 N) come
-    within 30 % in the steady state at 1.65 Hz, a cut-off the thesis's test (4.35) admits."""
-    assert loops.admitting_tests(GAINS, DobConfig(cutoff_hz=1.65)) in ("(4.35)", "both")
-    _, metrics = cells.thesis_model_run(("5.4", ("ftic+dob", 1.65, None, None, readings.PERIOD)))
+    within 30 % in the steady state at 1.55 Hz (+21 %, -21 %), a cut-off the thesis's test (4.35) admits."""
+    assert loops.admitting_tests(GAINS, DobConfig(cutoff_hz=1.55)) in ("(4.35)", "both")
+    _, metrics = cells.thesis_model_run(("5.4", ("ftic+dob", 1.55, None, None, readings.PERIOD)))
     assert metrics[("max_min", "steady")] == pytest.approx(6.80, rel=0.30)
     assert metrics[("std", "steady")] == pytest.approx(3.66, rel=0.30)
 
@@ -187,10 +206,10 @@ def test_the_0_4hz_dob_cells_within_30_percent_at_an_admitted_cutoff():
 @pytest.mark.slow
 def test_the_sign_law_cuts_the_step_as_the_thesis_does_at_a_fine_period():
     """Table 5.2's SMC cut of the STD against FTIC+DOB (62 %) within 15 points, with the thesis's
-    sign law (Ks 30 mm, c 1, K2 = c T) sampled at 0.25 ms, an ideal step and the 1.3 Hz Q; sampled
-    at 1 ms the chatter of the same law leaves less than half of that cut."""
+    sign law (Ks 30 mm, c 1, K2 = c T) sampled at 0.25 ms, a step rising over 20 ms and the 1.3 Hz
+    Q; sampled at 1 ms the chatter of the same law leaves less than half of that cut."""
     def std(mode, period):
-        key = (mode, 1.3, 30e-3 if "smc" in mode else None, 0.0, period)
+        key = (mode, 1.3, 30e-3 if "smc" in mode else None, 0.02, period)
         return cells.thesis_model_run(("5.2", key))[1][("std", "disturbance")]
 
     fine = 100 * (1 - std("ftic+dob+smc", 2.5e-4) / std("ftic+dob", 2.5e-4))

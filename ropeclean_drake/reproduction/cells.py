@@ -18,6 +18,7 @@ best, the range its set-up can reach, and a verdict.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import warnings
 
@@ -40,7 +41,9 @@ BAND_WALLS = [(1.0, 1.0, 1.0)] + [(a0, b1, 1.0) for a0 in (0.98, 1.02) for b1 in
 BOUND_DELAYS = (0.0, LOOP_DELAY)
 
 
+@functools.lru_cache(maxsize=None)
 def is_step(table: str) -> bool:
+    """Whether the table's wall is a step (the packaged scenarios do not change during a run)."""
     return any(c.kind == "step" for c in load_scenario(TABLES[table]).wall)
 
 

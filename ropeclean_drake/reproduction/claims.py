@@ -18,6 +18,7 @@ a finer sampling period than the stations' 1 ms is ``physics`` too, its cause ``
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 from .readings import MODES, PERIOD, TABLES, readings
 from .cells import best_reading, is_step, value
@@ -81,7 +82,9 @@ def cut(values: dict, table: str, claim: Claim) -> float:
     return 100.0 * (1.0 - values[(table, claim.mode, claim.metric)] / values[(table, claim.base, claim.metric)])
 
 
+@functools.lru_cache(maxsize=None)
 def printed_values() -> dict:
+    """(table, mode, metric) -> the printed value (one dict, read once: do not change it)."""
     return {(t, m, k): load_scenario(name).thesis[m][k] for t, name in TABLES.items() for m in MODES
             for k in ("max_min", "std")}
 

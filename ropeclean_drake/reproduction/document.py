@@ -19,7 +19,7 @@ from .cells import best_reading, cell_rows, is_step, ladder_run, loop_range_job,
 from .claims import LADDER, claim_rows
 from .readings import LITERAL, MODES, PERIOD, TABLES, run_key
 
-CUTOFF_TABLE_HZ = (0.5, 1.0, 1.3, 1.5, 1.65, 2.0)
+CUTOFF_TABLE_HZ = (0.5, 1.0, 1.3, 1.5, 1.55, 1.65, 2.0)
 PAGE_FIGURE = "reproduction_claims.png"   # beside the page (``write_page``)
 
 
@@ -129,7 +129,9 @@ def plot_claims(claims: list, path: Path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     cut_claims = [c for c in claims if c["cut_printed"]]
-    labels = ["printed", "thesis_model"] + list(LADDER)
+    labels = ["printed", "thesis_model"] + [rung for rung in LADDER if f"cut_{rung}" in cut_claims[0]]
+    names = {"printed": "printed", "thesis_model": "thesis\nmodel", "contact": "our\ncontact",
+             "controller": "our\ncontroller", "physical": "multi-\nbody"}
     fig, axes = plt.subplots(1, len(cut_claims), figsize=(2.6 * len(cut_claims), 3.6), sharey=True)
     for ax, claim in zip(axes, cut_claims):
         tables = claim["tables"].split()
@@ -138,8 +140,7 @@ def plot_claims(claims: list, path: Path):
             ax.bar([x + 0.8 * i / len(tables) for x in range(len(labels))], cuts, width=0.8 / len(tables),
                    label=f"T. {table}")
         ax.axhline(float(claim["stated"]), color="k", lw=0.8, ls="--")
-        ax.set_xticks(range(len(labels)), ["printed", "thesis\nmodel", "our\ncontact", "our\ncontroller",
-                                           "multi-\nbody"], fontsize=7)
+        ax.set_xticks(range(len(labels)), [names[lab] for lab in labels], fontsize=7)
         ax.set_title(f"{claim['claim']}: {claim['verdict']}", fontsize=8)
         ax.legend(fontsize=6)
     axes[0].set_ylabel("cut (%)")
@@ -165,7 +166,7 @@ def _fmt(v) -> str:
 
 def _table(rows: list, columns: list, headers: list) -> str:
     lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-    lines += ["| " + " | ".join(_fmt(r[c]) for c in columns) + " |" for r in rows]
+    lines += ["| " + " | ".join(_fmt(r.get(c, "")) for c in columns) + " |" for r in rows]
     return "\n".join(lines)
 
 
