@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from ropeclean_drake.model import loops
-from ropeclean_drake.cli.analysis import verdict_lines
+from ropeclean_drake.cli.analysis import overall_verdict, verdict_lines
 from ropeclean_drake.control import PRESETS, ControllerConfig, DobConfig, ImpedanceGains, RobustnessWarning, make_controller
 
 UNSTABLE_WITH_PLANT = ImpedanceGains.from_thesis_units(1, 50, 100, 6, 0.06, 500, 6)
@@ -66,3 +66,11 @@ def test_analyse_ends_with_one_verdict():
 def test_analyse_verdict_judges_the_requested_cutoffs():
     text = "\n".join(verdict_lines(PRESETS["thesis-sim"], 2290.0, [1.0, 2.0]))
     assert "requested cut-offs (butterworth): 1 Hz passes, 2 Hz FAILS" in text
+
+
+def test_the_overall_verdict_does_not_call_an_uncertified_design_plainly_usable():
+    assert overall_verdict(False, True) == "REFUSED by make_controller"
+    assert overall_verdict(True, False) == "usable, but NOT certified over the plant band"
+    assert overall_verdict(True, True) == overall_verdict(True) == "usable"
+    text = "\n".join(verdict_lines(PRESETS["thesis-tuned"], 2290.0, certified=False))
+    assert "over the plant band (4.23): NOT certified" in text and "overall: usable, but NOT certified" in text

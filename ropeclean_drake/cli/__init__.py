@@ -82,7 +82,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "thresholds and dominant damping, margins of Pn C', small-gain robust "
                                    "stability of the DOB against the Q-filter cut-off, and a Drake "
                                    "linearisation cross-check; writes root_locus.png, bode.png and "
-                                   "robust_stability.png.")
+                                   "robust_stability.png. Ends with one verdict: REFUSED (exit code 1) when "
+                                   "Lambda(s) or the loop with Pn is unstable, else usable (exit code 0), "
+                                   "'but NOT certified over the plant band' where the band's certificate fails.")
     p.add_argument("--gains", default="thesis-sim", help="preset (thesis-sim, thesis-tuned, thesis-initial), a "
                    "controller design (robust, or a controller YAML with gains and dob: its Q is certified), or a "
                    "YAML file giving all of M, B, k0, kp, kd, ki, eta (SI) or M, B, K, ... with 'units: thesis'")

@@ -32,15 +32,23 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=N
     lines.append(f"  {'the design' if dob else 'default'}'s cut-off {default.cutoff_hz:g} Hz ({default.kind}): "
                  f"{'passes' if ok else 'FAILS'} (4.46)")
     if certified is not None:
-        lines.append(f"  over the plant band (issue 14): {'certified' if certified else 'NOT certified'}")
+        lines.append(f"  over the plant band (4.23): {'certified' if certified else 'NOT certified'}")
     if len(cutoffs):
         rows = loops.robust_stability(list(cutoffs), gains, kind)
         lines.append(f"  requested cut-offs ({kind}): " + ", ".join(
             f"{r['fc_hz']:g} Hz {'passes' if r['WT_stable'] else 'FAILS'}" for r in rows))
-    overall = lam["stable"] and loop["stable"]
-    lines.append(f"  overall: {'usable' if overall else 'REFUSED by make_controller'}"
-                 f"{'' if ok or not overall else ' (DOB modes warn at the default cut-off)'}")
+    lines.append(f"  overall: {overall_verdict(lam['stable'] and loop['stable'], certified)}"
+                 f"{'' if ok or not (lam['stable'] and loop['stable']) else ' (DOB modes warn at the default cut-off)'}")
     return lines
+
+
+def overall_verdict(stable: bool, certified=None) -> str:
+    """``REFUSED by make_controller`` (the loop with Pn or Lambda(s) unstable; ``analyse`` exits 1),
+    ``usable, but NOT certified over the plant band`` (stable at Pn, not over the band of (4.23)),
+    or ``usable``."""
+    if not stable:
+        return "REFUSED by make_controller"
+    return "usable, but NOT certified over the plant band" if certified is False else "usable"
 
 
 def print_certificates(gains, dob, speeds: str = "") -> bool:
@@ -49,7 +57,7 @@ def print_certificates(gains, dob, speeds: str = "") -> bool:
     from ..analysis.robust_design import Requirements, certificates
     req = Requirements()
     c = certificates(gains, dob, req=req)
-    print(f"\nCertificates over the band (issue 14){speeds}, DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
+    print(f"\nCertificates over the plant band (4.23){speeds}, DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
           f"b1 x {req.b1_scale}, ke x {req.ke_scale}")
     print(f"  Lambda(s) Hurwitz over the ke range: {'yes' if c['lambda_hurwitz'] else 'NO'}")
     print(f"  loop stable with every plant of the band: {c['band_plants'] - c['band_unstable']} of {c['band_plants']}")
@@ -159,4 +167,4 @@ def cmd_analyse(args) -> int:
     report.plot_bode(gains, args.cutoff, out / "bode.png")
     report.plot_robust(gains, args.cutoff, out / "robust_stability.png")
     print(f"figures: {out}/root_locus.png, bode.png, robust_stability.png")
-    return 0
+    return 0 if loops.check_gains(gains, ke)["stable"] and loops.check_loop(gains)["stable"] else 1
