@@ -148,7 +148,7 @@ def test_analyse_certifies_each_brush_stage_of_the_robust_design(tmp_path, capsy
     assert [block.split(",")[1].strip() for block in stages] == [f"brush 0-{rpm:g} rpm", f"brush {rpm:g}-inf rpm"]
     assert all("certified: yes" in block for block in stages)
     assert f"DOB binomial {stage['dob']['cutoff_hz']:g} Hz" in stages[1]
-    assert f"{rpm:3.0f}-300 rpm ftic+dob+smc" in out and "over the plant band (issue 14): certified" in out
+    assert f"{rpm:3.0f}-300 rpm ftic+dob+smc" in out and "over the plant band (4.23): certified" in out
 
 
 def test_the_tune_commands_defaults_are_the_modules():

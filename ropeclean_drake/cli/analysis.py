@@ -57,7 +57,7 @@ def print_certificates(gains, dob, speeds: str = "") -> bool:
     from ..analysis.robust_design import Requirements, certificates
     req = Requirements()
     c = certificates(gains, dob, req=req)
-    print(f"\nCertificates over the plant band (4.23){speeds}, DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
+    print(f"\nCertificates over the band of (4.23){speeds}, DOB {dob.kind} {dob.cutoff_hz:g} Hz: a0 x {req.a0_scale}, "
           f"b1 x {req.b1_scale}, ke x {req.ke_scale}")
     print(f"  Lambda(s) Hurwitz over the ke range: {'yes' if c['lambda_hurwitz'] else 'NO'}")
     print(f"  loop stable with every plant of the band: {c['band_plants'] - c['band_unstable']} of {c['band_plants']}")
