@@ -33,8 +33,8 @@ from ..model.gains import ImpedanceGains
 from ..physics.brush import BrushConfig
 from ..scenarios import load_scenario, run_config, run_scenario
 from . import readings as grid
-from .readings import LITERAL, METRICS, MODES, TABLES, WINDOWS, controller_overrides, readings, run_key, \
-    station_overrides
+from .readings import LITERAL, METRICS, MODES, TABLES, WINDOWS, controller_overrides, printed_values, readings, \
+    run_key, station_overrides
 
 REPRODUCED_WITHIN = 0.30
 BAND_WALLS = [(1.0, 1.0, 1.0)] + [(a0, b1, 1.0) for a0 in (0.98, 1.02) for b1 in (0.0, 1.0, 2.0)]
@@ -89,10 +89,8 @@ def value(runs: dict, table: str, mode: str, metric: str, reading) -> float:
 
 def best_reading(runs: dict, table: str):
     """The reading of ``table`` whose six cells fit the printed ones best (module docstring)."""
-    printed = load_scenario(TABLES[table]).thesis
-
     def misfit(reading):
-        cells = [value(runs, table, m, k, reading) / printed[m][k] for m in MODES for k in METRICS]
+        cells = [value(runs, table, m, k, reading) / printed_values()[(table, m, k)] for m in MODES for k in METRICS]
         return sum(math.log(c) ** 2 for c in cells) if all(c > 0 for c in cells) else math.inf
 
     return min(readings(is_step(table)), key=misfit)
@@ -114,23 +112,26 @@ def linear_loop_range(table: str, mode: str, gains) -> dict:
     linear loop's forced response."""
     step = is_step(table)
     dt = 2e-3 if step else 5e-3
-    values = {m: [] for m in METRICS}
+    walls = []   # (t, w, windows) of each rise: the loops below do not depend on it
     for rise in (grid.RISE_TIMES if step else (None,)):
         scenario = table_scenario(table, rise)
         t = np.arange(0.0, scenario.duration + dt / 2, dt)
-        w = wall_signal(scenario, t)
         windows = [scenario.metrics_window] + ([] if step else [steady_window(scenario.wall, scenario.duration)])
-        for cutoff in (grid.CUTOFFS_HZ if mode != "ftic" else (None,)):
-            dob = DobConfig(cutoff_hz=cutoff) if cutoff else None
-            for plant in BAND_WALLS:
-                for delay in BOUND_DELAYS:
-                    loop = plant_input_loop(gains, dob, plant, delay)
-                    if not np.all(np.real(loop.poles()) < 0):   # no steady state, no cell
-                        continue
-                    force = scenario.force_reference + cell_force(loop, t, w)
+        walls.append((t, wall_signal(scenario, t), [w for w in windows if w]))
+    reference = load_scenario(TABLES[table]).force_reference
+    values = {m: [] for m in METRICS}
+    for cutoff in (grid.CUTOFFS_HZ if mode != "ftic" else (None,)):
+        dob = DobConfig(cutoff_hz=cutoff) if cutoff else None
+        for plant in BAND_WALLS:
+            for delay in BOUND_DELAYS:
+                loop = plant_input_loop(gains, dob, plant, delay)
+                if not np.all(np.real(loop.poles()) < 0):   # no steady state, no cell
+                    continue
+                for t, w, windows in walls:
+                    force = reference + cell_force(loop, t, w)
                     force = np.c_[force, force]   # both sides alike
-                    for window in filter(None, windows):
-                        metrics = force_metrics(t, force, scenario.force_reference, window)
+                    for window in windows:
+                        metrics = force_metrics(t, force, reference, window)
                         for m in METRICS:
                             values[m].append(metrics[m])
     return {m: (min(v), max(v)) for m, v in values.items()}

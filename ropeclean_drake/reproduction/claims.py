@@ -18,11 +18,9 @@ a finer sampling period than the stations' 1 ms is ``physics`` too, its cause ``
 from __future__ import annotations
 
 import dataclasses
-import functools
 
-from .readings import MODES, PERIOD, TABLES, readings
+from .readings import MODES, PERIOD, TABLES, printed_values, readings
 from .cells import best_reading, is_step, value
-from ..scenarios import load_scenario
 
 ABOUT_POINTS = 5.0
 PATTERN_POINTS = 15.0
@@ -80,13 +78,6 @@ def cut(values: dict, table: str, claim: Claim) -> float:
     """The cut (%) of ``claim.metric`` by ``claim.mode`` against ``claim.base`` in ``table``;
     ``values`` maps (table, mode, metric) to a value."""
     return 100.0 * (1.0 - values[(table, claim.mode, claim.metric)] / values[(table, claim.base, claim.metric)])
-
-
-@functools.lru_cache(maxsize=None)
-def printed_values() -> dict:
-    """(table, mode, metric) -> the printed value (one dict, read once: do not change it)."""
-    return {(t, m, k): load_scenario(name).thesis[m][k] for t, name in TABLES.items() for m in MODES
-            for k in ("max_min", "std")}
 
 
 ORDER = ("fails", "pattern", "reproduced")

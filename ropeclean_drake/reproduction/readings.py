@@ -16,7 +16,10 @@ from the disturbance.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
+
+from ..scenarios import load_scenario
 
 MODES = ("ftic", "ftic+dob", "ftic+dob+smc")
 METRICS = ("max_min", "std")
@@ -91,3 +94,10 @@ def controller_overrides(mode: str, cutoff_hz, switching_gain, period: float = P
     if switching_gain is not None:
         out["smc"] = {"kind": "thesis", "switching_gain": switching_gain, "lam": SLIDING_LAM}
     return out
+
+
+@functools.lru_cache(maxsize=None)
+def printed_values() -> dict:
+    """(table, mode, metric) -> the value the thesis prints (the scenarios' ``thesis`` blocks), read
+    once: one dict, not to be changed."""
+    return {(t, m, k): load_scenario(name).thesis[m][k] for t, name in TABLES.items() for m in MODES for k in METRICS}
