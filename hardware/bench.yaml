@@ -23,11 +23,25 @@ drives:
   following_error: 0.015    # m: 0x6065 window (2x the emulated servo's 6.9 mm at 0.1 m/s); beyond it the drive faults
   max_acceleration: 20.0    # m/s^2 of the nut: 0x60C5, and the quick-stop deceleration 0x6085
   brush_ramp: 0.5           # s from standstill to full brush speed (Profile Velocity Mode, 0x6083/0x6084)
-  motor:                    # 0x6410; the thesis names no motor: a maxon RE 40 (24 V) is assumed
-    continuous_current_ma: 5770
-    output_current_ma: 11540
+  screw_efficiency: 0.9     # ball screw and gearhead: the force the current limit implies is checked against the load cells
+  commissioned: false       # false: bring-up writes motor and sensor data (0x6402, 0x6410, 0x2210, 0x2070, 0x2071);
+                            # true: it only reads them (and the regulator gains) and refuses a drive that differs
+  serial_numbers: null      # e.g. {1: 0x1234, 2: 0x1235, 3: 0x1236}: 0x1018/4 of each node, so swapped node switches are refused
+  motor:                    # 0x6402 and 0x6410; the thesis names no motor: a maxon RE 40 (24 V, brushed) is assumed
+    type: brushed_dc        # 0x6402: brushed_dc (1), ec_sinusoidal (10, the drive's default), ec_block (11)
+    continuous_current_ma: 1500
+    output_current_ma: 2000 # 164 N at the nut (checked: at most the load cells' capacity; 11.5 A would push ~950 N)
     pole_pairs: 1
     max_speed_rpm: 12000
+    torque_constant: 0.0302 # N m/A (RE 40, 24 V)
+  regulators:               # 0x60F6/0x60F9/0x60FB as tuned in EPOS Studio: always read and logged; a value given is verified
+    current_p: null
+    current_i: null
+    velocity_p: null
+    velocity_i: null
+    position_p: null
+    position_i: null
+    position_d: null
   identity:                 # 0x1018 must read these (the maker's EDS), or bring-up refuses
     vendor_id: 0xFB
     product_code: 0x64200000
@@ -40,6 +54,12 @@ drives:
     offset: 0.0             # m moved off the switch (0x607C)
     position: 0.5531        # m the drive then reads (0x2081): both nuts at x1_min = 0.2 m, x2 = 0 (models/geometry.yaml)
     timeout: 6.0            # s
+    switch_input: 4         # digital input the home switch is wired to (0x2070: the drive's default is input 4)
+    switch_active: high     # high or low (0x2071/3 bit 2)
+    encoder_polarity: normal  # normal or inverted (0x2210/4 bit 0)
+    jog: 0.02               # m jogged away from the switch before homing; the encoder must follow the command's sign
+    max_travel: 0.08        # m the search may run before bring-up stops it (a switch that never trips)
+    end_stop_clearance: 0.063 # m from the switch's edge to the end stop: max_travel - jog must stay below it
 load_cells:
   source: analog            # analog: EPOS2 analog input 1 of each screw drive; sensor_node: DBC frames
   gain: [0.0392, 0.0392]    # N per mV (DBCM20, 196 N at 5 V through its amplifier)

@@ -25,6 +25,7 @@ import canopen
 import cantools
 import numpy as np
 
+from ..hardware import ds402
 from ..hardware.pdo import POSITION_MODE, frame_bits
 from ..hardware.scaling import ScrewEncoder, ir_volts
 from ..model.units import rpm_to_rad_s
@@ -48,6 +49,30 @@ DRIVE_LATENCY = 100e-6         # s from the end of SYNC to a drive's first TPDO 
 NOTIFIER_CYCLE = 0.05
 
 
+class MailboxAdapter:
+    """A CAN adapter with several transmit mailboxes: frames queued within ``hold`` s of each
+    other go out together by priority (lowest identifier first), as arbitration orders them when
+    the bus was busy at queueing time; a SYNC (0x080) queued after RPDOs overtakes them."""
+
+    def __init__(self, send, hold: float = 0.0005):
+        self._send, self.hold = send, hold
+        self._queue, self._lock, self._timer = [], threading.Lock(), None
+
+    def __call__(self, msg, timeout=None):
+        with self._lock:
+            self._queue.append(msg)
+            if self._timer is None:
+                self._timer = threading.Timer(self.hold, self._flush)
+                self._timer.daemon = True
+                self._timer.start()
+
+    def _flush(self):
+        with self._lock:
+            queue, self._queue, self._timer = self._queue, [], None
+        for msg in sorted(queue, key=lambda m: m.arbitration_id):
+            self._send(msg)
+
+
 class EmulatedBench:
     """The bench: drives, sensor node and plant on a private virtual CAN channel.
 
@@ -62,9 +87,12 @@ class EmulatedBench:
 
     def __init__(self, bench, station_config=None, disturbance: Disturbance | None = None,
                  load_cell_bias_mv=None, seed: int = 0, clock: str = "sync", object_dictionary=None,
-                 interface: str = "virtual", channel: str | None = None, auto_wall: bool = False):
-
-
+                 interface: str = "virtual", channel: str | None = None, auto_wall: bool = False,
+                 serials: dict | None = None, start_enabled=(), adapter_mailboxes: int = 1, switch_input: int = 4):
+        """``serials``: 0x1018/4 per node (default 0x0A120000 + node id); ``start_enabled``: nodes
+        found in OPERATION ENABLED (left so by another master); ``adapter_mailboxes``: > 1 gives the
+        master's adapter that many transmit mailboxes, which send frames queued together by priority
+        (SYNC first); ``switch_input``: the digital input the home switches are wired to."""
         if clock not in ("sync", "wall"):
             raise ValueError(f"clock must be 'sync' or 'wall', got {clock!r}")
         self.bench, self.clock = bench, clock
@@ -114,15 +142,23 @@ class EmulatedBench:
         self._burst = []
         self._closed = False
         self.errors = 0                 # exceptions inside the emulator (a test asserts none)
+        self.serials = dict(serials or {})
+        self.switch_input = switch_input
+        self.adapter_mailboxes = adapter_mailboxes
+        self.end_stop_hit = [False, False]   # a nut was driven into its end stop
+        self.q_max = self.q0.copy()        # the furthest each nut went toward the switch side
         self.network = canopen.Network()
         self.network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
         self.network.connect(interface=interface, channel=self.channel, receive_own_messages=False)
         od = object_dictionary or bench.resolve(d.object_dictionary)
         self.drives = {n: EmulatedDrive(self, n, od, "screw") for n in d.screw_nodes}
         self.drives[d.brush_node] = EmulatedDrive(self, d.brush_node, od, "brush")
-        for drive in self.drives.values():              # an incremental encoder reads 0 at power-up
+        for n, drive in self.drives.items():              # an incremental encoder reads 0 at power-up
             i = self.screw_index(drive)
             drive.offset_counts = -self.encoder.to_counts(self.q[i]) if i is not None else 0
+            drive.put(0x1018, 4, self.serial(n))
+            if n in start_enabled:
+                drive.state, drive.previous_controlword = ds402.State.OPERATION_ENABLED, ds402.ENABLE_OPERATION
         self.dbc = cantools.database.load_file(str(bench.resolve(bench.sensor_node.dbc)))
         # what a master sends: NMT, SYNC, SDO requests, RPDOs to our drives, its heartbeat
         self._master_cobs = {0x000, 0x080, 0x700 + d.master_node_id} | {
@@ -136,6 +172,9 @@ class EmulatedBench:
             for thread in self._threads:
                 thread.start()
 
+    def serial(self, node_id: int) -> int:
+        return self.serials.get(node_id, 0x0A120000 + node_id)
+
     def screw_index(self, drive):
         nodes = self.bench.drives.screw_nodes
         return nodes.index(drive.node_id) if drive.node_id in nodes else None
@@ -146,6 +185,8 @@ class EmulatedBench:
         network = canopen.Network()
         network.NOTIFIER_CYCLE = NOTIFIER_CYCLE
         network.connect(interface=self.interface, channel=self.channel, receive_own_messages=False)
+        if self.adapter_mailboxes > 1:
+            network.bus.send = MailboxAdapter(network.bus.send)
         return network
 
     def inject(self, **changes):
@@ -159,6 +200,8 @@ class EmulatedBench:
                 self.drives[changes["emcy_node"]].fault(self.faults.emcy_code)
             if changes.get("quick_stop_node") is not None:
                 self.drives[changes["quick_stop_node"]].quick_stop()
+            if changes.get("reboot_node") is not None:
+                self.drives[changes["reboot_node"]].reboot()
             for n, drive in self.drives.items():   # a silent drive: nobody serves its SDO requests
                 self.network.unsubscribe(0x600 + n)
                 if not self.faults.sdo_silent:
@@ -301,14 +344,17 @@ class EmulatedBench:
                           for i, n in enumerate(d.screw_nodes)])
         if self.faults.obstruction:
             q_cmd = self.q.copy()
+        for i in range(2):
+            if not self._lo[i] <= q_cmd[i] <= self._hi[i]:
+                self.end_stop_hit[i] = True
         q_cmd = np.clip(q_cmd, self._lo, self._hi)
         brush = self.drives[d.brush_node]
         self.brush_angle += rpm_to_rad_s(brush.velocity / d.brush_gear_ratio) * self.period
         e = self.brush.amplitudes * math.sin(self.brush_angle)
         try:
             self._h = np.array(kinematics.ends_from_nuts(self.geom, *q_cmd))
-        except ValueError:       # no assembled pose: the links stay where they last were
-            pass
+        except ValueError:       # no assembled pose: the links stay where they last were (a hard stop)
+            self.end_stop_hit = [True, True]
         t = 0.0 if self.wall_t0 is None else self.now - self.wall_t0
         wall = np.asarray(self.disturbance.evaluate([t])[0], float)
         h, hdot, force, w = self.plant.step(self._h - self.h0, wall, e)
@@ -318,6 +364,7 @@ class EmulatedBench:
         except ValueError:
             q, pose = self.q, self.pose_and_wall[:2]
         self.q = np.clip(q, self._lo, self._hi)
+        self.q_max = np.maximum(self.q_max, self.q)
         self.qdot = self._jinv @ hdot
         self.force = force
         self.pose_and_wall = np.r_[pose, self.plant.faces(w)]

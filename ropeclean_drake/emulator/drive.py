@@ -1,20 +1,39 @@
 """One emulated EPOS2 70/10 for the adversarial emulated bench (``emulator``): a canopen ``LocalNode``
 built from an EDS that decodes RPDOs and encodes TPDOs by the mapping written into its dictionary,
 evaluates a changed controlword by CiA 402's transitions, watches the master's heartbeat on the
-bench's clock (0x1016, 0x6007), homes, and runs its servo demand within the speed, acceleration,
-software-limit and following-error limits of its dictionary."""
+bench's clock (0x1016, 0x6007), homes on its home switch (the input function, mask and polarity
+written into 0x2070/0x2071), and runs its servo demand within the speed, acceleration,
+software-limit and following-error limits of its dictionary.
+
+Its SDO server refuses what a real drive refuses (``write_rule``): values outside the EDS limits;
+PDO parameters outside pre-operational; a mapping changed while its PDO is valid or its count is
+not 0, objects that cannot be mapped, more than 64 bits; a COB-ID changed while valid, a TPDO
+COB-ID without bit 30; transmission types other than 1, 253 (TPDOs) and 255; modes and homing
+methods the EPOS2 does not have; motor and sensor data while the power stage is on."""
 
 from __future__ import annotations
 
 from canopen.objectdictionary import ODVariable
+from canopen.sdo.exceptions import SdoAbortedError
 
 from ..hardware import ds402
 from ..hardware.pdo import (
     COB_INVALID,
+    COB_NO_RTR,
     HOMING_MODE,
     POSITION_MODE,
     PROFILE_VELOCITY_MODE,
 )
+
+ABORT_RANGE = 0x06090030          # value range of parameter exceeded
+ABORT_STATE = 0x08000022          # data cannot be transferred because of the present device state
+ABORT_NOT_MAPPABLE = 0x06040041   # object cannot be mapped to the PDO
+ABORT_PDO_LENGTH = 0x06040042     # the number and length of the objects would exceed the PDO length
+EPOS2_MODES = {1, 3, 6, 7, -1, -2, -3, -5, -6}
+EPOS2_HOMING_METHODS = {-4, -3, -2, -1, 1, 2, 7, 8, 11, 12, 17, 18, 23, 24, 27, 28, 33, 34, 35}
+MOTOR_DATA = (0x6402, 0x6410, 0x2210)
+POWERED = (ds402.State.SWITCHED_ON, ds402.State.OPERATION_ENABLED, ds402.State.QUICK_STOP_ACTIVE)
+HOME_SWITCH_FUNCTION, HOME_SWITCH_BIT = 2, 0x0004
 
 
 class EmulatedDrive:
@@ -49,6 +68,12 @@ class EmulatedDrive:
         self.last_beat = -1.0
         self.sync_counter = {}
         self.last_async = {}
+        self.homings = 0               # homings completed (each start edge begins one)
+        self.stale_status, self.stale_until = 0, -1    # the last homing's bits, shown for one SYNC after an edge
+        self.homing_dir = 1.0
+        self.last_async_at = {}
+        self._internal = False
+        self.local.add_write_callback(self.write_rule)
         self.local.add_write_callback(self._on_sdo_write)
         self.local.add_read_callback(self._on_sdo_read)
 
@@ -57,14 +82,18 @@ class EmulatedDrive:
         obj = self.local.object_dictionary[index]
         return obj if isinstance(obj, self._variable) else obj[sub]
 
-    LIVE = (0x6041, 0x6064, 0x606C, 0x207C)     # read from the drive's state, not stored
+    LIVE = (0x6041, 0x6064, 0x606C, 0x207C, 0x2071)     # read from the drive's state, not stored
 
     def get(self, index, sub=0) -> int:
         key = (index, sub)
         if key in self._memo:
             return self._memo[key]
-        if index in self.LIVE:
+        if index in self.LIVE and not (index == 0x2071 and sub != 1):
             return self.tpdo_values(index, sub)
+        return self.get_stored(index, sub)
+
+    def get_stored(self, index, sub=0) -> int:
+        key = (index, sub)
         try:
             var = self._var(index, sub)
             raw = self.local.get_data(index, sub, check_readable=False)
@@ -74,12 +103,61 @@ class EmulatedDrive:
         return value
 
     def _on_sdo_read(self, index, subindex, od):
+        if index == 0x2071 and subindex != 1:
+            return None
         return self.tpdo_values(index, subindex) if index in self.LIVE else None
 
     def put(self, index, sub, value):
+        """The drive's own write (no SDO rule applies)."""
         var = self._var(index, sub)
         self._memo.pop((index, sub), None)
-        self.local.set_data(index, sub, var.encode_raw(int(value)), check_writable=False)
+        self._internal = True
+        try:
+            self.local.set_data(index, sub, var.encode_raw(int(value)), check_writable=False)
+        finally:
+            self._internal = False
+
+    def write_rule(self, index, subindex, od, data):
+        """An SDO download a real EPOS2 refuses raises its abort code (see the module doc)."""
+        if self._internal:
+            return
+        value = od.decode_raw(data)
+        if isinstance(value, int) and ((od.min is not None and value < od.min) or (od.max is not None and value > od.max)):
+            raise SdoAbortedError(ABORT_RANGE)
+        comm = 0x1400 <= index <= 0x1403 or 0x1800 <= index <= 0x1803
+        mapping = 0x1600 <= index <= 0x1603 or 0x1A00 <= index <= 0x1A03
+        if (comm or mapping) and self.operational:
+            raise SdoAbortedError(ABORT_STATE)
+        if comm:
+            current = self.get(index, 1)
+            if subindex == 1 and not current & COB_INVALID and not value & COB_INVALID \
+                    and value & 0x7FF != current & 0x7FF:
+                raise SdoAbortedError(ABORT_RANGE)       # a valid PDO's COB-ID does not change
+            if subindex == 1 and index >= 0x1800 and not value & COB_NO_RTR:
+                raise SdoAbortedError(ABORT_RANGE)       # the EPOS2's TPDOs do not answer remote frames
+            if subindex == 2 and value not in ({1, 253, 255} if index >= 0x1800 else {1, 255}):
+                raise SdoAbortedError(ABORT_RANGE)
+            if subindex == 3 and not current & COB_INVALID:
+                raise SdoAbortedError(ABORT_STATE)
+        if mapping:
+            if not self.get(index - 0x200, 1) & COB_INVALID:
+                raise SdoAbortedError(ABORT_STATE)
+            entries = [value] if subindex else [self.get(index, k) for k in range(1, value + 1)]
+            if subindex and self.get(index, 0) != 0:
+                raise SdoAbortedError(ABORT_STATE)
+            for entry in entries:
+                try:
+                    target = self._var(entry >> 16, (entry >> 8) & 0xFF)
+                except KeyError:
+                    raise SdoAbortedError(ABORT_NOT_MAPPABLE) from None
+                if not target.pdo_mappable or len(target) != entry & 0xFF:
+                    raise SdoAbortedError(ABORT_NOT_MAPPABLE)
+            if not subindex and sum(e & 0xFF for e in entries) > 64:
+                raise SdoAbortedError(ABORT_PDO_LENGTH)
+        if index == 0x6060 and value not in EPOS2_MODES or index == 0x6098 and value not in EPOS2_HOMING_METHODS:
+            raise SdoAbortedError(ABORT_RANGE)
+        if index in MOTOR_DATA and self.state in POWERED:
+            raise SdoAbortedError(ABORT_STATE)
 
     def _on_sdo_write(self, index, subindex, od, data):
         self._memo.clear()
@@ -144,8 +222,11 @@ class EmulatedDrive:
             self.apply(values)
 
     def apply_controlword(self, controlword):
-        """A controlword is a command when it changes (the same word again is no new command)."""
+        """A controlword is a command when it changes (the same word again is no new command).
+        In Homing Mode every rising edge of bit 4 starts a new homing; the last one's attained bit
+        still shows in the statusword of that SYNC."""
         edge = bool(controlword & 0x80) and not (self.previous_controlword & 0x80)
+        start_edge = bool(controlword & 0x10) and not (self.previous_controlword & 0x10)
         if controlword == self.previous_controlword and self.state != ds402.State.SWITCH_ON_DISABLED:
             return
         self.previous_controlword = controlword
@@ -158,9 +239,9 @@ class EmulatedDrive:
         self.state = ds402.next_state(self.state, controlword, edge)
         if self.state == ds402.State.QUICK_STOP_ACTIVE and before != self.state:
             self.quick_stop_at = self.bench.now
-        if self.state == ds402.State.OPERATION_ENABLED and self.mode == HOMING_MODE and controlword & 0x10 \
-                and self.homing is None and not self.homing_status & ds402.HOMING_ATTAINED:
-            self.homing = "search"
+        if self.state == ds402.State.OPERATION_ENABLED and self.mode == HOMING_MODE and start_edge:
+            self.stale_status, self.stale_until = self.homing_status, self.bench.sync_count + 1
+            self.homing, self.homing_status = "start", 0
         if not self.enabled:
             self.homing = None
 
@@ -179,16 +260,37 @@ class EmulatedDrive:
     def statusword(self) -> int:
         word = ds402.STATUSWORD[self.state]
         if self.mode == HOMING_MODE:
-            word |= self.homing_status
+            word |= self.stale_status if self.bench.sync_count < self.stale_until else self.homing_status
         return word
+
+    @property
+    def encoder_sign(self) -> int:
+        """-1 when the encoder counts against the motor (its wiring against 0x2210/4 bit 0)."""
+        inverted = self.node_id in self.bench.faults.encoder_inverted
+        return -1 if inverted != bool(self.get(0x2210, 4) & 1) else 1
+
+    def home_switch_active(self) -> bool:
+        """The home-switch function as the drive sees it: the switch is pressed over the stroke
+        beyond its edge (a cam), wired to the bench's input; the function only where 0x2070 assigns
+        it to that input and 0x2071/2 enables it; 0x2071/3 bit 2 says it is active low."""
+        b = self.bench
+        i = b.screw_index(self)
+        if i is None or self.get(0x2070, b.switch_input) != HOME_SWITCH_FUNCTION or \
+                not self.get(0x2071, 2) & HOME_SWITCH_BIT:
+            return False
+        pressed = b.q[i] >= b.home_switch[i] and not b.faults.home_switch_broken
+        level = pressed != b.faults.home_switch_inverted           # a normally-closed switch reads inverted
+        return level != bool(self.get(0x2071, 3) & HOME_SWITCH_BIT)
 
     def tpdo_values(self, index, sub):
         b = self.bench
         i = b.screw_index(self)
         if index == 0x6041:
             return self.statusword
+        if index == 0x2071:
+            return (HOME_SWITCH_BIT if self.home_switch_active() else 0) if sub == 1 else self.get_stored(index, sub)
         if index == 0x6064:
-            return b.encoder.to_counts(b.q[i]) + self.offset_counts if i is not None else 0
+            return self.encoder_sign * b.encoder.to_counts(b.q[i]) + self.offset_counts if i is not None else 0
         if index == 0x606C:
             return b.encoder.to_rpm(b.qdot[i]) if i is not None else int(round(self.velocity))
         if index == 0x207C:
@@ -215,7 +317,10 @@ class EmulatedDrive:
                 if count % kind == 0:
                     out.append((cob_entry & 0x7FF, payload))
             elif not sync and kind >= 254 and self.last_async.get(n) != payload:
-                self.last_async[n] = payload
+                inhibit = self.get(0x1800 + n, 3) * 100e-6
+                if self.bench.now - self.last_async_at.get(n, -1.0) < inhibit - 1e-9:
+                    continue
+                self.last_async[n], self.last_async_at[n] = payload, self.bench.now
                 out.append((cob_entry & 0x7FF, payload))
         return out
 
@@ -274,7 +379,14 @@ class EmulatedDrive:
             if not lo <= counts <= hi:
                 self.fault(0xFF09)
                 return
-            target = b.encoder.to_metres(counts - self.offset_counts)
+            if self.encoder_sign > 0:
+                target = b.encoder.to_metres(counts - self.offset_counts)
+            else:       # the encoder counts against the motor: the servo turns the nut the wrong way
+                behind = b.encoder.to_metres(counts - self.tpdo_values(0x6064, 0))
+                if abs(behind) > b.encoder.to_metres(self.get(0x6065) or 2000):
+                    self.fault(0x8611)
+                    return
+                target = q + behind
         else:
             return
         # the servo's demand follows the target within the drive's speed and acceleration limits
@@ -287,13 +399,14 @@ class EmulatedDrive:
         self.demand, self.demand_speed = new, v
         window = b.encoder.to_metres(self.get(0x6065) or 2000)
         self.max_following_error = max(getattr(self, "max_following_error", 0.0), abs(self.demand - q))
-        if self.homing is None and abs(self.demand - q) > window:
+        if abs(self.demand - q) > window:          # homing too: a nut pushed into its end stop faults here
             self.fault(0x8611)
 
     def _homing_target(self, q):
-        """Homing Mode: home switch (methods 7/23 positive, 11/27 negative speed; the index pulse is
-        not emulated), current threshold against the screw's end (-3 positive, -4 negative), or the
-        actual position (35). Other methods end in a homing error."""
+        """Homing Mode: home switch (methods 7/23 positive, 11/27 negative speed; the switch a cam
+        over the stroke beyond its edge: found active at the start, the search runs the other way
+        to its edge; the index pulse is not emulated), current threshold against the screw's end
+        (-3 positive, -4 negative), or the actual position (35). Other methods end in a homing error."""
         b = self.bench
         i = b.screw_index(self)
         method = self.get(0x6098)
@@ -309,14 +422,18 @@ class EmulatedDrive:
         switch = method in (7, 23, 11, 27)
         mark = b.home_switch[i] if switch else b.stops[i][1 if sign > 0 else 0]
         offset = b.encoder.to_metres(self.get(0x607C))
+        if self.homing == "start":
+            self.start_active = switch and self.home_switch_active()
+            self.homing_dir = -sign if self.start_active else sign
+            self.homing = "search"
         if self.homing == "search":
-            if switch and (q - mark) * sign >= 0:                              # the switch trips
+            if switch and self.home_switch_active() != self.start_active:     # the edge
                 self.homing, self.demand_speed = "back", 0.0
                 return mark
             if not switch and self.demand * sign > mark * sign + 0.0005 and abs(q - mark) < 0.0005:
                 self.homing, self.demand, self.demand_speed = "back", q, 0.0   # current threshold reached
                 return q
-            return mark + sign * 0.01          # on toward the switch or into the stop
+            return self.demand + self.homing_dir * 1.0        # on at the homing speed until something happens
         if self.homing == "back":
             target = mark - sign * offset
             if abs(self.demand - target) < 1e-6 and abs(q - target) < 2e-4:
@@ -326,6 +443,24 @@ class EmulatedDrive:
 
     def _referenced(self, q):
         b = self.bench
-        self.offset_counts = self.get(0x2081) - b.encoder.to_counts(q)
+        self.offset_counts = self.get(0x2081) - self.encoder_sign * b.encoder.to_counts(q)
         self.referenced, self.homing = True, None
+        self.homings += 1
         self.homing_status = ds402.HOMING_ATTAINED | ds402.TARGET_REACHED
+
+    def reboot(self):
+        """Power cycle or NMT reset: the dictionary back to the EDS defaults, the state machine and
+        the reference lost, NMT pre-operational, a boot-up frame (0x700 + id, state 0x00)."""
+        self.local.data_store.clear()
+        self._memo.clear()
+        info = self.local.object_dictionary.device_information
+        self.put(0x1018, 1, info.vendor_number or 0)
+        self.put(0x1018, 2, info.product_number or 0)
+        self.put(0x1018, 4, self.bench.serial(self.node_id))
+        self.state, self.previous_controlword, self.pending = ds402.State.SWITCH_ON_DISABLED, 0, []
+        self.referenced, self.homing, self.homing_status, self.demand = False, None, 0, None
+        self.master_seen = self.master_lost_at = None
+        i = self.bench.screw_index(self)
+        self.offset_counts = -self.bench.encoder.to_counts(self.bench.q[i]) if i is not None else 0
+        self.local.nmt.state = "PRE-OPERATIONAL"
+        self.bench.send(0x700 + self.node_id, bytes([0x00]))

@@ -28,6 +28,10 @@ class Faults:
     error_frames: int = 0               # this many error frames now (a noisy bus)
     bus_off: bool = False               # the bus goes off: one bus-off error frame, then silence
     obstruction: bool = False           # the nuts are blocked: following error
+    home_switch_broken: bool = False    # the home switches never trip (a broken wire)
+    home_switch_inverted: bool = False  # the home switches are wired normally closed: active when not pressed
+    encoder_inverted: set = dataclasses.field(default_factory=set)   # nodes whose encoder counts against the motor
+    reboot_node: int | None = None      # node that restarts now (power dip): boot-up frame, dictionary reset
 
 
 KINDS = ("lost_frames", "delayed_frames", "sdo_timeout", "emcy", "heartbeat_loss", "bus_off", "error_burst",

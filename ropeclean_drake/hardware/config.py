@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -12,13 +13,41 @@ from ..safety import SafetyConfig
 REPO_DIR = Path(__file__).resolve().parent.parent.parent
 
 
+MOTOR_TYPES = {"brushed_dc": 1, "ec_sinusoidal": 10, "ec_block": 11}   # 0x6402 (EPOS2 Firmware Specification)
+
+
 @dataclasses.dataclass
 class MotorConfig:
-    """Motor data written to 0x6410 (the thesis names no motor: a maxon RE 40, 24 V, is assumed)."""
-    continuous_current_ma: int = 5770
-    output_current_ma: int = 11540
+    """Motor data of 0x6402 and 0x6410 (the thesis names no motor: a maxon RE 40, 24 V, brushed, is
+    assumed). The output current limit bounds the force a screw can push (``screw_force``)."""
+    type: Literal["brushed_dc", "ec_sinusoidal", "ec_block"] = "brushed_dc"
+    continuous_current_ma: int = 1500
+    output_current_ma: int = 2000
     pole_pairs: int = 1
     max_speed_rpm: int = 12000
+    torque_constant: float = 0.0302    # N m / A (RE 40 24 V: 30.2 mN m/A)
+
+    @property
+    def type_code(self) -> int:
+        return MOTOR_TYPES[self.type]
+
+
+@dataclasses.dataclass
+class RegulatorConfig:
+    """The EPOS2's current, velocity and position regulator gains (0x60F6, 0x60F9, 0x60FB) as tuned
+    in EPOS Studio. Bring-up always reads and logs them; a value given here is verified (refused
+    when the drive holds another). ``None``: not checked."""
+    current_p: int | None = None
+    current_i: int | None = None
+    velocity_p: int | None = None
+    velocity_i: int | None = None
+    position_p: int | None = None
+    position_i: int | None = None
+    position_d: int | None = None
+
+    OBJECTS = {"current_p": (0x60F6, 1), "current_i": (0x60F6, 2), "velocity_p": (0x60F9, 1),
+               "velocity_i": (0x60F9, 2), "position_p": (0x60FB, 1), "position_i": (0x60FB, 2),
+               "position_d": (0x60FB, 3)}
 
 
 @dataclasses.dataclass
@@ -39,6 +68,23 @@ class HomingConfig:
     offset: float = 0.0           # m moved off the switch after it is found (0x607C)
     position: float = 0.5531      # m: the nut position the drive then reads (0x2081)
     timeout: float = 6.0          # s
+    switch_input: int = 4         # the digital input the home switch is wired to (0x2070 sub n = home switch)
+    switch_active: Literal["high", "low"] = "high"      # its polarity (0x2071/3 bit 2)
+    encoder_polarity: Literal["normal", "inverted"] = "normal"   # 0x2210/4 bit 0
+    jog: float = 0.02             # m: the jog away from the switch before homing, its direction checked
+    max_travel: float = 0.08      # m the search may run; over it the bring-up stops the screw
+    end_stop_clearance: float = 0.063   # m from the switch's edge to the end stop beyond it (measured on the unit)
+
+    def __post_init__(self):
+        if not 1 <= self.switch_input <= 9:
+            raise ConfigError(f"drives.homing.switch_input = {self.switch_input}: the EPOS2 70/10 has inputs 1..9")
+        if not (self.jog > 0 and self.max_travel > 0 and self.timeout > 0 and self.speed > 0):
+            raise ConfigError("drives.homing: jog, max_travel, timeout and speed must be positive")
+        if self.max_travel - self.jog >= self.end_stop_clearance:
+            raise ConfigError(
+                f"drives.homing.max_travel = {self.max_travel:g} m: a switch that never trips would let a nut parked at "
+                f"the switch run {self.max_travel - self.jog:g} m past it (max_travel - jog), into the end stop "
+                f"{self.end_stop_clearance:g} m beyond it; make max_travel - jog smaller than end_stop_clearance")
 
 
 @dataclasses.dataclass
@@ -59,9 +105,13 @@ class DriveConfig:
     following_error: float = 0.015
     max_acceleration: float = 20.0
     brush_ramp: float = 0.5
+    screw_efficiency: float = 0.9      # ball screw and gearhead together: force = torque 2 pi gear / lead x this
+    commissioned: bool = False         # true: motor, sensor and regulator data only read and verified, never written
+    serial_numbers: dict[int, int] | None = None   # node id -> 0x1018/4: swapped node switches are refused
     motor: MotorConfig = dataclasses.field(default_factory=MotorConfig)
     identity: IdentityConfig = dataclasses.field(default_factory=IdentityConfig)
     homing: HomingConfig = dataclasses.field(default_factory=HomingConfig)
+    regulators: RegulatorConfig = dataclasses.field(default_factory=RegulatorConfig)
 
     def __post_init__(self):
         ids = list(self.screw_nodes) + [self.brush_node]
@@ -76,6 +126,16 @@ class DriveConfig:
                               f"exceed the master's heartbeat period ({self.master_heartbeat_ms} ms)")
         if not (self.following_error > 0 and self.max_acceleration > 0 and self.brush_ramp > 0):
             raise ConfigError("drives: following_error, max_acceleration and brush_ramp must be positive")
+        if self.serial_numbers is not None and set(self.serial_numbers) != set(ids):
+            raise ConfigError(f"drives.serial_numbers names nodes {sorted(self.serial_numbers)}; give one for each of "
+                              f"the drives {ids}, or leave it out")
+
+    def screw_force(self, current_ma: float | None = None) -> float:
+        """N a screw pushes at the nut at ``current_ma`` (default: the output current limit 0x6410/2):
+        I kt 2 pi gear / lead x efficiency."""
+        current = self.motor.output_current_ma if current_ma is None else current_ma
+        return current * 1e-3 * self.motor.torque_constant * 2 * math.pi * self.gear_ratio / self.lead * \
+            self.screw_efficiency
 
 
 @dataclasses.dataclass
@@ -136,6 +196,15 @@ class BenchConfig:
             raise ConfigError(f"bench.sensor_node.node_id = {self.sensor_node.node_id} is already a drive's or the master's")
         if not 10.0 <= self.control_rate <= 2000.0:
             raise ConfigError(f"bench.control_rate must be in [10, 2000] Hz, got {self.control_rate}")
+        force = self.drives.screw_force()
+        if force > self.load_cells.capacity:
+            fits = self.load_cells.capacity / self.drives.screw_force(1.0)
+            raise ConfigError(
+                f"drives.motor.output_current_ma = {self.drives.motor.output_current_ma} lets a screw push "
+                f"{force:.0f} N at the nut (kt {self.drives.motor.torque_constant:g} N m/A, gear "
+                f"{self.drives.gear_ratio:g}, lead {self.drives.lead:g} m), more than the load cells' "
+                f"{self.load_cells.capacity:g} N: a switch or a wall the unit runs into would overload them; "
+                f"at most {fits:.0f} mA fits")
 
     @property
     def period(self) -> float:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import threading
+import time
 
 from canopen.objectdictionary import import_od
 from canopen.sdo.exceptions import SdoAbortedError
@@ -31,6 +32,9 @@ from .pdo import COB_INVALID, HOMING_MODE, POSITION_MODE, DriveLayout
 log = logging.getLogger(__name__)
 
 ABORT_CONNECTION_QUICK_STOP = 3      # 0x6007 (CiA 402): 1 fault, 2 disable voltage, 3 quick stop
+HOME_SWITCH_FUNCTION = 2             # 0x2070: the function number of the home switch (EPOS2 Firmware Specification)
+HOME_SWITCH_BIT = 0x0004             # its bit in 0x2071 (state, mask, polarity)
+SWITCH_METHODS = {7: 1, 23: 1, 11: -1, 27: -1}    # homing methods on the home switch: their search direction
 
 
 class DriveError(RuntimeError):
@@ -70,6 +74,8 @@ class Epos2Drive:
         self.enabled_by_master = False
         self.configured = False      # NMT operational with our mapping: only then does the stop send it PDOs
         self.emcy = []               # (code, description) received, latest last
+        self.rebooted = False        # a boot-up frame came after configuration
+        self.regulator_gains = {}
         self.last_heartbeat = 0      # SYNC count at the last heartbeat (at configuration until the first)
         self.sync_count = 0
         self.owed = 0                # TPDOs of past cycles still in flight: the next that arrive are late
@@ -103,6 +109,13 @@ class Epos2Drive:
             self._fresh.set()
 
     def _on_heartbeat(self, can_id, data, timestamp):
+        """A heartbeat carries the NMT state; 0x00 is a boot-up (the drive restarted, its
+        configuration and reference lost), not a sign of life."""
+        if data and data[0] & 0x7F == 0x00:
+            if self.configured and not self.rebooted:
+                log.error("%s (node %d) sent a boot-up frame: it restarted", self.name, self.node_id)
+            self.rebooted = self.configured
+            return
         self.last_heartbeat = self.sync_count
 
     def _on_emcy(self, entry):
@@ -144,7 +157,8 @@ class Epos2Drive:
 
     # --- configuration ---------------------------------------------------------------------------
     def settings(self, encoder, max_nut_speed: float) -> list:
-        """(index, sub, value, what) written at bring-up, in order."""
+        """(index, sub, value, what) written at bring-up, in order (motor and sensor data apart:
+        ``motor_data``)."""
         d = self.config
         rpm_per = encoder.rpm_per_metre_per_s
         motor_rpm_s = d.max_acceleration * rpm_per
@@ -153,10 +167,6 @@ class Epos2Drive:
             (0x1016, 1, (d.master_node_id << 16) | d.consumer_heartbeat_ms, "consumer heartbeat of the master"),
             (0x100C, None, 0, "guard time (heartbeat is used)"), (0x100D, None, 0, "life time factor"),
             (0x6007, None, ABORT_CONNECTION_QUICK_STOP, "abort connection option"),
-            (0x6410, 1, d.motor.continuous_current_ma, "continuous current limit"),
-            (0x6410, 2, d.motor.output_current_ma, "output current limit"),
-            (0x6410, 3, d.motor.pole_pairs, "pole pairs"), (0x6410, 4, d.motor.max_speed_rpm, "max motor speed"),
-            (0x2210, 1, d.encoder_pulses, "encoder pulses"), (0x2210, 2, 1, "encoder type (3 channels)"),
         ]
         if self.is_screw:
             h = d.homing
@@ -179,18 +189,86 @@ class Epos2Drive:
                          (0x6084, None, ramp, "profile deceleration"), (0x6085, None, 2 * ramp, "quick-stop deceleration")]
         return settings
 
+    def motor_data(self) -> list:
+        """(index, sub, wanted, what, bits) of the motor and sensor data, in the order they are
+        written: motor type 0x6402 before its data 0x6410, the encoder 0x2210, and on a screw the
+        home switch (0x2070 input function, 0x2071 mask and polarity). ``bits``: the bits of the
+        object that are ours (``None``: all of it); the others keep what the drive holds."""
+        d, m, h = self.config, self.config.motor, self.config.homing
+        data = [(0x6402, None, m.type_code, f"motor type ({m.type})", None),
+                (0x6410, 1, m.continuous_current_ma, "continuous current limit", None),
+                (0x6410, 2, m.output_current_ma, "output current limit", None),
+                (0x6410, 3, m.pole_pairs, "pole pairs", None), (0x6410, 4, m.max_speed_rpm, "max motor speed", None),
+                (0x2210, 1, d.encoder_pulses, "encoder pulses", None),
+                (0x2210, 2, 1, "encoder type (3 channels)", None),
+                (0x2210, 4, int(h.encoder_polarity == "inverted"), f"encoder polarity ({h.encoder_polarity})", 0x1)]
+        if self.is_screw and h.method in SWITCH_METHODS:
+            data += [(0x2070, h.switch_input, HOME_SWITCH_FUNCTION, f"digital input {h.switch_input}: home switch", None),
+                     (0x2071, 2, HOME_SWITCH_BIT, "home switch enabled in the input mask", HOME_SWITCH_BIT),
+                     (0x2071, 3, HOME_SWITCH_BIT if h.switch_active == "low" else 0,
+                      f"home switch polarity (active {h.switch_active})", HOME_SWITCH_BIT)]
+        return data
+
+    def commission(self):
+        """Motor and sensor data: written and read back, or (``commissioned``) read and verified;
+        the regulator gains always read and logged, and verified where ``bench.yaml`` gives them."""
+        d = self.config
+        for index, sub, wanted, what, bits in self.motor_data():
+            held = self.sdo_read(index, sub)
+            value = wanted if bits is None else (held & ~bits) | wanted
+            if d.commissioned:
+                if held != value:
+                    raise DriveError(f"{self._where(index, sub)} {what}: the drive holds {held}, bench.yaml says "
+                                     f"{value} (commissioned: true, so nothing is written); fix the drive in EPOS "
+                                     "Studio or bench.yaml")
+            elif held != value:
+                self.write_checked(index, sub, value, what)
+        gains = {}
+        for name, (index, sub) in d.regulators.OBJECTS.items():
+            gains[name] = self.sdo_read(index, sub)
+            wanted = getattr(d.regulators, name)
+            if wanted is not None and gains[name] != wanted:
+                raise DriveError(f"{self._where(index, sub)} regulator {name.replace('_', ' ')} gain: the drive "
+                                 f"holds {gains[name]}, bench.yaml says {wanted}; tune it in EPOS Studio or fix "
+                                 "bench.yaml")
+        self.regulator_gains = gains
+        log.info("%s (node %d) regulators: %s", self.name, self.node_id,
+                 ", ".join(f"{k} {v}" for k, v in gains.items()))
+
     @property
     def is_screw(self) -> bool:
         return self.layout.mode == POSITION_MODE
 
     def _map(self, pdo):
-        self.write_checked(pdo.comm_index, 1, pdo.cob_id(self.node_id) | COB_INVALID, "(invalid while mapping)")
+        """CiA 301's order: the PDO invalid (bit 31, the TPDO's no-RTR bit 30 kept), its mapping
+        cleared, the entries, their count, transmission type and inhibit time, then valid again."""
+        self.write_checked(pdo.comm_index, 1, pdo.cob_entry(self.node_id) | COB_INVALID, "(invalid while mapping)")
         self.write_checked(pdo.map_index, 0, 0)
         for k, field in enumerate(pdo.fields, start=1):
             self.write_checked(pdo.map_index, k, field.entry)
         self.write_checked(pdo.map_index, 0, len(pdo.fields))
         self.write_checked(pdo.comm_index, 2, pdo.transmission, "transmission type")
+        if pdo.inhibit_100us is not None:
+            self.write_checked(pdo.comm_index, 3, pdo.inhibit_100us, "inhibit time (100 us)")
         self.write_checked(pdo.comm_index, 1, pdo.cob_entry(self.node_id), "COB-ID")
+
+    def disable_if_enabled(self):
+        """A drive found powered (left so by EPOS Studio or another master) is disabled by SDO
+        before anything is written: motor and sensor data are refused while it is."""
+        state = ds402.decode(self.sdo_read(0x6041))
+        if state in (ds402.State.OPERATION_ENABLED, ds402.State.SWITCHED_ON, ds402.State.READY_TO_SWITCH_ON,
+                     ds402.State.QUICK_STOP_ACTIVE):
+            log.warning("%s (node %d) was found in %s (left so by EPOS Studio or another master): disabled "
+                        "before it is configured", self.name, self.node_id, state.value)
+            self.sdo_write(0x6040, None, ds402.DISABLE_VOLTAGE)
+            for _ in range(10):                      # the drive takes a moment to switch its power stage off
+                shown = ds402.decode(self.sdo_read(0x6041))
+                if shown == ds402.State.SWITCH_ON_DISABLED:
+                    break
+                time.sleep(0.01)
+            else:
+                raise DriveError(f"{self.name} (node {self.node_id}) was found in {state.value} and does not "
+                                 f"disable (now {shown.value}): refusing to configure it")
 
     def configure(self, encoder, identity, max_nut_speed: float):
         """NMT pre-operational; identity; every setting written and read back; PDOs; NMT operational."""
@@ -200,11 +278,12 @@ class Epos2Drive:
             raise DriveError(f"{self.name} (node {self.node_id}) is vendor 0x{vendor:08X} product 0x{product:08X}, "
                              f"not the EPOS2 70/10 of bench.yaml (0x{identity.vendor_id:08X} "
                              f"0x{identity.product_code:08X}): refusing to start")
+        self.disable_if_enabled()
+        self.commission()
         settings = self.settings(encoder, max_nut_speed)
         for index, sub, value, what in settings:
             self.write_checked(index, sub, value, what)
-        mode = HOMING_MODE if self.is_screw else self.layout.mode
-        self.set_mode(mode)
+        self.set_mode(HOMING_MODE if self.is_screw else self.layout.mode)   # a screw ignores set-points until it jogs
         for direction, base in (("rpdo", 0x1400), ("tpdo", 0x1800)):   # invalidate every PDO we do not use
             used = getattr(self.layout, direction)
             for number in range(1, 5):

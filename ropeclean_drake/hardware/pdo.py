@@ -10,8 +10,17 @@ drive      PDO     mapped objects                                               
 screw      RPDO1   controlword 0x6040 (16), position set-point 0x2062 (32)          1: at SYNC
 screw      TPDO1   statusword 0x6041 (16), position 0x6064 (32), analog 0x207C/1    1: each SYNC
 brush      RPDO1   controlword 0x6040 (16), target velocity 0x60FF (32)             255: at once
-brush      TPDO1   statusword 0x6041 (16), velocity actual 0x606C (32)              n: each n-th
+brush      TPDO1   statusword 0x6041 (16), velocity actual 0x606C (32)              255: on change,
+                                                                                  inhibit 10 ms
 =========  ======  =============================================================  ============
+
+Only transmission types 1 and 255 are used (the EPOS2 lists 1, 253 and 255; 253 answers a remote
+request, which the TPDOs' bit 30 refuses). Bit 30 of a TPDO's COB-ID stays set in every write.
+
+Order on the bus: each cycle sends SYNC first, then the set-points. A synchronous RPDO takes effect
+at the next SYNC, so a set-point acts one period after the SYNC it follows, always: sent before
+SYNC, it would act at that SYNC or one later depending on whether the adapter's mailboxes let SYNC
+(0x080, the higher priority) overtake it.
 
 The screws' velocity is the difference of consecutive positions (0x606C no longer fits in the
 screws' one TPDO); the brush runs in Profile Velocity Mode, so it ramps, and its set-point is
@@ -63,6 +72,7 @@ class Pdo:
     number: int               # 1..4
     fields: tuple
     transmission: int = SYNCHRONOUS
+    inhibit_100us: int | None = None   # sub 3 of the communication parameter: least time between two TPDOs
 
     @property
     def comm_index(self) -> int:
@@ -112,13 +122,13 @@ def screw_layout() -> DriveLayout:
 
 
 def brush_layout(period: float) -> DriveLayout:
-    every = brush_every(period)
     return DriveLayout(PROFILE_VELOCITY_MODE, Pdo("rpdo", 1, (CONTROLWORD, TARGET_VELOCITY), ASYNCHRONOUS),
-                       Pdo("tpdo", 1, (STATUSWORD, VELOCITY_ACTUAL), every))
+                       Pdo("tpdo", 1, (STATUSWORD, VELOCITY_ACTUAL), ASYNCHRONOUS,
+                           inhibit_100us=int(round(BRUSH_EVERY_S / 100e-6))))
 
 
 def brush_every(period: float) -> int:
-    """SYNCs between brush TPDOs (1..240, CiA 301 transmission types)."""
+    """SYNCs between the brush's repeated set-points, and at most between its TPDOs (their inhibit time)."""
     return max(1, min(240, round(BRUSH_EVERY_S / period)))
 
 

@@ -122,23 +122,24 @@ class CanIo(LeafSystem):
 
     # --- one bus cycle ------------------------------------------------------------------------------
     def send_sync(self, setpoints, brush_rpm):
-        """The first half of a bus cycle: the screws' RPDOs (the brush's when it changes and every
-        ``brush_every``), the master's heartbeat when due, SYNC."""
+        """The first half of a bus cycle: SYNC, then the screws' RPDOs (the brush's when it changes
+        and every ``brush_every``) and the master's heartbeat when due. The set-points act at the
+        next SYNC: one period after this one, whatever order the adapter sends queued frames in."""
         self.sync += 1
+        for drive in self.drives:
+            drive.arm(self.sync)
+        if self.lockstep and self.peer is not None:
+            self.peer.cycle_done.clear()
+        self.network.sync.transmit()
+        self.sync_sent_at = time.perf_counter()
         for drive, sp in zip(self.screws, setpoints):
             drive.setpoint = sp
-            drive.arm(self.sync)
             drive.send_rpdo()
-        self.brush.arm(self.sync)
         if brush_rpm != self.brush_rpm or self.sync % self.brush_every == 0 or \
                 self.brush.controlword != self._brush_cw:
             self.brush.setpoint, self.brush_rpm, self._brush_cw = brush_rpm, brush_rpm, self.brush.controlword
             self.brush.send_rpdo()
         self.beat()
-        if self.lockstep and self.peer is not None:
-            self.peer.cycle_done.clear()
-        self.network.sync.transmit()
-        self.sync_sent_at = time.perf_counter()
 
     def collect(self, timeout: float) -> bool:
         """The second half: wait for the screws' TPDOs of the last SYNC (at most ``timeout`` after
@@ -195,8 +196,10 @@ class CanIo(LeafSystem):
                 return True
         return until is None
 
-    def _ramp_to(self, target_counts, cycles: int):
-        step = max(1, self.encoder.to_counts(self.bench.limits.max_nut_speed * self.bench.period))
+    def _ramp_to(self, target_counts, cycles: int, speed: float | None = None):
+        """Set-points stepped toward ``target_counts`` at ``speed`` (default: the nut-speed limit)."""
+        speed = self.bench.limits.max_nut_speed if speed is None else speed
+        step = max(1, self.encoder.to_counts(speed * self.bench.period))
         current = list(self.last_setpoint)
         for _ in range(cycles):
             current = [c + max(-step, min(step, t - c)) for c, t in zip(current, target_counts)]
@@ -253,6 +256,8 @@ class CanIo(LeafSystem):
         for drive in self.drives:
             if drive.sample.statusword & ds402.FAULT_BIT or not drive.enabled_by_master:
                 status |= Status.DRIVE_FAULT
+            if drive.rebooted:
+                status |= Status.COMMUNICATION
             if drive.heartbeat_age(b.period) > b.drives.heartbeat_timeout_factor * b.drives.heartbeat_ms * 1e-3:
                 status |= Status.COMMUNICATION
         emcy = sum(len(d.emcy) for d in self.drives)
@@ -261,6 +266,27 @@ class CanIo(LeafSystem):
         if self.monitor.faulted():
             status |= Status.COMMUNICATION
         return q, v, force, ir, status
+
+    def fault_report(self) -> str:
+        """Each drive's trouble in one line: its state and statusword, its last EMCY, a restart, a
+        late heartbeat; empty when there is none."""
+        period, parts = self.bench.period, []
+        limit = self.bench.drives.heartbeat_timeout_factor * self.bench.drives.heartbeat_ms * 1e-3
+        for drive in self.drives:
+            trouble = []
+            if drive.rebooted:
+                trouble.append("restarted (boot-up frame)")
+            if drive.sample.statusword & ds402.FAULT_BIT or (drive.configured and not drive.enabled_by_master
+                                                              and drive.state != ds402.State.OPERATION_ENABLED):
+                trouble.append(f"{drive.state.value}, statusword 0x{drive.sample.statusword:04X}")
+            if drive.emcy:
+                code, text = drive.emcy[-1]
+                trouble.append(f"EMCY 0x{code:04X} {text}")
+            if drive.configured and drive.heartbeat_age(period) > limit:
+                trouble.append(f"no heartbeat for {drive.heartbeat_age(period):.2f} s")
+            if trouble:
+                parts.append(f"{drive.name} (node {drive.node_id}) " + ", ".join(trouble))
+        return "; ".join(parts)
 
     def _write(self, state, reading):
         q, v, force, ir, status = reading
