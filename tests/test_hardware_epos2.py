@@ -167,6 +167,7 @@ def test_a_drive_that_quick_stopped_is_not_walked_back(tmp_path):
     assert ds402.State.OPERATION_ENABLED not in states
     status = data["station_status"].astype(int)
     assert np.any(status & Status.DRIVE_FAULT) and result.stopped_by.startswith("fault")
+    assert "screw 1 (node 1) quick stop active, statusword 0x0007" in result.stopped_by   # which drive, its word
 
 
 def test_a_drive_in_fault_at_bring_up_is_refused_and_reset_by_the_operator():

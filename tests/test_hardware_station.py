@@ -156,6 +156,8 @@ def assert_episode_passed(episode, workdir, realtime: bool):
     if episode.passed or not realtime:
         assert episode.passed, episode
         return
+    if episode.stopped_by.startswith("slow host"):     # the runner measured it: the host cannot hold the rate
+        pytest.skip(f"{episode.stopped_by.split(';')[0]} ({os.getloadavg()[0]:.1f} load average)")
     logs = sorted(workdir.glob(f"episode_{episode.kind}_*.csv"))
     period = BenchConfig.load().period
     lateness = np.atleast_1d(read_log(logs[-1])["lateness"]) if logs else np.zeros(0)

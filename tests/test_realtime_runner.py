@@ -36,6 +36,8 @@ def test_sigterm_mid_run_stops_in_order(tmp_path):
         deadline = time.time() + 120
         while data_rows(log) < 250 and time.time() < deadline and proc.poll() is None:
             time.sleep(0.1)
+        if proc.poll() == EXIT_CODES["slow"]:          # the run measured this host too slow for 500 Hz
+            pytest.skip(f"this host cannot hold the bench's rate now: {proc.communicate(timeout=10)[1].strip()}")
         assert data_rows(log) >= 250, proc.communicate(timeout=10)
         proc.send_signal(signal.SIGTERM)
         out, err = proc.communicate(timeout=60)
@@ -116,3 +118,35 @@ def test_completed_run_exits_zero(tmp_path):
                           cwd=REPO, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "stopped by: end" in proc.stdout and "0.50 s of bench time (of 0.5 s planned)" in proc.stdout
+
+
+def test_a_host_too_slow_stops_before_the_run_in_one_line_with_its_own_exit_code(tmp_path, monkeypatch, capsys):
+    """The check at the start pose, made to see a slow host on the lock-step path (deterministic):
+    exit code 7, one line saying what to try, the drives stopped in order, no drive fault."""
+    from ropeclean_drake.cli import main
+    from ropeclean_drake.hardware.station import CanIo
+    check = CanIo.check_host
+
+    def slow(self, n):
+        self.lockstep, self.paced_cycles = False, lambda n: 0.9
+        try:
+            check(self, n)
+        finally:
+            self.lockstep = True
+    monkeypatch.setattr(CanIo, "check_host", slow)
+    log = tmp_path / "log.csv"
+    code = main(["bench", "--emulate", "--fast", "--duration", "1", "--log", str(log)])
+    out, err = capsys.readouterr()
+    assert code == EXIT_CODES["slow"] == 7
+    assert err.count("\n") == 1 and "this host cannot hold 500 Hz: 90% of 250 paced cycles" in err
+    assert "try --fast" in err.lower() and "a lower --rate" in err
+    comments = log_comments(log)
+    assert any(c.startswith("stop at bring-up: quick stop then disable confirmed by every drive") for c in comments)
+    assert not any(c.startswith("traceback") for c in comments) and "exit_code: 7 (slow)" in comments
+
+
+def test_metrics_only_over_the_window_that_ran(tmp_path, capsys):
+    from ropeclean_drake.cli import main
+    assert main(["bench", "--emulate", "--fast", "--duration", "0.5", "--log", str(tmp_path / "log.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "force STD and max-min: none (they start at t = 1 s; the run ended at 0.50 s)" in out

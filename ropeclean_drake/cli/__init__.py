@@ -101,8 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "(--emulate). Logs every sample to CSV, counts deadline misses, and on the end, "
                                    "Ctrl-C, SIGTERM, an error or a fault retracts the unit and disables the drives. Exit codes: 0 "
                                    "completed, 1 error, 2 bad configuration, 3 interrupted, 4 drive or bus fault, "
-                                   "5 the safety supervisor took over, 6 the bench did not answer.")
-    p.add_argument("--config", default="hardware/bench.yaml")
+                                   "5 the safety supervisor took over, 6 the bench did not answer, 7 this host "
+                                   "cannot hold the control rate (checked at the start pose before the run, and "
+                                   "over the run's first 0.25 s).")
+    p.add_argument("--config", default="hardware/bench.yaml", help="bench YAML (default: %(default)s)")
     p.add_argument("--emulate", action="store_true", help="emulated bench (no hardware needed)")
     p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "
                    "emulated bench; on a real bench only its force reference and brush speed are used)")
@@ -113,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=None, help="s (default: the scenario's)")
     p.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
     p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")
-    p.add_argument("--log", default="results/bench_log.csv")
+    p.add_argument("--log", default="results/bench_log.csv", help="CSV log (default: %(default)s)")
     p.add_argument("--reset-faults", action="store_true", help="the operator's action after a fault or a quick "
                    "stop: clear it on every drive (fault-reset edge, then disable voltage) and exit; drives that "
                    "faulted or quick-stopped are never re-enabled automatically")

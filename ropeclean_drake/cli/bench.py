@@ -2,12 +2,14 @@
 
 Exit codes (``realtime.runner.EXIT_CODES``): 0 completed, 1 error during the run, 2 bad
 configuration, 3 interrupted (Ctrl-C / SIGTERM), 4 drive or bus fault, 5 completed but the safety
-supervisor took over, 6 the bench did not answer at bring-up.
+supervisor took over, 6 the bench did not answer at bring-up, 7 the host cannot hold the control rate.
 """
 
 from __future__ import annotations
 
 import sys
+
+METRICS_FROM = 1.0      # s: the force metrics leave out the first second (the start transient)
 
 
 def cmd_bench(args) -> int:
@@ -20,17 +22,21 @@ def cmd_bench(args) -> int:
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
                        duration=args.duration, log_path=args.log, control_rate=args.rate,
                        controller_overrides=controller_overrides(args.gains) if args.gains else None)
-    if result.cause == "unreachable":
+    if result.cause in ("unreachable", "slow"):
         print(f"ropeclean bench: {result.stopped_by.split(': ', 1)[1]} (log: {result.log})", file=sys.stderr)
+        print(f"exit code {result.exit_code} ({result.cause})")
         return result.exit_code
-    keep = result.t >= 1.0
-    f = result.force[keep] if keep.any() else result.force
+    f = result.force[result.t >= METRICS_FROM]
     print(f"{result.rows} samples, {result.bench_time:.2f} s of bench time (of {result.duration:g} s planned) "
           f"in {result.wall_time:.1f} s; stopped by: {result.stopped_by}")
     for event in result.events:
         print(f"  event {event}")
-    if len(f):
-        print(f"force STD {np.nanstd(f):.3f} N, max-min {np.nanmax(f) - np.nanmin(f):.3f} N (from t = 1 s)")
+    if len(f) and np.isfinite(f).any():
+        print(f"force STD {np.nanstd(f):.3f} N, max-min {np.nanmax(f) - np.nanmin(f):.3f} N "
+              f"(from t = {METRICS_FROM:g} s, {len(f)} samples)")
+    else:
+        print(f"force STD and max-min: none (they start at t = {METRICS_FROM:g} s; the run ended at "
+              f"{result.bench_time:.2f} s)")
     if result.lateness.size:
         print(f"deadline misses {result.misses} ({100 * result.misses / result.lateness.size:.2f} %), "
               f"lateness p99 {1000 * np.percentile(result.lateness, 99):.2f} ms")

@@ -159,7 +159,8 @@ def bring_up(io, progress=None) -> np.ndarray:
     target = [io.encoder.to_counts(q) for q in io.initial_position]
     if not io._ramp_to(target, int(2.0 * max(hi - lo) / (b.limits.max_nut_speed * b.period)) + 10):
         raise DriveError("the screws did not reach the start pose")
-    io._cycles(int(0.5 / b.period))                     # settle on the wall (the servo's integrator)
+    say("at the start pose: settling, the host's timing checked")
+    io.check_host(int(0.5 / b.period))                  # settle on the wall (the servo's integrator), paced
     held = list(io.last_setpoint)
     lc = b.load_cells
     if lc.tare:

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 import time
 
@@ -49,6 +50,7 @@ STATE = {"position": slice(0, 2), "velocity": slice(2, 4), "force": slice(4, 6),
 RAIL_MARGIN_MV = 10.0                  # a reading this close to either end of the input range is at the rail
 TPDO_WAIT = 0.75                       # share of the period the station waits for the screws' TPDOs
 KICK_GRACE = 0.5                       # s the master's heartbeat outlives the last sign of life of its loop
+SLOW_HOST_SHARE = 0.2                  # share of the paced cycles before the run that may miss their deadline
 
 
 class CanIo(LeafSystem):
@@ -96,6 +98,7 @@ class CanIo(LeafSystem):
         self.last_beat = -math.inf
         self.alive_until = 0.0
         self._heart, self._heart_stop = None, False
+        self.heartbeat_gap = 0.0               # s, the longest the master's heartbeat thread went quiet
         self.initial_position = list(initial_position)
         self.last_setpoint = [self.encoder.to_counts(q) for q in initial_position]
         self.stop_report = ""
@@ -105,8 +108,8 @@ class CanIo(LeafSystem):
         # the controller latches its operating point from it at initialisation.
         try:
             initial = self.start()
-        except BaseException:   # Ctrl-C or an error while enabling: stop what was started
-            self.stop()
+        except BaseException as err:   # Ctrl-C or an error while enabling: stop what was started
+            err.stop_report = self.stop()
             raise
         self._state = self.DeclareDiscreteState(initial)
         self.DeclarePeriodicDiscreteUpdateEvent(bench.period, 0.0, self.Cycle)
@@ -180,13 +183,68 @@ class CanIo(LeafSystem):
 
     def _heartbeat_loop(self):
         period = self.bench.drives.master_heartbeat_ms * 1e-3
+        last = None
         while not self._heart_stop:
-            if time.perf_counter() < self.alive_until:
+            now = time.perf_counter()
+            if now < self.alive_until:
                 try:
                     self._send_heartbeat()
                 except Exception:  # noqa: BLE001 - a closed bus ends the heartbeat
                     return
+                if last is not None:
+                    self.heartbeat_gap = max(self.heartbeat_gap, now - last)
+                last = now
+            else:
+                last = None
             time.sleep(period)
+
+    def run_cycle(self, setpoints, brush_rpm) -> bool:
+        """One bus cycle of the run. Pipelined: the answers to the last cycle's SYNC came while the
+        controller computed: take them, then send this cycle's SYNC and set-points and return (one
+        period more of measurement delay); otherwise ``exchange``. True if the answers were fresh."""
+        if self.pipelined:
+            fresh = self.collect(self.bench.period + TPDO_WAIT * self.bench.period)
+            self.send_sync(setpoints, brush_rpm)
+            return fresh
+        return self.exchange(setpoints, brush_rpm)
+
+    def paced_cycles(self, n: int) -> float:
+        """``n`` bus cycles holding the last set-points, paced at the control period as the run
+        paces them (lock-step: as fast as the peer answers); the share more than one period late."""
+        if self.lockstep:
+            self._cycles(n)
+            return 0.0
+        period, missed = self.bench.period, 0
+        if self.pipelined:
+            self.send_sync(self.last_setpoint, self.brush_rpm or 0)
+        deadline = time.perf_counter()
+        for _ in range(n):
+            deadline += period
+            self.run_cycle(self.last_setpoint, self.brush_rpm or 0)
+            late = time.perf_counter() - deadline
+            missed += late > period
+            if late < 0:
+                time.sleep(-late)
+        if self.pipelined:
+            self.collect(self.bench.period + TPDO_WAIT * self.bench.period)
+        return missed / max(n, 1)
+
+    def check_host(self, n: int):
+        """At the start pose, before the run: ``n`` paced cycles; ``HostTooSlow`` when more than
+        ``SLOW_HOST_SHARE`` of them missed their deadline or the master's heartbeat went out later
+        than half the drives' consumer time (they would quick-stop by themselves)."""
+        self.heartbeat_gap = 0.0
+        missed = self.paced_cycles(n)
+        consumer = self.bench.drives.consumer_heartbeat_ms * 1e-3
+        if self.lockstep or (missed <= SLOW_HOST_SHARE and self.heartbeat_gap <= 0.5 * consumer):
+            return
+        load = os.getloadavg()[0]
+        raise HostTooSlow(
+            f"this host cannot hold {self.bench.control_rate:g} Hz: {missed:.0%} of {n} paced cycles at the start "
+            f"pose missed their deadline and the master's heartbeat went out up to {self.heartbeat_gap * 1e3:.0f} ms "
+            f"apart (the drives quick-stop after {consumer * 1e3:.0f} ms), at a load average of {load:.1f} on "
+            f"{os.cpu_count()} cores; stopped before the run. Try --fast (emulated bench, lock-step), a lower "
+            "--rate, or a core of its own (taskset -c 1, isolcpus)")
 
     def _cycles(self, n: int, setpoints=None, until=None):
         """Up to ``n`` bus cycles holding ``setpoints`` (default: the last) until ``until()``."""
@@ -302,13 +360,7 @@ class CanIo(LeafSystem):
         rpm = int(round(rad_s_to_rpm(omega) * self.bench.drives.brush_gear_ratio)) if math.isfinite(omega) else 0
         for drive in self.drives:
             drive.hold_controlword()          # never walks a drive back to enabled
-        if self.pipelined:
-            # the answers to the last cycle's SYNC came while the controller computed: take them, then
-            # send this cycle's set-points and SYNC and return (one period more of measurement delay)
-            fresh = self.collect(self.bench.period + TPDO_WAIT * self.bench.period)
-            self.send_sync(setpoints, rpm)
-        else:
-            fresh = self.exchange(setpoints, rpm)
+        fresh = self.run_cycle(setpoints, rpm)
         previous = int(context.get_discrete_state(self._state).GetAtIndex(STATE["status"].start))
         q, v, force, ir, status = self._read(fresh)
         self._write(state, (q, v, force, ir, status | (previous & ~int(Status.STALE_SENSOR))))
@@ -351,6 +403,10 @@ class CanIo(LeafSystem):
             self.stop_report = f"NOT confirmed ({', '.join(k for k, v in confirmed.items() if not v)}): {states}"
             log.error("stop %s", self.stop_report)
         return self.stop_report
+
+
+class HostTooSlow(DriveError):
+    """The host cannot hold the control period (``CanIo.check_host``): stopped before the run."""
 
 
 class BenchUnreachable(DriveError):

@@ -22,6 +22,7 @@ import csv
 import dataclasses
 import gc
 import logging
+import os
 import signal
 import sys
 import threading
@@ -37,7 +38,7 @@ from ..config import layered, to_dict
 from ..control import ControllerConfig, make_controller
 from ..hardware.config import BenchConfig
 from ..hardware.pdo import describe_budget
-from ..hardware.station import BenchUnreachable
+from ..hardware.station import BenchUnreachable, HostTooSlow
 from ..physics import kinematics
 from ..physics.brush import BrushConfig
 from ..safety import SafetyConfig
@@ -67,7 +68,9 @@ COLUMN_HELP = {
     "station_status_names, safety_mode_name, safety_reason_names": "the same codes by name",
 }
 SAFETY_MODES = {0: "run", 1: "retract", 2: "return"}
-EXIT_CODES = {"end": 0, "error": 1, "interrupt": 3, "fault": 4, "supervisor": 5, "unreachable": 6}
+EXIT_CODES = {"end": 0, "error": 1, "interrupt": 3, "fault": 4, "supervisor": 5, "unreachable": 6, "slow": 7}
+SLOW_RUN_AFTER = 0.25     # s of bench time after which a run that misses most deadlines is stopped
+SLOW_RUN_SHARE = 0.5      # share of missed deadlines that stops it
 
 
 class BenchInterrupt(KeyboardInterrupt):
@@ -194,6 +197,8 @@ class BenchResult:
     def cause(self) -> str:
         """The stop's kind: a key of ``EXIT_CODES``."""
         kind = self.stopped_by.split(":")[0].split(" ")[0]
+        if kind == "slow":
+            return "slow"
         if kind == "end" and self.supervised:
             return "supervisor"
         return kind
@@ -201,7 +206,8 @@ class BenchResult:
     @property
     def exit_code(self) -> int:
         """0 completed, 1 error, 3 interrupted (SIGINT/SIGTERM), 4 drive or bus fault, 5 completed but
-        the safety supervisor took over, 6 the bench did not answer (``EXIT_CODES``)."""
+        the safety supervisor took over, 6 the bench did not answer, 7 the host too slow for the
+        control rate (``EXIT_CODES``)."""
         return EXIT_CODES.get(self.cause, 1)
 
 
@@ -249,17 +255,29 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
             status = int(station.GetOutputPort("station.status").Eval(station.GetMyContextFromRoot(simulator.get_context()))[0])
             if on_cycle is not None:
                 on_cycle(t, io)
+            if realtime and t >= SLOW_RUN_AFTER and log.misses > SLOW_RUN_SHARE * max(log.rows, 1):
+                stopped_by = (f"slow host: {log.misses / log.rows:.0%} of the first {log.rows} periods missed their "
+                              f"{1e3 * bench.period:g} ms deadline (load average {os.getloadavg()[0]:.1f} on "
+                              f"{os.cpu_count()} cores); try --fast (emulated bench, lock-step), a lower --rate, or "
+                              "a core of its own (taskset -c 1, isolcpus)")
+                break
             if status & (Status.DRIVE_FAULT | Status.COMMUNICATION):
-                stopped_by = f"fault: {Status.describe(status)}"
+                trouble = io.fault_report()
+                stopped_by = f"fault: {Status.describe(status)}" + (f" ({trouble})" if trouble else "")
                 break
     except BenchInterrupt as err:
         stopped_by = f"interrupt ({err.args[0]})"
     except KeyboardInterrupt:
         stopped_by = "interrupt"
     except Exception as err:  # noqa: BLE001 - every error must still stop the unit and close the log
-        stopped_by = f"{'unreachable' if isinstance(err, BenchUnreachable) else 'error'}: {err}"
-        for line in traceback.format_exc().rstrip().splitlines():
-            log.note(f"traceback {line}")
+        kind = "unreachable" if isinstance(err, BenchUnreachable) else "slow host" if isinstance(err, HostTooSlow) \
+            else "error"
+        stopped_by = f"{kind}: {err}"
+        if getattr(err, "stop_report", None):        # stopped at bring-up, by the station itself
+            log.note(f"stop at bring-up: {err.stop_report}")
+        if kind != "slow host":        # the host being too slow is no bug: its one line says it all
+            for line in traceback.format_exc().rstrip().splitlines():
+                log.note(f"traceback {line}")
     finally:
         for sig in handlers:   # a second signal during the orderly stop is noted, not obeyed
             signal.signal(sig, lambda signum, frame: log.note(f"{signal.Signals(signum).name} ignored during the stop"))
