@@ -1,19 +1,20 @@
 """EPOS2 70/10 driver on ``canopen`` over python-can (thesis Sec. 2.2.3: three EPOS2 on CAN).
 
 Bring-up (``configure``), each write read back, a mismatch refused with the object named:
-identity 0x1018 against ``bench.yaml``; heartbeat: the drive's own (0x1017) and its consumer of the
-master's (0x1016) with the abort connection option 0x6007 = quick stop, so that a drive quick-stops
-by itself when the master goes quiet; node guarding off (0x100C/0x100D); motor and encoder data
-(0x6410, 0x2210); speed, acceleration and quick-stop limits (0x607F, 0x60C5, 0x6085); following
+identity 0x1018 against ``bench.yaml``; a drive found enabled disabled first (``disable_if_enabled``);
+motor and sensor data (``commission``: motor type 0x6402 before 0x6410, encoder 0x2210, the
+home-switch input 0x2070/0x2071) written, or only verified when ``commissioned``, and the regulator
+gains (0x60F6, 0x60F9, 0x60FB) read, logged and verified where given; heartbeat: the drive's own
+(0x1017) and its consumer of the master's (0x1016) with the abort connection option 0x6007 = quick
+stop, so that a drive quick-stops by itself when the master goes quiet; node guarding off
+(0x100C/0x100D); speed, acceleration and quick-stop limits (0x607F, 0x60C5, 0x6085); following
 error window (0x6065); the one RPDO and one TPDO of ``pdo`` mapped and every other PDO invalidated.
 
-Enable and stop follow CiA 402: ``enable`` walks the state ladder from SWITCH ON DISABLED only;
+Enable and stop follow CiA 402: ``enable_step`` walks the state ladder from SWITCH ON DISABLED only;
 a drive found in FAULT or QUICK STOP ACTIVE is refused (``reset_faults`` is the operator's action);
 once enabled the controlword stays ENABLE OPERATION, and a drive that leaves OPERATION ENABLED
-on its own is held there with QUICK STOP, never walked back (``hold_controlword``). ``home`` runs
-Homing Mode (6) with the method of ``bench.yaml`` before Position Mode is entered, and the set-point
-is seeded from 0x6064 on every enable. The stop is quick stop, SYNC, statusword confirmed, then
-disable voltage, SYNC, confirmed (driven by the station, which owns SYNC).
+on its own is held there with QUICK STOP, never walked back (``hold_controlword``). A heartbeat
+frame with state 0x00 is a boot-up: the drive restarted (``rebooted``), not a sign of life.
 """
 
 from __future__ import annotations
