@@ -116,6 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
     p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")
     p.add_argument("--log", default="results/bench_log.csv", help="CSV log (default: %(default)s)")
+    p.add_argument("--quiet", action="store_true", help="do not print the bring-up's steps as they start")
     p.add_argument("--reset-faults", action="store_true", help="the operator's action after a fault or a quick "
                    "stop: clear it on every drive (fault-reset edge, then disable voltage) and exit; drives that "
                    "faulted or quick-stopped are never re-enabled automatically")

@@ -21,7 +21,8 @@ def cmd_bench(args) -> int:
     from ..control.designs import controller_overrides
     result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
                        duration=args.duration, log_path=args.log, control_rate=args.rate,
-                       controller_overrides=controller_overrides(args.gains) if args.gains else None)
+                       controller_overrides=controller_overrides(args.gains) if args.gains else None,
+                       progress=None if args.quiet else lambda text: print(text, flush=True))
     if result.cause in ("unreachable", "slow"):
         print(f"ropeclean bench: {result.stopped_by.split(': ', 1)[1]} (log: {result.log})", file=sys.stderr)
         print(f"exit code {result.exit_code} ({result.cause})")

@@ -56,7 +56,7 @@ def jog_away_from_switch(io, hold):
     for screw in io.screws:
         screw.set_mode(POSITION_MODE)
     target = [c - sign * io.encoder.to_counts(h.jog) for c in start]
-    speed = max(h.zero_speed, 0.2 * b.limits.max_nut_speed)
+    speed = h.speed                 # the homing speed: slow enough to stop within a few mm
     if not io._ramp_to(target, int(h.jog / (speed * b.period)) + 10, speed=speed):
         raise DriveError("the screws did not finish the jog away from their home switches")
     io._cycles(int(0.2 / b.period))

@@ -93,6 +93,17 @@ class _LogToBenchLog:
         return Handler(logging.INFO)
 
 
+class _Progress(logging.Handler):
+    """Bring-up's steps, told to ``progress(text)`` as they start."""
+
+    def __init__(self, progress):
+        super().__init__(logging.INFO)
+        self.progress = progress
+
+    def emit(self, record):
+        self.progress(record.getMessage())
+
+
 def read_log(path) -> dict:
     """The columns of a bench log (comment lines skipped): float arrays, names as strings."""
     with open(path, newline="") as handle:
@@ -214,14 +225,16 @@ class BenchResult:
 def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", mode="ftic+dob",
               emulate: bool = True, realtime: bool = True, duration: float | None = None,
               log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None,
-              controller_overrides=None) -> BenchResult:
+              controller_overrides=None, progress=None) -> BenchResult:
     """Run ``scenario``'s force reference with controller ``mode`` on the bench; see the module doc.
     ``controller_overrides``: a controller design (``control.designs.controller_overrides``: gains,
     dob, smc, a brush schedule) instead of the scenario's gains; the bench's own period, input hold
     and nut-speed limit stay the bench's.
 
     Configuration mistakes (bad YAML, unknown scenario) raise before anything is opened; from then
-    on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code."""
+    on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code.
+    ``progress(text)`` is told each step of the bring-up as it starts; the drives' own messages
+    (what each holds: its regulator gains, its settings) go into the log."""
 
     bench = BenchConfig.load(bench_path)
     if control_rate is not None:
@@ -236,6 +249,12 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
                           f"{bench.control_rate:g} Hz")
     library_log = _LogToBenchLog(log)
     logging.getLogger().addHandler(library_log)
+    hardware_log = logging.getLogger("ropeclean_drake.hardware")
+    hardware_level = hardware_log.level
+    hardware_log.setLevel(logging.INFO)
+    steps = _Progress(progress) if progress is not None else None
+    if steps is not None:
+        logging.getLogger("ropeclean_drake.hardware.bringup").addHandler(steps)
     handlers = {}
     if threading.current_thread() is threading.main_thread():
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -301,6 +320,9 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
             log.note(f"exit_code: {result.exit_code} ({result.cause})")
             log.close()
             logging.getLogger().removeHandler(library_log)
+            hardware_log.setLevel(hardware_level)
+            if steps is not None:
+                logging.getLogger("ropeclean_drake.hardware.bringup").removeHandler(steps)
             for sig, old in handlers.items():
                 signal.signal(sig, old)
             sys.setswitchinterval(switch)
