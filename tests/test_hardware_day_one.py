@@ -4,7 +4,6 @@ frames; an adapter with several transmit mailboxes): the motor data, the homing,
 the nodes' identity, the start state, the heartbeat's state byte and the SYNC/RPDO order."""
 
 import dataclasses
-import logging
 
 import numpy as np
 import pytest
@@ -77,6 +76,14 @@ class Bench:
         self.close()
 
 
+@pytest.fixture(scope="module")
+def standard():
+    """The packaged bench brought up once, for the tests that only read what bring-up left."""
+    with Bench() as b:
+        b.up()
+        yield b
+
+
 def refused(match, **kwargs):
     """Bring-up on a bench with ``kwargs`` fails with ``match``; the emulator of that bench."""
     bench = Bench(**kwargs)
@@ -86,17 +93,15 @@ def refused(match, **kwargs):
 
 
 # --- item 1: motor type and data, commissioned drives, regulator gains -----------------------------------
-def test_motor_type_is_written_before_the_motor_data_and_the_regulators_are_read(caplog):
-    caplog.set_level(logging.INFO)
-    with Bench() as b:
-        io = b.up()
-        for node, drive in b.emulator.drives.items():
-            assert drive.get(0x6402) == 1, node            # brushed DC, not the drive's default 10 (EC)
-            order = [(i, s) for n, i, s, _ in b.writes if n == node]
-            assert order.index((0x6402, 0)) < order.index((0x6410, 1)), node
-            assert drive.get(0x6410, 2) == BENCH.drives.motor.output_current_ma
-        assert io.screws[0].regulator_gains["position_p"] == 150     # the EDS default the drive holds
-        assert "regulators: current_p 300" in caplog.text
+def test_motor_type_is_written_before_the_motor_data_and_the_regulators_are_read(standard):
+    b = standard
+    for node, drive in b.emulator.drives.items():
+        assert drive.get(0x6402) == 1, node            # brushed DC, not the drive's default 10 (EC)
+        order = [(i, s) for n, i, s, _ in b.writes if n == node]
+        assert order.index((0x6402, 0)) < order.index((0x6410, 1)), node
+        assert drive.get(0x6410, 2) == BENCH.drives.motor.output_current_ma
+    gains = b.io.screws[0].regulator_gains                  # the EDS defaults the drive holds, read and kept
+    assert (gains["current_p"], gains["velocity_p"], gains["position_p"], gains["position_d"]) == (300, 1000, 150, 200)
 
 
 def test_a_commissioned_drive_is_verified_not_written():
@@ -115,14 +120,13 @@ def test_the_force_the_current_limit_implies_must_fit_the_load_cells():
 
 
 # --- item 2: the home switch, the jog, the travel limit ------------------------------------------------------
-def test_homing_sets_the_switch_input_and_polarity_and_jogs_away_first():
-    with Bench() as b:
-        b.up()
-        screw = b.emulator.drives[1]
-        assert screw.get(0x2070, 4) == 2                       # input 4: the home switch
-        assert screw.get(0x2071, 2) & 0x4 and not screw.get(0x2071, 3) & 0x4   # enabled, active high
-        assert screw.get(0x2210, 4) & 0x1 == 0
-        assert screw.homings == 1 and not any(b.emulator.end_stop_hit)
+def test_homing_sets_the_switch_input_and_polarity_and_jogs_away_first(standard):
+    b = standard
+    screw = b.emulator.drives[1]
+    assert screw.get(0x2070, 4) == 2                       # input 4: the home switch
+    assert screw.get(0x2071, 2) & 0x4 and not screw.get(0x2071, 3) & 0x4   # enabled, active high
+    assert screw.get(0x2210, 4) & 0x1 == 0
+    assert screw.homings == 1 and not any(b.emulator.end_stop_hit)
 
 
 @pytest.mark.parametrize("fault, match", [
@@ -165,27 +169,27 @@ def test_two_bring_ups_without_a_power_cycle_home_twice_and_reach_the_switch():
 
 
 # --- item 4: PDO values a drive accepts -------------------------------------------------------------------------
-def test_every_tpdo_cob_id_write_keeps_bit_30_and_transmission_types_are_1_or_255():
-    with Bench() as b:
-        b.up()
-        cob_writes = [(n, i, v) for n, i, s, v in b.writes if 0x1800 <= i <= 0x1803 and s == 1]
-        assert cob_writes and all(v & 0x40000000 for _, _, v in cob_writes)
-        kinds = {v for n, i, s, v in b.writes if (0x1400 <= i <= 0x1403 or 0x1800 <= i <= 0x1803) and s == 2}
-        assert kinds <= {1, 255}
-        brush = b.emulator.drives[BENCH.drives.brush_node]
-        assert brush.get(0x1800, 2) == 255 and brush.get(0x1800, 3) == 100      # on change, 10 ms apart at most
+def test_every_tpdo_cob_id_write_keeps_bit_30_and_transmission_types_are_1_or_255(standard):
+    b = standard
+    cob_writes = [(n, i, v) for n, i, s, v in b.writes if 0x1800 <= i <= 0x1803 and s == 1]
+    assert cob_writes and all(v & 0x40000000 for _, _, v in cob_writes)
+    kinds = {v for n, i, s, v in b.writes if (0x1400 <= i <= 0x1403 or 0x1800 <= i <= 0x1803) and s == 2}
+    assert kinds <= {1, 255}
+    brush = b.emulator.drives[BENCH.drives.brush_node]
+    assert brush.get(0x1800, 2) == 255 and brush.get(0x1800, 3) == 100      # on change, 10 ms apart at most
 
 
-def test_the_emulated_drive_refuses_what_a_drive_refuses():
-    from canopen.sdo.exceptions import SdoAbortedError
-    with Bench() as b:
-        io = b.up()
-        screw = io.screws[0]
-        for index, sub, value in ((0x1800, 1, 0xC0000181), (0x1A00, 0, 0), (0x6060, None, 4), (0x6410, 1, 1000),
-                                  (0x2210, 1, 8)):
-            with pytest.raises(DriveError, match="SDO write failed"):
-                screw.sdo_write(index, sub, value)
-        assert isinstance(SdoAbortedError(0x08000022), Exception)
+@pytest.mark.parametrize("index, sub, value, code", [
+    (0x1800, 1, 0x40000185, "0x08000022"),     # a PDO parameter while operational
+    (0x1A00, 0, 0, "0x08000022"),
+    (0x6060, None, 4, "0x06090030"),           # a mode the EPOS2 does not have
+    (0x6098, None, 20, "0x06090030"),          # nor this homing method
+    (0x6410, 1, 1000, "0x08000022"),           # motor data with the power stage on
+    (0x2210, 1, 8, "0x06090030"),              # below the EDS's low limit of 16 pulses
+])
+def test_the_emulated_drive_refuses_what_a_drive_refuses(standard, index, sub, value, code):
+    with pytest.raises(DriveError, match=f"SDO write failed: Code {code}"):
+        standard.io.screws[0].sdo_write(index, sub, value)
 
 
 # --- item 5: node identity --------------------------------------------------------------------------------------
@@ -224,13 +228,20 @@ def test_a_boot_up_frame_is_not_a_heartbeat_and_flags_the_restart():
         assert "screw 1 (node 1) restarted" in io.fault_report()
 
 
-@pytest.mark.parametrize("mailboxes", [1, 3])
-def test_a_set_point_acts_one_sync_after_the_sync_it_follows(mailboxes):
-    with Bench(adapter_mailboxes=mailboxes) as b:
+def set_point_delay(io, drive) -> tuple:
+    """0x2062 of ``drive`` after the cycle that sends a new set-point and after the next one."""
+    new = [c + 50 for c in io.last_setpoint]
+    old = io.last_setpoint[0]
+    io.exchange(new, 0)
+    first = drive.get(0x2062)
+    io.exchange(new, 0)
+    io.last_setpoint = new
+    return first - old, drive.get(0x2062) - old
+
+
+def test_a_set_point_acts_one_sync_after_the_sync_it_follows(standard):
+    """The same on an adapter that sends frames queued together by priority (SYNC first)."""
+    assert set_point_delay(standard.io, standard.emulator.drives[1]) == (0, 50)
+    with Bench(adapter_mailboxes=3) as b:
         io = b.up()
-        drive = b.emulator.drives[1]
-        new = [c + 50 for c in io.last_setpoint]
-        io.exchange(new, 0)
-        first = drive.get(0x2062)
-        io.exchange(new, 0)
-        assert (first, drive.get(0x2062)) == (new[0] - 50, new[0])
+        assert set_point_delay(io, b.emulator.drives[1]) == (0, 50)
