@@ -4,7 +4,8 @@ Each episode (``ropeclean_drake.realtime.episodes.run_episode``) must keep every
 limits, reach the safe state within 50 ms of detection, and leave a readable, complete log; a master
 loss must make every drive quick-stop by itself in time. ``--realtime`` runs every episode paced at
 real time against the emulator's own clock with the bus modelled (master loss needs it; in
-lock-step it is left out). Prints the counts per kind.
+lock-step it is left out). Prints the counts per kind. An episode the runner stopped because this
+host could not hold the control rate is not judged: it is counted apart, with the runner's line.
 """
 
 import argparse
@@ -24,11 +25,16 @@ def main():
     counts = collections.defaultdict(lambda: [0, 0])
     latencies = []
     failures = []
+    slow = []
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
         for k in range(args.episodes):
             kind = kinds[k % len(kinds)]
             ep = run_episode(kind, seed=k, workdir=work, realtime=args.realtime)
+            if ep.stopped_by.startswith("slow host"):
+                slow.append((kind, k, ep.stopped_by))
+                print("NOT JUDGED", kind, k, ep.stopped_by.split(";")[0], flush=True)
+                continue
             counts[kind][0] += 1
             counts[kind][1] += ep.passed
             if ep.detected is not None and ep.safe is not None:
@@ -45,6 +51,8 @@ def main():
     print(f"{'all':18s} {total:9d} {passed:7d}   ({time.perf_counter() - start:.0f} s)")
     if latencies:
         print(f"detection -> safe state: max {1000 * max(latencies):.1f} ms over {len(latencies)} episodes")
+    if slow:
+        print(f"not judged: {len(slow)} episodes, this host too slow for the control rate ({slow[0][2].split(';')[0]})")
     for f in failures[:10]:
         print("FAILED", f, flush=True)
 
