@@ -124,16 +124,9 @@ def test_a_host_too_slow_stops_before_the_run_in_one_line_with_its_own_exit_code
     """The check at the start pose, made to see a slow host on the lock-step path (deterministic):
     exit code 7, one line saying what to try, the drives stopped in order, no drive fault."""
     from ropeclean_drake.cli import main
-    from ropeclean_drake.hardware.station import CanIo
-    check = CanIo.check_host
-
-    def slow(self, n):
-        self.lockstep, self.paced_cycles = False, lambda n: 0.9
-        try:
-            check(self, n)
-        finally:
-            self.lockstep = True
-    monkeypatch.setattr(CanIo, "check_host", slow)
+    from ropeclean_drake.hardware import host_timing
+    monkeypatch.setattr(host_timing, "judged", lambda io: True)
+    monkeypatch.setattr(host_timing, "paced_cycles", lambda io, n: 0.9)
     log = tmp_path / "log.csv"
     code = main(["bench", "--emulate", "--fast", "--duration", "1", "--log", str(log)])
     out, err = capsys.readouterr()

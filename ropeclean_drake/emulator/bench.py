@@ -27,17 +27,18 @@ import numpy as np
 
 from ..hardware import ds402
 from ..hardware.pdo import POSITION_MODE, frame_bits
-from ..hardware.scaling import ScrewEncoder, ir_volts
+from ..hardware.scaling import ScrewEncoder
 from ..model.units import rpm_to_rad_s
 from ..physics import kinematics
 from ..physics.brush import BrushConfig
 from ..physics.disturbances import Disturbance
 from ..physics.kinematics import nut_travel
-from ..physics.sensors import ir_distances
 from ..station.config import StationConfig
+from .adapter import MailboxAdapter
 from .drive import EmulatedDrive
 from .faults import Faults
 from .plant import UnilateralPlant
+from .sensor_node import send_sensor_node
 
 log = logging.getLogger(__name__)
 CAN_ERR_BUSOFF = 0x40          # SocketCAN error class bits (linux/can/error.h)
@@ -47,30 +48,6 @@ DRIVE_LATENCY = 100e-6         # s from the end of SYNC to a drive's first TPDO 
 # s, how long a notifier's read waits for a frame before it looks whether it is stopped: canopen's
 # 1 s makes every disconnect of an emulated bus wait up to 1 s for its reader thread
 NOTIFIER_CYCLE = 0.05
-
-
-class MailboxAdapter:
-    """A CAN adapter with several transmit mailboxes: frames queued within ``hold`` s of each
-    other go out together by priority (lowest identifier first), as arbitration orders them when
-    the bus was busy at queueing time; a SYNC (0x080) queued after RPDOs overtakes them."""
-
-    def __init__(self, send, hold: float = 0.0005):
-        self._send, self.hold = send, hold
-        self._queue, self._lock, self._timer = [], threading.Lock(), None
-
-    def __call__(self, msg, timeout=None):
-        with self._lock:
-            self._queue.append(msg)
-            if self._timer is None:
-                self._timer = threading.Timer(self.hold, self._flush)
-                self._timer.daemon = True
-                self._timer.start()
-
-    def _flush(self):
-        with self._lock:
-            queue, self._queue, self._timer = self._queue, [], None
-        for msg in sorted(queue, key=lambda m: m.arbitration_id):
-            self._send(msg)
 
 
 class EmulatedBench:
@@ -396,20 +373,7 @@ class EmulatedBench:
         self._send_sensor_node(at)
 
     def _send_sensor_node(self, at):
-        if self.sync_count % max(1, self.bench.sensor_node.ir_every) == 0:
-            x1, x2, f1, f2 = self.pose_and_wall
-            dist = ir_distances(self.ir_mounts, x1, x2, (f1, f2))
-            if self.faults.ir_obstacle is not None:
-                dist[0] = self.faults.ir_obstacle
-            ir = self.bench.ir
-            volts = np.clip(ir_volts(np.maximum(dist, 0.03), ir.k, ir.v0), 0.0, 5.0)
-            frame = self.dbc.get_message_by_name("IrSensors")
-            self._maybe(frame.frame_id, frame.encode({f"ir_{i + 1}": round(float(v), 3) for i, v in enumerate(volts)}),
-                        at, delayable=False)
-        if self.bench.load_cells.source == "sensor_node":
-            cells = self.dbc.get_message_by_name("LoadCells")
-            self._maybe(cells.frame_id, cells.encode({"force_1": float(np.clip(self.force[0], -327, 327)),
-                                                      "force_2": float(np.clip(self.force[1], -327, 327))}), at)
+        send_sensor_node(self, at)
 
     def start_wall(self):
         """The run starts (after bring-up and homing): the scenario's wall motion starts from its t = 0."""

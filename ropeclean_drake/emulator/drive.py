@@ -5,35 +5,23 @@ bench's clock (0x1016, 0x6007), homes on its home switch (the input function, ma
 written into 0x2070/0x2071), and runs its servo demand within the speed, acceleration,
 software-limit and following-error limits of its dictionary.
 
-Its SDO server refuses what a real drive refuses (``write_rule``): values outside the EDS limits;
-PDO parameters outside pre-operational; a mapping changed while its PDO is valid or its count is
-not 0, objects that cannot be mapped, more than 64 bits; a COB-ID changed while valid, a TPDO
-COB-ID without bit 30; transmission types other than 1, 253 (TPDOs) and 255; modes and homing
-methods the EPOS2 does not have; motor and sensor data while the power stage is on."""
+Its SDO server refuses what a real drive refuses (``sdo_rules``); its homing is ``homing``."""
 
 from __future__ import annotations
 
 from canopen.objectdictionary import ODVariable
-from canopen.sdo.exceptions import SdoAbortedError
 
 from ..hardware import ds402
 from ..hardware.pdo import (
     COB_INVALID,
-    COB_NO_RTR,
     HOMING_MODE,
     POSITION_MODE,
     PROFILE_VELOCITY_MODE,
 )
 
-ABORT_RANGE = 0x06090030          # value range of parameter exceeded
-ABORT_STATE = 0x08000022          # data cannot be transferred because of the present device state
-ABORT_NOT_MAPPABLE = 0x06040041   # object cannot be mapped to the PDO
-ABORT_PDO_LENGTH = 0x06040042     # the number and length of the objects would exceed the PDO length
-EPOS2_MODES = {1, 3, 6, 7, -1, -2, -3, -5, -6}
-EPOS2_HOMING_METHODS = {-4, -3, -2, -1, 1, 2, 7, 8, 11, 12, 17, 18, 23, 24, 27, 28, 33, 34, 35}
-MOTOR_DATA = (0x6402, 0x6410, 0x2210)
-POWERED = (ds402.State.SWITCHED_ON, ds402.State.OPERATION_ENABLED, ds402.State.QUICK_STOP_ACTIVE)
-HOME_SWITCH_FUNCTION, HOME_SWITCH_BIT = 2, 0x0004
+from . import homing
+from .homing import HOME_SWITCH_BIT
+from .sdo_rules import refuse
 
 
 class EmulatedDrive:
@@ -118,46 +106,9 @@ class EmulatedDrive:
             self._internal = False
 
     def write_rule(self, index, subindex, od, data):
-        """An SDO download a real EPOS2 refuses raises its abort code (see the module doc)."""
-        if self._internal:
-            return
-        value = od.decode_raw(data)
-        if isinstance(value, int) and ((od.min is not None and value < od.min) or (od.max is not None and value > od.max)):
-            raise SdoAbortedError(ABORT_RANGE)
-        comm = 0x1400 <= index <= 0x1403 or 0x1800 <= index <= 0x1803
-        mapping = 0x1600 <= index <= 0x1603 or 0x1A00 <= index <= 0x1A03
-        if (comm or mapping) and self.operational:
-            raise SdoAbortedError(ABORT_STATE)
-        if comm:
-            current = self.get(index, 1)
-            if subindex == 1 and not current & COB_INVALID and not value & COB_INVALID \
-                    and value & 0x7FF != current & 0x7FF:
-                raise SdoAbortedError(ABORT_RANGE)       # a valid PDO's COB-ID does not change
-            if subindex == 1 and index >= 0x1800 and not value & COB_NO_RTR:
-                raise SdoAbortedError(ABORT_RANGE)       # the EPOS2's TPDOs do not answer remote frames
-            if subindex == 2 and value not in ({1, 253, 255} if index >= 0x1800 else {1, 255}):
-                raise SdoAbortedError(ABORT_RANGE)
-            if subindex == 3 and not current & COB_INVALID:
-                raise SdoAbortedError(ABORT_STATE)
-        if mapping:
-            if not self.get(index - 0x200, 1) & COB_INVALID:
-                raise SdoAbortedError(ABORT_STATE)
-            entries = [value] if subindex else [self.get(index, k) for k in range(1, value + 1)]
-            if subindex and self.get(index, 0) != 0:
-                raise SdoAbortedError(ABORT_STATE)
-            for entry in entries:
-                try:
-                    target = self._var(entry >> 16, (entry >> 8) & 0xFF)
-                except KeyError:
-                    raise SdoAbortedError(ABORT_NOT_MAPPABLE) from None
-                if not target.pdo_mappable or len(target) != entry & 0xFF:
-                    raise SdoAbortedError(ABORT_NOT_MAPPABLE)
-            if not subindex and sum(e & 0xFF for e in entries) > 64:
-                raise SdoAbortedError(ABORT_PDO_LENGTH)
-        if index == 0x6060 and value not in EPOS2_MODES or index == 0x6098 and value not in EPOS2_HOMING_METHODS:
-            raise SdoAbortedError(ABORT_RANGE)
-        if index in MOTOR_DATA and self.state in POWERED:
-            raise SdoAbortedError(ABORT_STATE)
+        """An SDO download a real EPOS2 refuses raises its abort code (``sdo_rules.refuse``)."""
+        if not self._internal:
+            refuse(self, index, subindex, od.decode_raw(data), od)
 
     def _on_sdo_write(self, index, subindex, od, data):
         self._memo.clear()
@@ -270,17 +221,7 @@ class EmulatedDrive:
         return -1 if inverted != bool(self.get(0x2210, 4) & 1) else 1
 
     def home_switch_active(self) -> bool:
-        """The home-switch function as the drive sees it: the switch is pressed over the stroke
-        beyond its edge (a cam), wired to the bench's input; the function only where 0x2070 assigns
-        it to that input and 0x2071/2 enables it; 0x2071/3 bit 2 says it is active low."""
-        b = self.bench
-        i = b.screw_index(self)
-        if i is None or self.get(0x2070, b.switch_input) != HOME_SWITCH_FUNCTION or \
-                not self.get(0x2071, 2) & HOME_SWITCH_BIT:
-            return False
-        pressed = b.q[i] >= b.home_switch[i] and not b.faults.home_switch_broken
-        level = pressed != b.faults.home_switch_inverted           # a normally-closed switch reads inverted
-        return level != bool(self.get(0x2071, 3) & HOME_SWITCH_BIT)
+        return homing.switch_active(self)
 
     def tpdo_values(self, index, sub):
         b = self.bench
@@ -369,7 +310,7 @@ class EmulatedDrive:
         vmax = (self.get(0x607F) or 25000) / rpm
         amax = (self.get(0x60C5) or 1e9) / rpm
         if self.mode == HOMING_MODE:
-            target = self._homing_target(q)
+            target = homing.target(self, q)
             if target is None:
                 return
             vmax = min(vmax, self.get(0x6099, 1) / rpm if self.homing == "search" else self.get(0x6099, 2) / rpm)
@@ -402,51 +343,8 @@ class EmulatedDrive:
         if abs(self.demand - q) > window:          # homing too: a nut pushed into its end stop faults here
             self.fault(0x8611)
 
-    def _homing_target(self, q):
-        """Homing Mode: home switch (methods 7/23 positive, 11/27 negative speed; the switch a cam
-        over the stroke beyond its edge: found active at the start, the search runs the other way
-        to its edge; the index pulse is not emulated), current threshold against the screw's end
-        (-3 positive, -4 negative), or the actual position (35). Other methods end in a homing error."""
-        b = self.bench
-        i = b.screw_index(self)
-        method = self.get(0x6098)
-        if self.homing is None:
-            return self.demand
-        if method == 35:
-            self._referenced(q)
-            return q
-        sign = {7: 1.0, 23: 1.0, -3: 1.0, 11: -1.0, 27: -1.0, -4: -1.0}.get(method)
-        if sign is None:
-            self.homing, self.homing_status = None, ds402.HOMING_ERROR
-            return None
-        switch = method in (7, 23, 11, 27)
-        mark = b.home_switch[i] if switch else b.stops[i][1 if sign > 0 else 0]
-        offset = b.encoder.to_metres(self.get(0x607C))
-        if self.homing == "start":
-            self.start_active = switch and self.home_switch_active()
-            self.homing_dir = -sign if self.start_active else sign
-            self.homing = "search"
-        if self.homing == "search":
-            if switch and self.home_switch_active() != self.start_active:     # the edge
-                self.homing, self.demand_speed = "back", 0.0
-                return mark
-            if not switch and self.demand * sign > mark * sign + 0.0005 and abs(q - mark) < 0.0005:
-                self.homing, self.demand, self.demand_speed = "back", q, 0.0   # current threshold reached
-                return q
-            return self.demand + self.homing_dir * 1.0        # on at the homing speed until something happens
-        if self.homing == "back":
-            target = mark - sign * offset
-            if abs(self.demand - target) < 1e-6 and abs(q - target) < 2e-4:
-                self._referenced(q)
-            return target
-        return self.demand
-
     def _referenced(self, q):
-        b = self.bench
-        self.offset_counts = self.get(0x2081) - self.encoder_sign * b.encoder.to_counts(q)
-        self.referenced, self.homing = True, None
-        self.homings += 1
-        self.homing_status = ds402.HOMING_ATTAINED | ds402.TARGET_REACHED
+        homing.referenced(self, q)
 
     def reboot(self):
         """Power cycle or NMT reset: the dictionary back to the EDS defaults, the state machine and

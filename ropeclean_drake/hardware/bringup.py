@@ -15,6 +15,7 @@ import numpy as np
 from ..physics.kinematics import nut_travel
 from . import ds402
 from .epos2 import HOME_SWITCH_BIT, SWITCH_METHODS, DriveError
+from .host_timing import check_host
 from .pdo import HOMING_MODE, POSITION_MODE, describe_budget
 
 log = logging.getLogger(__name__)
@@ -160,7 +161,7 @@ def bring_up(io, progress=None) -> np.ndarray:
     if not io._ramp_to(target, int(2.0 * max(hi - lo) / (b.limits.max_nut_speed * b.period)) + 10):
         raise DriveError("the screws did not reach the start pose")
     say("at the start pose: settling, the host's timing checked")
-    io.check_host(int(0.5 / b.period))                  # settle on the wall (the servo's integrator), paced
+    check_host(io, int(0.5 / b.period))                 # settle on the wall (the servo's integrator), paced
     held = list(io.last_setpoint)
     lc = b.load_cells
     if lc.tare:

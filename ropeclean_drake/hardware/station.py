@@ -1,30 +1,24 @@
 """The hardware station: EPOS2 drives, load cells and IR sensors on CAN behind the port contract.
 
 ``build_hardware_station(config)`` returns a Diagram with the non-``sim.`` ports of the contract.
-Its ``can_io`` system does all I/O in one periodic event at the bench's control rate: write the
-nut set-points into the screws' RPDOs (and the brush speed when it changes), produce the master's
-heartbeat, send SYNC, wait for that cycle's TPDOs, and turn counts, rpm and mV into SI with the
-calibrations of ``hardware/bench.yaml``. It raises ``station.status`` (codes of ``station.Status``)
-on a drive FAULT, EMCY or a drive that left OPERATION ENABLED, a heartbeat older than its timeout,
+Its ``can_io`` system does all I/O in one periodic event at the bench's control rate: SYNC, then
+the nut set-points into the screws' RPDOs (and the brush speed when it changes) and the master's
+heartbeat; the TPDOs of that SYNC, counts, rpm and mV turned into SI with the calibrations of
+``hardware/bench.yaml``. It raises ``station.status`` (codes of ``station.Status``) on a drive
+FAULT, EMCY, a restart or a drive that left OPERATION ENABLED, a heartbeat older than its timeout,
 error frames beyond their threshold or bus-off, stale samples and readings at the input's rail.
-
-Bring-up (``start``): configure each drive (``epos2``: written and read back), print the bus-load
-budget, enable, home the screws (Homing Mode), enter Position Mode with the set-point seeded from
-0x6064, write the software position limits, move to the start pose, tare. The stop (``stop``):
-retract, quick stop with SYNC until every statusword shows it, disable voltage likewise, the drives'
-watch on the master switched off, NMT pre-operational.
-With ``StationConfig.hardware.emulate`` it builds an ``EmulatedBench`` behind the bus as well.
+Bring-up (``start``) is ``bringup.bring_up``; the stop (``stop``): retract, quick stop with SYNC
+until every statusword shows it, disable voltage likewise, the drives' watch on the master off,
+NMT pre-operational. With ``hardware.emulate`` an ``EmulatedBench`` sits behind the bus.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import os
 import threading
 import time
 
-import canopen
 import cantools
 import numpy as np
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
@@ -39,7 +33,10 @@ from . import ds402
 from .bringup import bring_up
 from .bus import BusMonitor, check_budget
 from .config import BenchConfig
+from .diagnosis import fault_report
 from .epos2 import DriveError, DriveSilent, Epos2Drive
+from .host_timing import HostTooSlow  # noqa: F401 - raised at bring-up, named here for the runner
+from .network import CHECK, BenchUnreachable, bench_where, open_network  # noqa: F401 - the bench's bus
 from .pdo import RPDO_BASE, brush_every, brush_layout, screw_layout
 from .scaling import ScrewEncoder, ir_distance
 
@@ -50,7 +47,6 @@ STATE = {"position": slice(0, 2), "velocity": slice(2, 4), "force": slice(4, 6),
 RAIL_MARGIN_MV = 10.0                  # a reading this close to either end of the input range is at the rail
 TPDO_WAIT = 0.75                       # share of the period the station waits for the screws' TPDOs
 KICK_GRACE = 0.5                       # s the master's heartbeat outlives the last sign of life of its loop
-SLOW_HOST_SHARE = 0.2                  # share of the paced cycles before the run that may miss their deadline
 
 
 class CanIo(LeafSystem):
@@ -198,53 +194,20 @@ class CanIo(LeafSystem):
                 last = None
             time.sleep(period)
 
+    @property
+    def pipelined_wait(self) -> float:
+        """s after a SYNC that its answers are waited for on the pipelined path."""
+        return (1.0 + TPDO_WAIT) * self.bench.period
+
     def run_cycle(self, setpoints, brush_rpm) -> bool:
         """One bus cycle of the run. Pipelined: the answers to the last cycle's SYNC came while the
         controller computed: take them, then send this cycle's SYNC and set-points and return (one
         period more of measurement delay); otherwise ``exchange``. True if the answers were fresh."""
         if self.pipelined:
-            fresh = self.collect(self.bench.period + TPDO_WAIT * self.bench.period)
+            fresh = self.collect(self.pipelined_wait)
             self.send_sync(setpoints, brush_rpm)
             return fresh
         return self.exchange(setpoints, brush_rpm)
-
-    def paced_cycles(self, n: int) -> float:
-        """``n`` bus cycles holding the last set-points, paced at the control period as the run
-        paces them (lock-step: as fast as the peer answers); the share more than one period late."""
-        if self.lockstep:
-            self._cycles(n)
-            return 0.0
-        period, missed = self.bench.period, 0
-        if self.pipelined:
-            self.send_sync(self.last_setpoint, self.brush_rpm or 0)
-        deadline = time.perf_counter()
-        for _ in range(n):
-            deadline += period
-            self.run_cycle(self.last_setpoint, self.brush_rpm or 0)
-            late = time.perf_counter() - deadline
-            missed += late > period
-            if late < 0:
-                time.sleep(-late)
-        if self.pipelined:
-            self.collect(self.bench.period + TPDO_WAIT * self.bench.period)
-        return missed / max(n, 1)
-
-    def check_host(self, n: int):
-        """At the start pose, before the run: ``n`` paced cycles; ``HostTooSlow`` when more than
-        ``SLOW_HOST_SHARE`` of them missed their deadline or the master's heartbeat went out later
-        than half the drives' consumer time (they would quick-stop by themselves)."""
-        self.heartbeat_gap = 0.0
-        missed = self.paced_cycles(n)
-        consumer = self.bench.drives.consumer_heartbeat_ms * 1e-3
-        if self.lockstep or (missed <= SLOW_HOST_SHARE and self.heartbeat_gap <= 0.5 * consumer):
-            return
-        load = os.getloadavg()[0]
-        raise HostTooSlow(
-            f"this host cannot hold {self.bench.control_rate:g} Hz: {missed:.0%} of {n} paced cycles at the start "
-            f"pose missed their deadline and the master's heartbeat went out up to {self.heartbeat_gap * 1e3:.0f} ms "
-            f"apart (the drives quick-stop after {consumer * 1e3:.0f} ms), at a load average of {load:.1f} on "
-            f"{os.cpu_count()} cores; stopped before the run. Try --fast (emulated bench, lock-step), a lower "
-            "--rate, or a core of its own (taskset -c 1, isolcpus)")
 
     def _cycles(self, n: int, setpoints=None, until=None):
         """Up to ``n`` bus cycles holding ``setpoints`` (default: the last) until ``until()``."""
@@ -326,25 +289,8 @@ class CanIo(LeafSystem):
         return q, v, force, ir, status
 
     def fault_report(self) -> str:
-        """Each drive's trouble in one line: its state and statusword, its last EMCY, a restart, a
-        late heartbeat; empty when there is none."""
-        period, parts = self.bench.period, []
-        limit = self.bench.drives.heartbeat_timeout_factor * self.bench.drives.heartbeat_ms * 1e-3
-        for drive in self.drives:
-            trouble = []
-            if drive.rebooted:
-                trouble.append("restarted (boot-up frame)")
-            if drive.sample.statusword & ds402.FAULT_BIT or (drive.configured and not drive.enabled_by_master
-                                                              and drive.state != ds402.State.OPERATION_ENABLED):
-                trouble.append(f"{drive.state.value}, statusword 0x{drive.sample.statusword:04X}")
-            if drive.emcy:
-                code, text = drive.emcy[-1]
-                trouble.append(f"EMCY 0x{code:04X} {text}")
-            if drive.configured and drive.heartbeat_age(period) > limit:
-                trouble.append(f"no heartbeat for {drive.heartbeat_age(period):.2f} s")
-            if trouble:
-                parts.append(f"{drive.name} (node {drive.node_id}) " + ", ".join(trouble))
-        return "; ".join(parts)
+        """Each drive's trouble in one line (``diagnosis.fault_report``)."""
+        return fault_report(self)
 
     def _write(self, state, reading):
         q, v, force, ir, status = reading
@@ -405,40 +351,12 @@ class CanIo(LeafSystem):
         return self.stop_report
 
 
-class HostTooSlow(DriveError):
-    """The host cannot hold the control period (``CanIo.check_host``): stopped before the run."""
-
-
-class BenchUnreachable(DriveError):
-    """The bench did not answer at bring-up: the interface cannot be opened or a node is silent."""
-
-
-CHECK = ("check that the drives are powered, the CAN cable is connected and terminated (120 ohm at both "
-         "ends), the node ids (bench.yaml drives.screw_nodes, brush_node) and the bitrate")
-
-
 def make(config, meshcat=None):
     """The hardware station Diagram on the real CAN bus (the station registry's entry point; an
     emulated bench goes through ``emulator.station.make``); it has no geometry to draw."""
     if meshcat is not None:
         raise ValueError("Meshcat shows the multibody station's geometry; the hardware station has none")
     return build_hardware_station(config)
-
-
-def open_network(bench: BenchConfig):
-    """The canopen Network on the bench's CAN interface; ``BenchUnreachable`` when it cannot open."""
-    network = canopen.Network()
-    try:
-        network.connect(interface=bench.interface, channel=bench.channel, bitrate=bench.bitrate)
-    except Exception as err:  # noqa: BLE001 - python-can raises per-interface types
-        raise BenchUnreachable(f"cannot open the CAN {bench_where(bench)}: {err}; check the interface name and "
-                               "that the adapter is plugged in and up (e.g. `ip link set can0 up type can bitrate "
-                               f"{bench.bitrate}`)") from err
-    return network
-
-
-def bench_where(bench: BenchConfig) -> str:
-    return f"interface {bench.interface!r}, channel {bench.channel!r}, {bench.bitrate} bit/s"
 
 
 def build_hardware_station(config, bench: BenchConfig | None = None, network=None, peer=None):
