@@ -14,6 +14,7 @@ from ropeclean_drake.config import ConfigError
 from ropeclean_drake.hardware import ds402
 from ropeclean_drake.hardware.config import BenchConfig
 from ropeclean_drake.hardware.epos2 import DriveError
+from ropeclean_drake.hardware.host_timing import HostTooSlow
 from ropeclean_drake.hardware.pdo import RPDO_BASE, bus_budget, frame_bits, legacy_budget_bits
 from ropeclean_drake.realtime.runner import read_log, run_bench
 from ropeclean_drake.station import Status, StationConfig, make_station
@@ -45,8 +46,11 @@ def bring_up(clock="sync", bench=None, before=None):
             from ropeclean_drake.config import to_dict
             path = Path(tempfile.mkstemp(suffix=".yaml")[1])
             path.write_text(yaml.safe_dump(to_dict(bench)))
-        station = make_station(StationConfig(kind="hardware", hardware=HardwareStationConfig(
-            emulate=True, emulated_clock=clock, bench=str(path) if path else None)))
+        try:
+            station = make_station(StationConfig(kind="hardware", hardware=HardwareStationConfig(
+                emulate=True, emulated_clock=clock, bench=str(path) if path else None)))
+        except HostTooSlow as err:       # measured at bring-up on the wall clock: not the test's subject
+            pytest.skip(str(err).split(";")[0])
     finally:
         emulator_module.EmulatedBench.__init__ = original
     io = station.GetSubsystemByName("can_io")
