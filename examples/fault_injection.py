@@ -10,9 +10,15 @@ host could not hold the control rate is not judged: it is counted apart, with th
 
 import argparse
 import collections
+import dataclasses
 import tempfile
 import time
+from pathlib import Path
 
+import yaml
+
+from ropeclean_drake.config import to_dict
+from ropeclean_drake.hardware.config import BenchConfig
 from ropeclean_drake.realtime.episodes import KINDS, REALTIME_ONLY, run_episode
 
 
@@ -20,6 +26,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--episodes", type=int, default=204)
     parser.add_argument("--realtime", action="store_true", help="paced, on the emulator's own clock")
+    parser.add_argument("--rate", type=float, default=None, help="control rate, Hz (default: the bench's)")
     args = parser.parse_args()
     kinds = KINDS if args.realtime else tuple(k for k in KINDS if k not in REALTIME_ONLY)
     counts = collections.defaultdict(lambda: [0, 0])
@@ -28,9 +35,14 @@ def main():
     slow = []
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as work:
+        bench_path = "hardware/bench.yaml"
+        if args.rate is not None:      # the packaged bench at another rate
+            bench_path = str(Path(work) / "bench.yaml")
+            Path(bench_path).write_text(yaml.safe_dump(to_dict(dataclasses.replace(BenchConfig.load(),
+                                                                                    control_rate=args.rate))))
         for k in range(args.episodes):
             kind = kinds[k % len(kinds)]
-            ep = run_episode(kind, seed=k, workdir=work, realtime=args.realtime)
+            ep = run_episode(kind, seed=k, bench_path=bench_path, workdir=work, realtime=args.realtime)
             if ep.stopped_by.startswith("slow host"):
                 slow.append((kind, k, ep.stopped_by))
                 print("NOT JUDGED", kind, k, ep.stopped_by.split(";")[0], flush=True)
@@ -43,7 +55,8 @@ def main():
                 failures.append((kind, k, ep.problems))
                 print("FAILED", kind, k, ep.problems, flush=True)
     print(f"{'fault':18s} {'episodes':>9s} {'passed':>7s}")
-    print(f"path: {'real time (wall clock, bus modelled)' if args.realtime else 'lock-step'}")
+    print(f"path: {'real time (wall clock, bus modelled)' if args.realtime else 'lock-step'}"
+          f"{f', {args.rate:g} Hz' if args.rate else ''}")
     for kind in kinds:
         print(f"{kind:18s} {counts[kind][0]:9d} {counts[kind][1]:7d}")
     total = sum(c[0] for c in counts.values())

@@ -103,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "completed, 1 error, 2 bad configuration, 3 interrupted, 4 drive or bus fault, "
                                    "5 the safety supervisor took over, 6 the bench did not answer, 7 this host "
                                    "cannot hold the control rate (checked at the start pose before the run, and "
-                                   "over the run's first 0.25 s).")
+                                   "while it runs: after 0.25 s, more than 5 periods behind and falling further).")
     p.add_argument("--config", default="hardware/bench.yaml", help="bench YAML (default: %(default)s)")
     p.add_argument("--emulate", action="store_true", help="emulated bench (no hardware needed)")
     p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "

@@ -9,6 +9,7 @@ the station's bus cycle; every step is announced on ``progress``."""
 from __future__ import annotations
 
 import logging
+import time
 
 import numpy as np
 
@@ -43,6 +44,23 @@ def check_serials(io):
                      "names; refusing to start")
 
 
+def settle(io, target, tolerance: int, seconds: float):
+    """Bus cycles until every screw reads within ``tolerance`` counts of ``target`` and has stopped,
+    or ``seconds`` have passed: bench time in lock-step; the wall clock on a paced bus, where the
+    drives move on their own clock however fast the cycles go."""
+    end, last = time.perf_counter() + seconds, None
+    for _ in range(int(seconds / io.bench.period) if io.lockstep else 1 << 30):
+        io.exchange(io.last_setpoint, io.brush_rpm or 0, timeout=io._bring_up_wait)
+        now = [s.sample.position for s in io.screws]
+        if now == last and all(abs(p - t) <= tolerance for p, t in zip(now, target)):
+            return
+        last = now
+        if not io.lockstep:
+            if time.perf_counter() > end:
+                return
+            time.sleep(io.bench.period)
+
+
 def jog_away_from_switch(io, hold):
     """Before homing: each screw jogs ``homing.jog`` away from its switch (Position Mode, relative
     to where it stands); the encoder must move the way it was told, and the switch must then read
@@ -60,7 +78,7 @@ def jog_away_from_switch(io, hold):
     speed = h.speed                 # the homing speed: slow enough to stop within a few mm
     if not io._ramp_to(target, int(h.jog / (speed * b.period)) + 10, speed=speed):
         raise DriveError("the screws did not finish the jog away from their home switches")
-    io._cycles(int(0.2 / b.period))
+    settle(io, target, io.encoder.to_counts(0.0005), seconds=1.0)
     for screw, before in zip(io.screws, start):
         moved = io.encoder.to_metres(screw.sample.position - before)
         wanted = -sign * h.jog

@@ -49,8 +49,10 @@ from ..status import Status
 from .samplelog import COLUMN_HELP, LOG_COLUMNS, SAFETY_MODES, SampleLog, log_comments, read_log  # noqa: F401 - the log's names, kept here too
 
 EXIT_CODES = {"end": 0, "error": 1, "interrupt": 3, "fault": 4, "supervisor": 5, "unreachable": 6, "slow": 7}
-SLOW_RUN_AFTER = 0.25     # s of bench time after which a run that misses most deadlines is stopped
-SLOW_RUN_SHARE = 0.5      # share of missed deadlines that stops it
+SLOW_RUN_AFTER = 0.25     # s of bench time after which a run that keeps falling behind is stopped
+SLOW_RUN_PACE = 0.9       # bench time per wall time over the last SLOW_RUN_WINDOW below which it is falling behind
+SLOW_RUN_WINDOW = 0.1     # s of bench time
+SLOW_RUN_BEHIND = 5       # periods behind its deadline the loop must be too (a start transient it recovers from is not)
 
 
 class BenchInterrupt(KeyboardInterrupt):
@@ -169,11 +171,13 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
             status = int(station.GetOutputPort("station.status").Eval(station.GetMyContextFromRoot(simulator.get_context()))[0])
             if on_cycle is not None:
                 on_cycle(t, io)
-            if realtime and t >= SLOW_RUN_AFTER and log.misses > SLOW_RUN_SHARE * max(log.rows, 1):
-                stopped_by = (f"slow host: {log.misses / log.rows:.0%} of the first {log.rows} periods missed their "
-                              f"{1e3 * bench.period:g} ms deadline (load average {os.getloadavg()[0]:.1f} on "
-                              f"{os.cpu_count()} cores); try --fast (emulated bench, lock-step), a lower --rate, or "
-                              "a core of its own (taskset -c 1, isolcpus)")
+            pace = log.pace(SLOW_RUN_WINDOW)
+            if realtime and t >= SLOW_RUN_AFTER and pace < SLOW_RUN_PACE and \
+                    log.lateness[-1] > SLOW_RUN_BEHIND * bench.period:
+                stopped_by = (f"slow host: the loop runs at {pace:.0%} of real time, {1e3 * log.lateness[-1]:.0f} ms "
+                              f"behind after {t:g} s at {bench.control_rate:g} Hz (load average "
+                              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores); try --fast (emulated bench, "
+                              "lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)")
                 break
             if status & (Status.DRIVE_FAULT | Status.COMMUNICATION):
                 trouble = io.fault_report()

@@ -108,6 +108,15 @@ class SampleLog(LeafSystem):
         if self.rows % max(1, int(0.1 / self.period)) == 0:
             self.file.flush()
 
+    def pace(self, window: float) -> float:
+        """Bench time over wall time in the last ``window`` s of bench time (1: real time; below 1
+        the loop is falling behind; inf before there are two samples or when not paced)."""
+        k = min(len(self.lateness) - 1, int(round(window / self.period)))
+        if k < 1:
+            return float("inf")
+        span = k * self.period
+        return span / max(span + self.lateness[-1] - self.lateness[-1 - k], 1e-9)
+
     def note(self, text: str):
         """A comment line in the log (events, the stop)."""
         if not self.file.closed:
