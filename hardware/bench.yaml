@@ -50,7 +50,7 @@ drives:
     speed: 0.05             # m/s toward the switch
     zero_speed: 0.01        # m/s back onto its edge
     acceleration: 2.0       # m/s^2
-    current_threshold_ma: 3000
+    current_threshold_ma: 1500  # 0x2080, for current-threshold methods (-3, -4): at most output_current_ma
     offset: 0.0             # m moved off the switch (0x607C)
     position: 0.5531        # m the drive then reads (0x2081): both nuts at x1_min = 0.2 m, x2 = 0 (models/geometry.yaml)
     timeout: 6.0            # s

@@ -117,6 +117,8 @@ def test_the_force_the_current_limit_implies_must_fit_the_load_cells():
     motor = dataclasses.replace(BENCH.drives.motor, output_current_ma=11540)
     with pytest.raises(ConfigError, match=r"push 946 N at the nut.*196 N.*at most 2391 mA"):
         with_drives(motor=motor).__post_init__()
+    with pytest.raises(ConfigError, match="current_threshold_ma = 2500 exceeds the output current limit"):
+        with_homing(current_threshold_ma=2500)
 
 
 # --- item 2: the home switch, the jog, the travel limit ------------------------------------------------------

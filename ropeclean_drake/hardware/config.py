@@ -64,7 +64,7 @@ class HomingConfig:
     speed: float = 0.05           # m/s nut speed toward the stop (0x6099/1)
     zero_speed: float = 0.01      # m/s nut speed off the stop (0x6099/2)
     acceleration: float = 2.0     # m/s^2 (0x609A)
-    current_threshold_ma: int = 3000   # 0x2080
+    current_threshold_ma: int = 1500   # 0x2080 (current-threshold methods): at most the output current limit
     offset: float = 0.0           # m moved off the switch after it is found (0x607C)
     position: float = 0.5531      # m: the nut position the drive then reads (0x2081)
     timeout: float = 6.0          # s
@@ -126,6 +126,10 @@ class DriveConfig:
                               f"exceed the master's heartbeat period ({self.master_heartbeat_ms} ms)")
         if not (self.following_error > 0 and self.max_acceleration > 0 and self.brush_ramp > 0):
             raise ConfigError("drives: following_error, max_acceleration and brush_ramp must be positive")
+        if self.homing.current_threshold_ma > self.motor.output_current_ma:
+            raise ConfigError(f"drives.homing.current_threshold_ma = {self.homing.current_threshold_ma} exceeds the output "
+                              f"current limit drives.motor.output_current_ma = {self.motor.output_current_ma}: a "
+                              "current-threshold homing would never see its threshold")
         if self.serial_numbers is not None and set(self.serial_numbers) != set(ids):
             raise ConfigError(f"drives.serial_numbers names nodes {sorted(self.serial_numbers)}; give one for each of "
                               f"the drives {ids}, or leave it out")
