@@ -143,3 +143,20 @@ def test_metrics_only_over_the_window_that_ran(tmp_path, capsys):
     assert main(["bench", "--emulate", "--fast", "--duration", "0.5", "--log", str(tmp_path / "log.csv")]) == 0
     out = capsys.readouterr().out
     assert "force STD and max-min: none (they start at t = 1 s; the run ended at 0.50 s)" in out
+
+
+def test_a_bring_up_that_fails_while_the_heartbeat_starved_is_called_a_slow_host():
+    """On a paced bus, a drive that quick-stopped by itself while the master's heartbeat went quiet
+    for more than half its consumer time is the host's slowness, said so; otherwise the error stays."""
+    import types
+
+    from ropeclean_drake.hardware.config import BenchConfig
+    from ropeclean_drake.hardware.epos2 import DriveError
+    from ropeclean_drake.hardware.host_timing import HostTooSlow, explain
+    err = DriveError("screw 1 (node 1) left operation enabled while homing: quick stop active")
+    io = types.SimpleNamespace(bench=BenchConfig.load(), lockstep=False, heartbeat_gap=0.08)
+    slow = explain(io, err)
+    assert isinstance(slow, HostTooSlow) and "heartbeat went out up to 80 ms apart during bring-up" in str(slow)
+    assert "left operation enabled while homing" in str(slow)
+    assert explain(types.SimpleNamespace(**{**vars(io), "heartbeat_gap": 0.03}), err) is err
+    assert explain(types.SimpleNamespace(**{**vars(io), "lockstep": True}), err) is err

@@ -59,3 +59,17 @@ def check_host(io, n: int):
         f"apart (the drives quick-stop after {consumer * 1e3:.0f} ms), at a load average of {load:.1f} on "
         f"{os.cpu_count()} cores; stopped before the run. Try --fast (emulated bench, lock-step), a lower "
         "--rate, or a core of its own (taskset -c 1, isolcpus)")
+
+
+def explain(io, err: DriveError) -> DriveError:
+    """A bring-up error on a paced bus while the master's heartbeat went quiet for more than half
+    the drives' consumer time is the host's slowness (the drives quick-stopped by themselves):
+    ``HostTooSlow`` saying so, else ``err``."""
+    consumer = io.bench.drives.consumer_heartbeat_ms * 1e-3
+    if not judged(io) or isinstance(err, HostTooSlow) or io.heartbeat_gap <= 0.5 * consumer:
+        return err
+    return HostTooSlow(
+        f"this host cannot hold {io.bench.control_rate:g} Hz: the master's heartbeat went out up to "
+        f"{io.heartbeat_gap * 1e3:.0f} ms apart during bring-up (the drives quick-stop after {consumer * 1e3:.0f} ms), "
+        f"at a load average of {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, and bring-up failed: {err}. Try "
+        "--fast (emulated bench, lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)")

@@ -7,9 +7,9 @@ heartbeat; the TPDOs of that SYNC, counts, rpm and mV turned into SI with the ca
 ``hardware/bench.yaml``. It raises ``station.status`` (codes of ``station.Status``) on a drive
 FAULT, EMCY, a restart or a drive that left OPERATION ENABLED, a heartbeat older than its timeout,
 error frames beyond their threshold or bus-off, stale samples and readings at the input's rail.
-Bring-up (``start``) is ``bringup.bring_up``; the stop (``stop``): retract, quick stop with SYNC
-until every statusword shows it, disable voltage likewise, the drives' watch on the master off,
-NMT pre-operational. With ``hardware.emulate`` an ``EmulatedBench`` sits behind the bus.
+Bring-up (``start``) is ``bringup.bring_up``; the stop (``stop``): retract, quick stop and then
+disable voltage, each with SYNC until every statusword shows it, the drives' watch on the master
+off, NMT pre-operational. With ``hardware.emulate`` an ``EmulatedBench`` sits behind the bus.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from .bus import BusMonitor, check_budget
 from .config import BenchConfig
 from .diagnosis import fault_report
 from .epos2 import DriveError, DriveSilent, Epos2Drive
-from .host_timing import HostTooSlow  # noqa: F401 - raised at bring-up, named here for the runner
+from .host_timing import HostTooSlow, explain  # noqa: F401 - raised at bring-up, named here for the runner
 from .network import CHECK, BenchUnreachable, bench_where, open_network  # noqa: F401 - the bench's bus
 from .pdo import RPDO_BASE, brush_every, brush_layout, screw_layout
 from .scaling import ScrewEncoder, ir_distance
@@ -232,8 +232,11 @@ class CanIo(LeafSystem):
 
     # --- bring-up -------------------------------------------------------------------------------------
     def start(self) -> np.ndarray:
-        """Bring the bench up (``bringup.bring_up``); the first reading."""
-        return bring_up(self)
+        """``bringup.bring_up``: the first reading; a failure as the heartbeat starved is the host's."""
+        try:
+            return bring_up(self)
+        except DriveError as err:
+            raise explain(self, err) from err
 
     @property
     def _bring_up_wait(self) -> float:
@@ -352,8 +355,7 @@ class CanIo(LeafSystem):
 
 
 def make(config, meshcat=None):
-    """The hardware station Diagram on the real CAN bus (the station registry's entry point; an
-    emulated bench goes through ``emulator.station.make``); it has no geometry to draw."""
+    """The station registry's entry point on the real CAN bus (emulated: ``emulator.station.make``)."""
     if meshcat is not None:
         raise ValueError("Meshcat shows the multibody station's geometry; the hardware station has none")
     return build_hardware_station(config)
@@ -362,12 +364,11 @@ def make(config, meshcat=None):
 def build_hardware_station(config, bench: BenchConfig | None = None, network=None, peer=None):
     """Diagram of the hardware station for a StationConfig of kind ``hardware``.
 
-    ``network``: the canopen Network to use (default: opened on the bench's interface); ``peer``:
-    the bus's other end when it is emulated (an object with ``clock``, ``cycle_done``, ``sent``,
-    ``start_wall()`` and ``close()``: the station waits for its frames in lock-step and closes it
-    with the bus). A bench that does not answer raises ``BenchUnreachable`` with one line naming
-    the node, the interface and what to check; whatever happens during bring-up (Ctrl-C
-    included), the bus is released."""
+    ``network``: the canopen Network (default: opened on the bench's interface); ``peer``: the
+    bus's other end when emulated (``clock``, ``cycle_done``, ``sent``, ``start_wall()``, ``close()``:
+    waited for in lock-step, closed with the bus). A bench that does not answer raises
+    ``BenchUnreachable`` naming the node, the interface and what to check; whatever happens during
+    bring-up (Ctrl-C included), the bus is released."""
     bench = bench or BenchConfig.load(config.hardware.bench or "hardware/bench.yaml")
     where = bench_where(bench)
     if network is None:
@@ -388,8 +389,7 @@ def build_hardware_station(config, bench: BenchConfig | None = None, network=Non
     builder.ExportInput(io.get_input_port(1), "brush.speed_command")
     names = {"position": "ball_screw.position_measured", "velocity": "ball_screw.velocity_measured",
              "force": "load_cell.force_measured", "ir": "ir.distance_measured", "status": "station.status"}
-    # A Demultiplexer copies the slices (a MatrixGain selection would turn every output NaN
-    # when one reading is NaN: 0 x NaN = NaN).
+    # a Demultiplexer copies the slices (a MatrixGain would turn all outputs NaN for one: 0 x NaN = NaN)
     keys = list(STATE)
     demux = builder.AddNamedSystem("readings", Demultiplexer([STATE[k].stop - STATE[k].start for k in keys]))
     builder.Connect(io.get_output_port(0), demux.get_input_port(0))
