@@ -107,8 +107,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", default="hardware/bench.yaml", help="bench YAML (default: %(default)s)")
     p.add_argument("--emulate", action="store_true", help="emulated bench (no hardware needed)")
     p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="scenario (its wall motion drives the "
-                   "emulated bench; on a real bench only its force reference and brush speed are used)")
-    p.add_argument("--mode", choices=MODES, default="ftic+dob")
+                   "emulated bench; on a real bench only its force reference and brush speed are used; "
+                   "default: %(default)s)")
+    p.add_argument("--mode", choices=MODES, default="ftic+dob", help="controller (default: %(default)s)")
     p.add_argument("--gains", help="a gain preset (thesis-tuned, ...), a controller design (robust: its brush stage "
                    "is chosen by the scenario's brush speed) or a controller YAML (default: the scenario's gains); "
                    "the bench's period and nut-speed limit still apply")
