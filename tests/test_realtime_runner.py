@@ -154,9 +154,15 @@ def test_a_bring_up_that_fails_while_the_heartbeat_starved_is_called_a_slow_host
     from ropeclean_drake.hardware.epos2 import DriveError
     from ropeclean_drake.hardware.host_timing import HostTooSlow, explain
     err = DriveError("screw 1 (node 1) left operation enabled while homing: quick stop active")
-    io = types.SimpleNamespace(bench=BenchConfig.load(), lockstep=False, heartbeat_gap=0.08)
+    quiet = types.SimpleNamespace(emcy=[])
+    io = types.SimpleNamespace(bench=BenchConfig.load(), lockstep=False, heartbeat_gap=0.08, drives=[quiet], peer=None)
     slow = explain(io, err)
-    assert isinstance(slow, HostTooSlow) and "heartbeat went out up to 80 ms apart during bring-up" in str(slow)
+    assert isinstance(slow, HostTooSlow) and "the master's heartbeat went out up to 80 ms apart" in str(slow)
     assert "left operation enabled while homing" in str(slow)
-    assert explain(types.SimpleNamespace(**{**vars(io), "heartbeat_gap": 0.03}), err) is err
+    on_time = {**vars(io), "heartbeat_gap": 0.03}
+    assert explain(types.SimpleNamespace(**on_time), err) is err
     assert explain(types.SimpleNamespace(**{**vars(io), "lockstep": True}), err) is err
+    # the drives lost it (EMCY 0x8130) though the master sent on time: the host, when they share its interpreter
+    lost = {**on_time, "drives": [types.SimpleNamespace(emcy=[(0x8130, "CAN life guard / heartbeat")])]}
+    assert "lost the master's heartbeat (EMCY 0x8130)" in str(explain(types.SimpleNamespace(**{**lost, "peer": object()}), err))
+    assert explain(types.SimpleNamespace(**{**lost, "peer": None}), err) is err       # a real bench: its bus, say

@@ -10,6 +10,7 @@ import time
 from .epos2 import DriveError
 
 SLOW_HOST_SHARE = 0.2                  # share of the paced cycles before the run that may miss their deadline
+HEARTBEAT_LOST = 0x8130                # EMCY: CAN life guard / heartbeat (a drive missed the master)
 
 
 class HostTooSlow(DriveError):
@@ -62,14 +63,17 @@ def check_host(io, n: int):
 
 
 def explain(io, err: DriveError) -> DriveError:
-    """A bring-up error on a paced bus while the master's heartbeat went quiet for more than half
-    the drives' consumer time is the host's slowness (the drives quick-stopped by themselves):
-    ``HostTooSlow`` saying so, else ``err``."""
+    """A bring-up error on a paced bus is the host's slowness (``HostTooSlow`` saying so) when the
+    master's heartbeat went quiet for more than half the drives' consumer time, or when the drives
+    lost it (EMCY 0x8130) while emulated in this process, whose interpreter they share; else ``err``."""
     consumer = io.bench.drives.consumer_heartbeat_ms * 1e-3
-    if not judged(io) or isinstance(err, HostTooSlow) or io.heartbeat_gap <= 0.5 * consumer:
+    lost = any(code == HEARTBEAT_LOST for drive in io.drives for code, _ in drive.emcy)
+    starved = io.heartbeat_gap > 0.5 * consumer
+    if not judged(io) or isinstance(err, HostTooSlow) or not (starved or (lost and io.peer is not None)):
         return err
+    what = "the drives lost the master's heartbeat (EMCY 0x8130) and " if lost else ""
     return HostTooSlow(
-        f"this host cannot hold {io.bench.control_rate:g} Hz: the master's heartbeat went out up to "
-        f"{io.heartbeat_gap * 1e3:.0f} ms apart during bring-up (the drives quick-stop after {consumer * 1e3:.0f} ms), "
-        f"at a load average of {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, and bring-up failed: {err}. Try "
-        "--fast (emulated bench, lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)")
+        f"this host cannot hold {io.bench.control_rate:g} Hz: during bring-up {what}the master's heartbeat went out "
+        f"up to {io.heartbeat_gap * 1e3:.0f} ms apart (the drives quick-stop after {consumer * 1e3:.0f} ms), at a load "
+        f"average of {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, and bring-up failed: {err}. Try --fast "
+        "(emulated bench, lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)")
