@@ -250,6 +250,9 @@ class EmulatedDrive:
             kind = self.get(0x1800 + n, 2)
             if not (sync and 1 <= kind <= 240) and not (not sync and kind >= 254):
                 continue                     # not this TPDO's turn: nothing to pack (every tick runs this)
+            inhibit = self.get(0x1800 + n, 3) * 100e-6 if not sync else 0.0
+            if not sync and self.bench.now - self.last_async_at.get(n, -1.0) < inhibit - 1e-9:
+                continue                     # within its inhibit time: nothing to pack either
             payload = b"".join(self._var(index, sub).encode_raw(int(self.tpdo_values(index, sub)))
                                for index, sub, _ in self._mapping(0x1A00 + n))
             if sync and 1 <= kind <= 240:
@@ -258,9 +261,6 @@ class EmulatedDrive:
                 if count % kind == 0:
                     out.append((cob_entry & 0x7FF, payload))
             elif not sync and kind >= 254 and self.last_async.get(n) != payload:
-                inhibit = self.get(0x1800 + n, 3) * 100e-6
-                if self.bench.now - self.last_async_at.get(n, -1.0) < inhibit - 1e-9:
-                    continue
                 self.last_async[n], self.last_async_at[n] = payload, self.bench.now
                 out.append((cob_entry & 0x7FF, payload))
         return out

@@ -10,6 +10,7 @@ import time
 from .epos2 import DriveError
 
 SLOW_HOST_SHARE = 0.2                  # share of the paced cycles before the run that may miss their deadline
+WHAT_TO_TRY = "try --fast (emulated bench, lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)"
 HEARTBEAT_LOST = 0x8130                # EMCY: CAN life guard / heartbeat (a drive missed the master)
 
 
@@ -58,8 +59,7 @@ def check_host(io, n: int):
         f"this host cannot hold {io.bench.control_rate:g} Hz: {missed:.0%} of {n} paced cycles at the start "
         f"pose missed their deadline and the master's heartbeat went out up to {io.heartbeat_gap * 1e3:.0f} ms "
         f"apart (the drives quick-stop after {consumer * 1e3:.0f} ms), at a load average of {load:.1f} on "
-        f"{os.cpu_count()} cores; stopped before the run. Try --fast (emulated bench, lock-step), a lower "
-        "--rate, or a core of its own (taskset -c 1, isolcpus)")
+        f"{os.cpu_count()} cores; stopped before the run; {WHAT_TO_TRY}")
 
 
 def explain(io, err: DriveError) -> DriveError:
@@ -75,5 +75,4 @@ def explain(io, err: DriveError) -> DriveError:
     return HostTooSlow(
         f"this host cannot hold {io.bench.control_rate:g} Hz: during bring-up {what}the master's heartbeat went out "
         f"up to {io.heartbeat_gap * 1e3:.0f} ms apart (the drives quick-stop after {consumer * 1e3:.0f} ms), at a load "
-        f"average of {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, and bring-up failed: {err}. Try --fast "
-        "(emulated bench, lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)")
+        f"average of {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, and bring-up failed: {err}; {WHAT_TO_TRY}")

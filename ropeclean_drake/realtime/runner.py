@@ -37,6 +37,7 @@ from ..config import layered, to_dict
 from ..control import ControllerConfig, make_controller
 from ..hardware.config import BenchConfig
 from ..hardware.pdo import describe_budget
+from ..hardware.host_timing import WHAT_TO_TRY
 from ..hardware.station import BenchUnreachable, HostTooSlow
 from ..physics import kinematics
 from ..physics.brush import BrushConfig
@@ -176,8 +177,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
                     log.lateness[-1] > SLOW_RUN_BEHIND * bench.period:
                 stopped_by = (f"slow host: the loop runs at {pace:.0%} of real time, {1e3 * log.lateness[-1]:.0f} ms "
                               f"behind after {t:g} s at {bench.control_rate:g} Hz (load average "
-                              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores); try --fast (emulated bench, "
-                              "lock-step), a lower --rate, or a core of its own (taskset -c 1, isolcpus)")
+                              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores); {WHAT_TO_TRY}")
                 break
             if status & (Status.DRIVE_FAULT | Status.COMMUNICATION):
                 trouble = io.fault_report()
