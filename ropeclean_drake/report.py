@@ -152,7 +152,7 @@ def plot_scenario(results_by_mode: dict, scenario, path: Path) -> dict:
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    fig.suptitle(f"{scenario.title}  [{scenario.source}]  ({first.plant} station)", fontsize=10)
+    fig.suptitle(figure_title(scenario, first.plant), fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110, bbox_inches="tight")
     titles = [ax.get_title(loc="left") for ax in axes]
@@ -188,6 +188,19 @@ def plot_comparison(rows, path: Path) -> dict:
     return {"title": ax.get_title(), "legend_overlaps_axes": bool(inside)}
 
 
+def figure_title(scenario, plant: str) -> str:
+    """A scenario figure's title: its title, its thesis source in brackets when it has one, the station."""
+    parts = [scenario.title or scenario.name] + ([f"[{scenario.source}]"] if scenario.source else [])
+    return "  ".join(parts + [f"({plant} station)"])
+
+
+def root_locus_title(name: str, threshold: float) -> str:
+    """A root-locus panel's title from ``rootlocus.stability_threshold`` (NaN: unstable already)."""
+    if np.isnan(threshold):
+        return f"{name} (unstable at these gains)"
+    return f"{name} (unstable above {threshold:.4g})" if np.isfinite(threshold) else f"{name} (stable for all)"
+
+
 def plot_root_loci(gains, ke: float, path: Path, loop: str = "plant"):
     """Root locus of the FTIC loop over ki, kd, kp and eta (like Fig. 4.4)."""
     plt = _pyplot()
@@ -202,7 +215,7 @@ def plot_root_loci(gains, ke: float, path: Path, loop: str = "plant"):
         ax.plot(now.real, now.imag, "rx", ms=8, label=f"{name} = {base:g}")
         thr = rootlocus.stability_threshold(gains, name, ke, loop)
         ax.axvline(0, color="k", lw=0.6)
-        ax.set_title(f"{name} (unstable above {thr:.4g})" if np.isfinite(thr) else f"{name} (stable for all)", fontsize=9)
+        ax.set_title(root_locus_title(name, thr), fontsize=9)
         ax.set_xlim(-60, 10)
         ax.set_ylim(-40, 40)
         ax.grid(alpha=0.3)

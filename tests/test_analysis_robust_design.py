@@ -185,3 +185,27 @@ def test_the_comparison_table_gains_the_robust_columns_only_when_asked():
     assert by_mode["ftic+dob"]["robust_std"] == 0.4 and np.isnan(by_mode["ftic+dob+smc"]["robust_std"])
     table = report.format_table(rows)
     assert "STD robust" in table and "0.40" in table.splitlines()[2]
+
+
+def test_tune_warns_of_a_design_worse_than_its_base_and_says_what_was_verified(tmp_path):
+    """A result 3.3x worse than thesis-tuned and not verified (--verify-plant none): warned on the
+    console's lines and at the head of the YAML, whose header does not claim a verification."""
+    from ropeclean_drake.montecarlo.tune import tune_warnings, write_design
+    cert = {"lambda_hurwitz": True, "band_plants": 27, "min_gain_margin_db": 8.0, "min_phase_margin_deg": 60.0,
+            "wt_inf": 0.8, "nut_speed": 0.05}
+    case = ("sim_sine_0.1hz_30mm", "ftic+dob")
+    result = {"certificates": cert, "objective": 3.3, "scenarios": [case[0]], "draws": 4, "stress": 0, "seed": 1,
+              "plant": "linear", "trials": [{"feasible": True, "simulated": True}], "screen_draws": 10, "screen": 3.0,
+              "p95": {case: 2.7}, "baseline_p95": {case: 0.82}, "nominal": {case: (2.0, 1.0)}, "nominal_excess": 0.98,
+              "verified": {}, "verified_ok": None, "verify_plant": None,
+              "design": {"gains": "thesis-tuned", "dob": {"cutoff_hz": 1.3}}}
+    warnings = tune_warnings(result)
+    assert any("worse than thesis-tuned" in w and "3.30x" in w for w in warnings)
+    assert any("worse nominally" in w for w in warnings) and any("not verified" in w for w in warnings)
+    path = tmp_path / "mine.yaml"
+    write_design(result, path)
+    head = path.read_text().splitlines()
+    assert head[0].startswith("# WARNING: the design is worse than thesis-tuned")
+    assert not any("verification passed" in line for line in head)
+    good = dict(result, objective=0.6, nominal_excess=-0.1, verify_plant="multibody", verified_ok=True)
+    assert tune_warnings(good) == []

@@ -74,3 +74,38 @@ def test_the_overall_verdict_does_not_call_an_uncertified_design_plainly_usable(
     assert overall_verdict(True, True) == overall_verdict(True) == "usable"
     text = "\n".join(verdict_lines(PRESETS["thesis-tuned"], 2290.0, certified=False))
     assert "over the plant band (4.23): NOT certified" in text and "overall: usable, but NOT certified" in text
+
+
+def test_the_verdict_names_what_fails_over_the_band():
+    text = overall_verdict(True, False, ["2 of 27 plants of the band unstable",
+                                         "predicted ripple 665 N with ftic+dob at 100-300 rpm > the supervisor's 30 N margin"])
+    assert text.startswith("usable, but NOT certified over the plant band: 2 of 27") and "665 N" in text
+    assert overall_verdict(True, True, ["predicted ripple 40 N"]).startswith("usable, but NOT certified")
+    assert overall_verdict(False, False, ["anything"]) == "REFUSED by make_controller"
+
+
+def test_a_bad_cutoff_is_refused_before_anything_prints(capsys):
+    from ropeclean_drake.cli import main
+    for bad in ("-1", "0", "nan", "inf", "fast"):
+        with pytest.raises(SystemExit) as stop:
+            main(["analyse", "--cutoff", "1", bad])
+        assert stop.value.code == 2
+        captured = capsys.readouterr()
+        assert captured.out == "" and "--cutoff" in captured.err
+
+
+def test_gains_unstable_now_are_refused_with_their_thresholds_named(tmp_path, capsys):
+    """ki = 600 with kp 6, kd 0.06, eta 6: the loop with Pn is unstable, so no threshold is NaN:
+    each says 'unstable now', the root loci say so in their titles, and the exit code is 1."""
+    from ropeclean_drake import report
+    from ropeclean_drake.cli import main
+    gains = tmp_path / "g600.yaml"
+    gains.write_text("units: thesis\nbase: thesis-tuned\nki: 600\n")
+    assert main(["analyse", "--gains", str(gains), "--cutoff", "1", "--out", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    table = out.split("Gain at which the loop loses stability")[1].split("thesis (Sec. 4.1.3")[0]
+    assert "nan" not in table and table.count("unstable now") == 4
+    assert "overall: REFUSED by make_controller" in out
+    assert report.root_locus_title("ki", float("nan")) == "ki (unstable at these gains)"
+    assert report.root_locus_title("kd", float("inf")) == "kd (stable for all)"
+    assert report.root_locus_title("ki", 185.5) == "ki (unstable above 185.5)"

@@ -160,17 +160,22 @@ def measure_at(station_config, freq_hz: float, amplitude: float = thesis.SYSID_A
 
 
 def frequency_response_experiment(station_config, freqs_hz=DEFAULT_FREQS_HZ, threads: int = 1,
-                                  **kwargs) -> FrequencyResponse:
+                                  progress=None, **kwargs) -> FrequencyResponse:
     """The experiment of Sec. 4.2.1.1 at each frequency (see ``measure_at`` for the options), in
     ``threads`` threads (a station's loop has no Python system, so its runs go in parallel; the
-    result does not depend on ``threads``)."""
+    result does not depend on ``threads``); ``progress(f)`` is told each frequency measured."""
     freqs = np.asarray(freqs_hz, float)
     if freqs.size == 0 or np.any(freqs <= 0):
         raise ValueError(f"frequencies must be positive, got {freqs_hz}")
     if threads < 1:
         raise ValueError(f"threads must be >= 1, got {threads}")
     with ThreadPoolExecutor(max_workers=threads) as pool:
-        response = list(pool.map(lambda f: measure_at(station_config, f, **kwargs), freqs))
+        def measure(f):
+            value = measure_at(station_config, f, **kwargs)
+            if progress is not None:
+                progress(f)
+            return value
+        response = list(pool.map(measure, freqs))
     return FrequencyResponse(freqs, np.array(response))
 
 
@@ -225,49 +230,6 @@ def fit_two_pole_one_zero(freqs_hz, response, delay: float = 0.0, fixed: dict | 
     sol = least_squares(residual, x0 / scale, method="lm" if 2 * f.size >= len(free) else "trf",
                         xtol=1e-14, ftol=1e-14)
     return model(sol.x)
-
-
-def fit_warnings(freqs_hz, response, model: TwoPoleOneZero, delay: float = 0.0, fixed: dict | None = None,
-                 max_relative_std: float = 0.2) -> list[str]:
-    """Why a fit should not be trusted, in words: non-physical (a coefficient <= 0) or
-    ill-conditioned (a free coefficient's 1-sigma uncertainty, from the fit's Jacobian and its
-    residual, above ``max_relative_std``), with the frequencies that would pin it: around the
-    poles, sqrt(a0) / 2 pi, and the zero, b0 / (2 pi b1), of Pn unless the fit's own are sensible."""
-    f = np.asarray(freqs_hz, float)
-    H = np.asarray(response, complex) * np.exp(2j * math.pi * f * delay)
-    s = 2j * math.pi * f
-    fixed = dict(fixed or {})
-    free = [k for k in COEFFICIENTS if k not in fixed]
-    values = dataclasses.asdict(model)
-    out = []
-    bad = [k for k in COEFFICIENTS if not values[k] > 0]
-    if bad:
-        out.append(f"non-physical fit: {', '.join(f'{k} = {values[k]:.3g}' for k in bad)} (a servo and a contact "
-                   "give positive b1, b0, a1, a0)")
-    nominal = thesis_nominal_plant() if bad else model
-    f_poles = math.sqrt(max(nominal.a0, 1e-12)) / (2 * math.pi)
-    f_zero = nominal.b0 / (2 * math.pi * nominal.b1) if nominal.b1 > 0 else float("nan")
-    # relative sensitivities d(P/H)/d(log k) at the solution, and the residual's spread
-    r = model(s) / H - 1.0
-    J = []
-    for k in free:
-        step = dict(values)
-        step[k] = values[k] * (1 + 1e-6) if values[k] != 0 else 1e-6
-        J.append((TwoPoleOneZero(**step)(s) / H - 1.0 - r) / 1e-6)
-    J = np.column_stack(J) if J else np.zeros((len(f), 0))
-    A = np.vstack([J.real, J.imag])
-    dof = max(A.shape[0] - A.shape[1], 1)
-    sigma2 = max(float(np.sum(np.abs(r) ** 2)) / dof, 1e-6 ** 2)   # at least 1e-6 relative noise
-    with np.errstate(all="ignore"):
-        cov = sigma2 * np.linalg.pinv(A.T @ A)
-    rel_std = np.sqrt(np.clip(np.diag(cov), 0, None))
-    loose = [f"{k} +-{100 * v:.0f} %" for k, v in zip(free, rel_std) if not v <= max_relative_std]
-    if loose:
-        out.append(f"ill-conditioned fit: {', '.join(loose)} (1 sigma); the data span {f.min():.3g}-{f.max():.3g} Hz "
-                   f"and the model's poles lie near {f_poles:.2g} Hz, its zero near {f_zero:.2g} Hz: add frequencies "
-                   f"around {0.5 * f_poles:.2g}-{2 * max(f_poles, f_zero if math.isfinite(f_zero) else 0):.2g} Hz, "
-                   "or fit the thesis's two-parameter family (--thesis-family)")
-    return out
 
 
 def coefficient_bands(models) -> dict:

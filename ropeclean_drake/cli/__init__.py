@@ -24,7 +24,18 @@ from .bench import cmd_bench, cmd_emulate_bench
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
 from .reproduce import add_reproduce_parser
 from .robust import add_montecarlo_parser, add_tune_parser
-from .simulation import MODES, cmd_compare, cmd_scenarios, cmd_simulate
+from .simulation import MODES, cmd_compare, cmd_presets, cmd_scenarios, cmd_simulate
+
+
+def positive_hz(text: str) -> float:
+    """An argparse type: a frequency in Hz, positive and finite (checked before anything runs)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"a cut-off must be a positive frequency in Hz, got {text}")
+    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "per scenario and comparison.png into --out.")
     p.add_argument("--plant", choices=SIMULATED_KINDS, default="multibody",
                    help="station to run on (default multibody; linear is the fast identified plant)")
-    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES))
+    p.add_argument("--modes", nargs="+", choices=MODES, default=list(MODES), help="controller modes")
     p.add_argument("--scenarios", nargs="+", help="scenario names (default: all with thesis numbers; "
                    "see `ropeclean scenarios`)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: cores)")
@@ -60,9 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="run one scenario with one mode and draw it")
     p.add_argument("scenario", help="scenario name or YAML file")
-    p.add_argument("--mode", choices=MODES, default="ftic+dob+smc")
-    p.add_argument("--plant", choices=SIMULATED_KINDS, default="multibody")
-    p.add_argument("--out", default="results")
+    p.add_argument("--mode", choices=MODES, default="ftic+dob+smc", help="controller mode")
+    p.add_argument("--plant", choices=SIMULATED_KINDS, default="multibody",
+                   help="station: the multibody plant, or the fast linear identified one")
+    p.add_argument("--out", default="results", help="folder of the figure")
     p.add_argument("--meshcat", action="store_true", help="watch it live in Drake's Meshcat (localhost), at real "
                    "time; the page keeps serving after the run until Ctrl-C (see --no-wait)")
     p.add_argument("--no-wait", action="store_true", help="with --meshcat: exit when the run ends")
@@ -71,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--supervised", action="store_true", help="with the safety supervisor between controller and station")
     p.add_argument("--gains", help="gain preset (thesis-sim, thesis-tuned, thesis-initial) or YAML file; "
                    "default: the scenario's")
-    p.add_argument("--cutoff", type=float, help="DOB Q-filter cut-off, Hz (default 1.3; tau = 1/(2 pi fc))")
+    p.add_argument("--cutoff", type=positive_hz, help="DOB Q-filter cut-off, Hz (default 1.3; tau = 1/(2 pi fc))")
     p.add_argument("--q-kind", choices=("butterworth", "binomial"), help="DOB Q-filter coefficients (default butterworth)")
     p.add_argument("--csv", metavar="FILE", help="write the time series (SI units) to FILE")
     p.set_defaults(func=cmd_simulate)
@@ -90,8 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "YAML file giving all of M, B, k0, kp, kd, ki, eta (SI) or M, B, K, ... with 'units: thesis'")
     p.add_argument("--ke", type=float, default=CONTACT_STIFFNESS,
                    help=f"contact stiffness, N/m (default {CONTACT_STIFFNESS:g} = 2.29 N/mm, Eq. 4.23)")
-    p.add_argument("--cutoff", type=float, nargs="+", default=[0.5, 1.0, 2.0, 3.0, 5.0], help="Q-filter cut-offs, Hz")
-    p.add_argument("--out", default="results/analysis")
+    p.add_argument("--cutoff", type=positive_hz, nargs="+", default=[0.5, 1.0, 2.0, 3.0, 5.0], help="Q-filter cut-offs, Hz")
+    p.add_argument("--out", default="results/analysis", help="folder of the figures")
     p.set_defaults(func=cmd_analyse)
 
     p = sub.add_parser("bench", help="run the controller on the hardware station (real or --emulate) in real time",
@@ -128,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "modelled) on the bench YAML's interface and channel, which must cross processes "
                                    "(udp_multicast), so that `ropeclean bench --config` talks to it as to real drives "
                                    "and killing the bench's process is a real loss of the master.")
-    p.add_argument("--config", default="hardware/bench.yaml")
+    p.add_argument("--config", default="hardware/bench.yaml", help="bench YAML (its interface must cross processes)")
     p.add_argument("--scenario", default="sim_sine_0.1hz_30mm", help="its wall motion")
     p.add_argument("--duration", type=float, default=3600.0, help="s to serve (default: an hour, or until SIGTERM)")
     p.add_argument("--summary", default=None, help="write what the drives did as JSON here at exit")
@@ -136,6 +148,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("scenarios", help="list the packaged scenarios")
     p.set_defaults(func=cmd_scenarios)
+
+    p = sub.add_parser("presets", help="the gain presets and packaged controller designs, with their values",
+                       description="Prints every gain preset (thesis units and SI) and every packaged controller "
+                                   "design (its gains, DOB and SMC settings, brush stages): the names --gains takes.")
+    p.set_defaults(func=cmd_presets)
 
     p = sub.add_parser("sysid", help="frequency-response identification (Sec. 4.2.1.1) on a station or a bench log",
                        description="Runs the 8 mm sine experiment on a simulated station (or reads a bench log "
@@ -149,26 +166,40 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 2.5 control steps for a station, 0 for a log)")
     p.add_argument("--thesis-family", action="store_true", help="fit with a1 and b0 fixed at the thesis's values")
     p.add_argument("--spread", action="store_true", help="also identify at both stroke ends: bands and W2 (4.26)")
-    p.add_argument("--out", default="results/sysid")
+    p.add_argument("--out", default="results/sysid", help="folder of the figure")
     p.set_defaults(func=cmd_sysid)
 
     p = sub.add_parser("spectrum", help="spectrum of a platform-wall distance log (Sec. 5.1.1)")
     p.add_argument("log", help="CSV with a time and a distance column")
     p.add_argument("--generate", action="store_true", help="first write a synthetic climbing log to LOG")
     p.add_argument("--duration", type=float, default=120.0, help="s, with --generate")
-    p.add_argument("--time-column", default="time")
-    p.add_argument("--value-column", default="distance")
+    p.add_argument("--time-column", default="time", help="the log's time column, s")
+    p.add_argument("--value-column", default="distance", help="the log's distance column, m")
     p.add_argument("--window", default="hann", help="hann (default), hamming, blackman, none")
     p.add_argument("--detrend", default="linear", choices=("linear", "constant", "none"))
-    p.add_argument("--peaks", type=int, default=3)
-    p.add_argument("--out", default="results/spectrum")
+    p.add_argument("--peaks", type=int, default=3, help="spectral peaks to report")
+    p.add_argument("--out", default="results/spectrum", help="folder of the figure")
     p.set_defaults(func=cmd_spectrum)
 
     p = sub.add_parser("taguchi", help="Taguchi analysis of Table 2.2 (or your data)")
     p.add_argument("data", nargs="?", default=None, help="CSV with run, A, B, C, after_1, after_2 (default: Table 2.2)")
-    p.add_argument("--out", default="results/taguchi")
+    p.add_argument("--out", default="results/taguchi", help="folder of the figures and tables")
     p.set_defaults(func=cmd_taguchi)
+    for command in sub.choices.values():
+        _show_defaults(command)
     return parser
+
+
+def _show_defaults(parser: argparse.ArgumentParser) -> None:
+    """Append "(default: X)" to each option's help that does not state its default already."""
+    for action in parser._actions:
+        value = action.default
+        if (not action.option_strings or action.help in (None, argparse.SUPPRESS) and action.help is not None
+                or value in (None, False, argparse.SUPPRESS) or isinstance(action, argparse._StoreTrueAction)
+                or "default" in (action.help or "")):
+            continue
+        shown = " ".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
+        action.help = ((action.help or "") + f" (default: {shown})").lstrip().replace("%", "%%")
 
 
 def _sysid_argument_problem(args):

@@ -5,11 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=None, certified=None) -> list[str]:
+def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=None, certified=None,
+                  reasons=()) -> list[str]:
     """One verdict: Lambda(s), the loop with Pn (margins where they are read), the largest cut-off
     the whole-loop test certifies per Q kind, whether the design's cut-off (``dob``, default
     ``DobConfig()``) and each of ``cutoffs`` (Hz, Q of ``kind``) pass, and the band certificates
-    when ``certified`` is given."""
+    when ``certified`` is given; ``reasons`` (what failed over the band, a predicted ripple beyond the
+    supervisor's margin) close the overall line."""
     import math
 
     from ..model import loops
@@ -37,23 +39,26 @@ def verdict_lines(gains, ke: float, cutoffs=(), kind: str = "butterworth", dob=N
         rows = loops.robust_stability(list(cutoffs), gains, kind)
         lines.append(f"  requested cut-offs ({kind}): " + ", ".join(
             f"{r['fc_hz']:g} Hz {'passes' if r['WT_stable'] else 'FAILS'}" for r in rows))
-    lines.append(f"  overall: {overall_verdict(lam['stable'] and loop['stable'], certified)}"
+    lines.append(f"  overall: {overall_verdict(lam['stable'] and loop['stable'], certified, reasons)}"
                  f"{'' if ok or not (lam['stable'] and loop['stable']) else ' (DOB modes warn at the default cut-off)'}")
     return lines
 
 
-def overall_verdict(stable: bool, certified=None) -> str:
+def overall_verdict(stable: bool, certified=None, reasons=()) -> str:
     """``REFUSED by make_controller`` (the loop with Pn or Lambda(s) unstable; ``analyse`` exits 1),
-    ``usable, but NOT certified over the plant band`` (stable at Pn, not over the band of (4.23)),
-    or ``usable``."""
+    ``usable, but NOT certified over the plant band: <reasons>`` (stable at Pn, not over the band of
+    (4.23), or a predicted ripple the supervisor would stop), or ``usable``."""
     if not stable:
         return "REFUSED by make_controller"
-    return "usable, but NOT certified over the plant band" if certified is False else "usable"
+    if certified is False or reasons:
+        return "usable, but NOT certified over the plant band" + (": " + "; ".join(reasons) if reasons else "")
+    return "usable"
 
 
-def print_certificates(gains, dob, speeds: str = "") -> bool:
+def print_certificates(gains, dob, speeds: str = "") -> list[str]:
     """The robust-design certificates over the band (``analysis.robust_design``) at the design's Q
-    (of the brush stage of ``speeds``, when the design has stages)."""
+    (of the brush stage of ``speeds``, when the design has stages); returns what fails (empty when
+    certified)."""
     from ..analysis.robust_design import Requirements, certificates
     req = Requirements()
     c = certificates(gains, dob, req=req)
@@ -66,13 +71,24 @@ def print_certificates(gains, dob, speeds: str = "") -> bool:
     print(f"  ||W2 T'||_inf away from DC {c['wt_inf']:.3f} (< {req.wt_max:g}); nut speed on the 30 mm sines "
           f"{c['nut_speed']:.3f} m/s (<= {req.max_nut_speed:g})")
     print(f"  certified: {'yes' if c['ok'] else 'no'}")
-    return c["ok"]
+    fails = [(not c["lambda_hurwitz"], "Lambda(s) not Hurwitz over the ke range"),
+             (c["band_unstable"] > 0, f"{c['band_unstable']} of {c['band_plants']} plants of the band unstable"),
+             (c["min_gain_margin_db"] < req.gain_margin_db, f"gain margin {c['min_gain_margin_db']:.1f} dB < {req.gain_margin_db:g}"),
+             (c["min_phase_margin_deg"] < req.phase_margin_deg,
+              f"phase margin {c['min_phase_margin_deg']:.1f} deg < {req.phase_margin_deg:g}"),
+             (not c["wt_inf"] < req.wt_max, f"||W2 T'|| {c['wt_inf']:.3f} >= {req.wt_max:g}"),
+             (c["nut_speed"] > req.max_nut_speed, f"nut speed {c['nut_speed']:.3f} m/s > {req.max_nut_speed:g}")]
+    reasons = [text + speeds for bad, text in fails if bad]
+    if not c["ok"] and not reasons:
+        reasons = ["a certificate fails" + speeds]
+    return reasons
 
 
-def print_disturbance_response(design) -> None:
+def print_disturbance_response(design) -> list[str]:
     """The worst force ripple and nut speed over the band on the 0.4 Hz, 30 mm wall with the
     brush's largest drawn eccentricity at 100-300 rpm (``analysis.disturbance_response``), each
-    brush stage of the design over its own speeds."""
+    brush stage of the design over its own speeds; returns the cases whose ripple exceeds the
+    supervisor's force margin."""
     from ..analysis.disturbance_response import BRUSH_HZ, LOOP_DELAY, band_response
     from ..analysis.robust_design import Requirements, band_plants, nut_ratio
     from ..physics.brush import BRUSH_PRESETS_M
@@ -87,12 +103,22 @@ def print_disturbance_response(design) -> None:
     margin = safety.force_limit - safety.force_reference
     cases = [(lo, hi, dob, mode, smc) for lo, hi, dob, stage_smc in stage_ranges(design, BRUSH_HZ[0] * 60, BRUSH_HZ[1] * 60)
              for mode, smc in (("ftic+dob", None), ("ftic+dob+smc", stage_smc))]
+    beyond = []
     for lo, hi, dob, mode, smc in cases:
         r = band_response(design.impedance_gains(), dob, plants, smc,
                           eccentricity=eccentricity, brush_hz=(lo / 60, hi / 60), nut_ratio=nut_ratio())
         print(f"  {lo:3.0f}-{hi:3.0f} rpm {mode:13s} force ripple {r['force']:7.1f} N (the supervisor's margin {margin:g} N) "
               f"at a0, b1, ke x {tuple(round(v, 2) for v in r['force_plant'])}; nut speed {r['speed']:.3f} m/s "
               f"(limit {safety.max_nut_speed:g})")
+        if r["force"] > margin:
+            beyond.append(f"predicted ripple {r['force']:.0f} N with {mode} at {lo:.0f}-{hi:.0f} rpm > the supervisor's "
+                          f"{margin:g} N margin")
+    return beyond
+
+
+def _threshold(value: float) -> str:
+    """A gain threshold of ``rootlocus.stability_threshold``: NaN means unstable already."""
+    return "unstable now" if value != value else f"{value:.4g}"
 
 
 def cmd_analyse(args) -> int:
@@ -126,8 +152,8 @@ def cmd_analyse(args) -> int:
     print(f"\nGain at which the loop loses stability (others fixed), ke = {ke:g} N/m")
     print(f"{'gain':>6s} {'now':>8s} {'Lambda (ideal)':>15s} {'with Pn':>10s}")
     for name in rootlocus.GAIN_NAMES:
-        print(f"{name:>6s} {getattr(gains, name):8.4g} {rootlocus.stability_threshold(gains, name, ke, 'ideal'):15.4g} "
-              f"{rootlocus.stability_threshold(gains, name, ke, 'plant'):10.4g}")
+        print(f"{name:>6s} {getattr(gains, name):8.4g} {_threshold(rootlocus.stability_threshold(gains, name, ke, 'ideal')):>15s} "
+              f"{_threshold(rootlocus.stability_threshold(gains, name, ke, 'plant')):>10s}")
     start = PRESETS["thesis-initial"]
     print(f"thesis (Sec. 4.1.3, from ki=5, kd=0.01, kp=5, eta=5): unstable for ki > ~200; ours: ki > "
           f"{rootlocus.stability_threshold(start, 'ki', ke, 'ideal'):.4g} (Lambda), "
@@ -158,10 +184,11 @@ def cmd_analyse(args) -> int:
     print(f"\nDrake Linearize of station + controller vs analytic F/F_ref, 0.01-10 Hz: max |mag ratio - 1| = {err:.2e}")
     from ..control.brush_schedule import stage_ranges
     stages = stage_ranges(design, 0.0, float("inf"))
-    certified = all([print_certificates(gains, dob, f", brush {lo:g}-{hi:g} rpm" if len(stages) > 1 else "")
-                     for lo, hi, dob, _ in stages])
-    print_disturbance_response(design)
-    for line in verdict_lines(gains, ke, args.cutoff, dob=design.dob, certified=certified):
+    reasons = [r for lo, hi, dob, _ in stages
+               for r in print_certificates(gains, dob, f", brush {lo:g}-{hi:g} rpm" if len(stages) > 1 else "")]
+    certified = not reasons
+    reasons += print_disturbance_response(design)
+    for line in verdict_lines(gains, ke, args.cutoff, dob=design.dob, certified=certified, reasons=reasons):
         print(line)
     report.plot_root_loci(gains, ke, out / "root_locus.png")
     report.plot_bode(gains, args.cutoff, out / "bode.png")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
 
@@ -10,6 +12,7 @@ def cmd_sysid(args) -> int:
 
     from .. import report
     from ..analysis import sysid
+    from ..analysis.fit_diagnostics import fit_warnings
     from ..station import SIMULATED_KINDS, StationConfig
     from ..station.config import MultibodyStationConfig
 
@@ -18,7 +21,11 @@ def cmd_sysid(args) -> int:
     fixed = sysid.THESIS_FAMILY if args.thesis_family else None
     if args.station in SIMULATED_KINDS:
         config = StationConfig(kind=args.station)
-        fr = sysid.frequency_response_experiment(config, args.freqs, amplitude=args.amplitude)
+        from tqdm import tqdm
+        with tqdm(total=len(args.freqs), desc=f"sine experiment on the {args.station} station", unit="frequency",
+                  file=sys.stderr) as bar:
+            fr = sysid.frequency_response_experiment(config, args.freqs, threads=os.cpu_count() or 1,
+                                                     progress=lambda f: bar.update(), amplitude=args.amplitude)
         delay = 2.5 * config.control_period if args.delay is None else args.delay
         source = f"{args.station} station, {args.amplitude * 1000:g} mm"
     else:
@@ -35,7 +42,7 @@ def cmd_sysid(args) -> int:
     fit = sysid.fit_two_pole_one_zero(fr.freqs_hz, fr.response, delay=delay, fixed=fixed)
     print("fit (N, mm)" + (" in the thesis's family (a1, b0 fixed)" if fixed else "") + ": "
           + ", ".join(f"{k} = {v:.2f}" for k, v in fit.in_thesis_units().items()))
-    for warning in sysid.fit_warnings(fr.freqs_hz, fr.response, fit, delay=delay, fixed=fixed):
+    for warning in fit_warnings(fr.freqs_hz, fr.response, fit, delay=delay, fixed=fixed):
         print(f"WARNING: {warning}")
     for name, b in sysid.inside_thesis_band(fit).items():
         print(f"  {name}: {100 * b['deviation']:+.1f} % from Pn, band +-{100 * b['half_width']:g} %: "

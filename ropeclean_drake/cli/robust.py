@@ -192,7 +192,7 @@ def cmd_tune_stage(args) -> int:
 
 
 def cmd_tune(args) -> int:
-    from ..montecarlo.tune import BASELINE, tune, write_design
+    from ..montecarlo.tune import BASELINE, tune, tune_warnings, write_design
 
     if args.base:
         return cmd_tune_stage(args)
@@ -231,5 +231,7 @@ def cmd_tune(args) -> int:
         report.write_csv(stage_trial_rows(result["stage_search"]), Path(args.out).with_suffix(".stage_trials.csv"))
         print(f"brush stage: {result['stage_search']['stage']} (objective {result['stage_search']['objective']:.3f}, "
               f"without it {result['stage_search']['unstaged']['objective']:.3f})")
+    for warning in tune_warnings(result):
+        print(f"WARNING: {warning}")
     print(f"design: {args.out}; every candidate: {trials}")
     return 0

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import multiprocessing
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from ..control.builder import MODES
+
+PROGRESS_EVERY = 1.0   # s of wall time between two updates of compare's progress bar
 
 
 def local_meshcat():
@@ -17,11 +21,26 @@ def local_meshcat():
     return Meshcat(MeshcatParams(host="localhost", port=0))
 
 
+_SIMULATED = None   # in a compare worker: the shared count of simulated seconds (a multiprocessing.Value)
+
+
+def _count_simulated(counter):
+    global _SIMULATED
+    _SIMULATED = counter
+
+
 def _run_one(args):
     from ..control.designs import controller_overrides
     from ..scenarios import run_scenario
     name, mode, plant, design = args
-    result = run_scenario(name, mode, plant, controller_overrides=controller_overrides(design) if design else None)
+    told = [0.0]
+
+    def progress(t):   # add this run's simulated seconds since the last call to the shared count
+        with _SIMULATED.get_lock():
+            _SIMULATED.value += t - told[0]
+        told[0] = t
+    result = run_scenario(name, mode, plant, controller_overrides=controller_overrides(design) if design else None,
+                          progress=progress if _SIMULATED is not None else None)
     result.extras = {}   # keep what crosses the process boundary small
     return (name, mode, design), result
 
@@ -43,23 +62,30 @@ def cmd_compare(args) -> int:
     start = time.perf_counter()
     results, robust = {}, {}
     remaining = {name: sum(1 for job in jobs if job[0] == name and job[3] is None) for name in names}
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    simulated = multiprocessing.Value("d", 0.0)
+    bar = tqdm(total=round(sum(scenarios[j[0]].duration for j in jobs)), unit="s simulated",
+               desc=f"{len(jobs)} {args.plant} runs", file=sys.stderr, disable=args.quiet)
+    with ProcessPoolExecutor(max_workers=args.jobs, initializer=_count_simulated, initargs=(simulated,)) as pool:
         # longest runs first, so that no process idles at the end; each scenario's figure is drawn
         # as soon as its last mode is in, while the other runs go on
-        futures = [pool.submit(_run_one, job) for job in sorted(jobs, key=lambda j: -scenarios[j[0]].duration)]
+        pending = {pool.submit(_run_one, job) for job in sorted(jobs, key=lambda j: -scenarios[j[0]].duration)}
         figures = []
-        for future in tqdm(as_completed(futures), total=len(futures), desc=f"{args.plant} runs",
-                           file=sys.stderr, disable=args.quiet):
-            (name, mode, design), result = future.result()
-            if design:
-                robust[(name, mode)] = result
-                continue
-            results[(name, mode)] = result
-            remaining[name] -= 1
-            if not remaining[name]:
-                figures.append(pool.submit(report.plot_scenario, {m: results[(name, m)] for m in MODES
-                                                                  if (name, m) in results},
-                                           scenarios[name], out / f"{name}.png"))
+        while pending:   # the bar moves with the simulated seconds, every PROGRESS_EVERY s of wall time
+            done, pending = wait(pending, timeout=PROGRESS_EVERY, return_when=FIRST_COMPLETED)
+            bar.n = round(simulated.value, 1)
+            bar.refresh()
+            for future in done:
+                (name, mode, design), result = future.result()
+                if design:
+                    robust[(name, mode)] = result
+                    continue
+                results[(name, mode)] = result
+                remaining[name] -= 1
+                if not remaining[name]:
+                    figures.append(pool.submit(report.plot_scenario, {m: results[(name, m)] for m in MODES
+                                                                      if (name, m) in results},
+                                               scenarios[name], out / f"{name}.png"))
+        bar.close()
         rows = report.comparison_rows(results, scenarios, robust)
         report.plot_comparison(rows, out / "comparison.png")
         for figure in figures:
@@ -105,7 +131,7 @@ def cmd_simulate(args) -> int:
         print(f"{key + ' (' + unit + ')':24s} both {result.metrics[key]:9.3f}  left {result.metrics[key + '_left']:9.3f}  "
               f"right {result.metrics[key + '_right']:9.3f}")
     if args.csv:
-        write_time_series(result, Path(args.csv))
+        write_time_series(result, Path(args.csv), scenario)
         print(f"time series: {args.csv}")
     if "safety_mode" in result.extras:
         t, mode = result.extras["safety_mode"]
@@ -124,20 +150,30 @@ def cmd_simulate(args) -> int:
 
 
 def metric_rows(scenario):
-    """(metric, unit) to print; the settling time only where the wall comes to rest (steps, ramps)."""
-    rows = [("max_min", "N"), ("std", "N"), ("overshoot", "N"), ("steady_state_error", "N")]
+    """(metric, unit) to print: max-min and STD always; settling time, overshoot and steady-state
+    error only where the wall comes to rest (steps, ramps); a wall of sines adds the steady-state
+    window's max-min and STD (``analysis.metrics.steady_window``)."""
+    from ..analysis.metrics import steady_window
+    rows = [("max_min", "N"), ("std", "N")]
     if scenario.wall and all(c.kind in ("step", "ramp") for c in scenario.wall):
-        rows.insert(2, ("settling_time", "s"))
+        rows += [("settling_time", "s"), ("overshoot", "N"), ("steady_state_error", "N")]
+    elif steady_window(scenario.wall, scenario.duration):
+        rows += [("max_min_steady", "N"), ("std_steady", "N")]
     return rows
 
 
-def write_time_series(result, path: Path):
-    """t (s), true and measured forces (N), nut commands (m), status, and the DOB estimate (m) when
-    the mode has one, one row per control period."""
+def write_time_series(result, path: Path, scenario=None):
+    """t (s), the wall's offset (m, toward the unit) and angle (rad) of ``scenario``, true and
+    measured forces (N), nut commands (m), status, and the DOB estimate (m) when the mode has one,
+    one row per control period."""
     import csv
 
     import numpy as np
-    columns = {"time_s": result.t, "force_1_N": result.force[:, 0], "force_2_N": result.force[:, 1],
+    columns = {"time_s": result.t}
+    if scenario is not None:
+        wall = scenario.disturbance.evaluate(result.t)
+        columns.update({"wall_offset_m": wall[:, 0], "wall_angle_rad": wall[:, 1]})
+    columns |= {"force_1_N": result.force[:, 0], "force_2_N": result.force[:, 1],
                "force_measured_1_N": result.force_measured[:, 0], "force_measured_2_N": result.force_measured[:, 1],
                "q_cmd_1_m": result.command[:, 0], "q_cmd_2_m": result.command[:, 1], "status": result.status}
     if "dob_estimate" in result.extras:
@@ -157,4 +193,27 @@ def cmd_scenarios(args) -> int:
     for name in list_scenarios():
         s = load_scenario(name)
         print(f"{name:28s} {s.kind:10s} {s.source:45s} {s.title}")
+    return 0
+
+
+def cmd_presets(args) -> int:
+    """The names ``--gains`` takes: gain presets (``model.gains.PRESETS``) and packaged controller
+    designs (``control.designs``), each with its values."""
+    from ..config import load_dataclass
+    from ..control import PRESETS, ControllerConfig
+    from ..control.designs import controller_designs, controller_overrides
+    print("gain presets (thesis units: M N s^2/mm, B N s/mm, K N/mm; kp, kd s, ki 1/s, eta)")
+    for name, gains in PRESETS.items():
+        print(f"  {name:16s} " + "  ".join(f"{k} {v:g}" for k, v in gains.in_thesis_units().items()))
+    print("controller designs (gains in SI: M kg, B N s/m, k0 N/m)")
+    for name in controller_designs():
+        design = load_dataclass(ControllerConfig, controller_overrides(name), name)
+        gains = design.impedance_gains()
+        print(f"  {name:16s} " + "  ".join(f"{k} {v:.4g}" for k, v in dataclasses.asdict(gains).items()))
+        smc = design.smc
+        print(f"  {'':16s} dob {design.dob.kind} {design.dob.cutoff_hz:g} Hz; smc {smc.kind}, c {smc.c:g}, "
+              f"lambda {smc.lam:g} 1/s, Ks {smc.switching_gain:g} m, layer {smc.boundary_layer:g} N")
+        for stage in design.brush_schedule:
+            print(f"  {'':16s} above {stage.above_rpm:g} rpm: " + ", ".join(
+                f"{k} {v}" for k, v in dataclasses.asdict(stage).items() if k != "above_rpm" and v))
     return 0

@@ -49,7 +49,12 @@ class ImpedanceGains:
         if isinstance(spec, ImpedanceGains):
             return spec
         if isinstance(spec, dict):
-            return load_dataclass(ImpedanceGains, spec, "controller.gains")
+            spec = dict(spec)
+            base = spec.pop("base", None)
+            if base is not None and base not in PRESETS:
+                raise ConfigError(f"controller.gains.base must be a preset, one of {sorted(PRESETS)}; got {base!r}")
+            return load_dataclass(ImpedanceGains, {**(dataclasses.asdict(PRESETS[base]) if base else {}), **spec},
+                                  "controller.gains")
         if isinstance(spec, str) and spec in PRESETS:
             return PRESETS[spec]
         if isinstance(spec, str) and not spec.endswith((".yaml", ".yml")):
@@ -61,7 +66,8 @@ class ImpedanceGains:
 
     @staticmethod
     def from_file(path) -> "ImpedanceGains":
-        """A gain file must give every gain (SI, or the thesis's units with ``units: thesis``).
+        """A gain file gives every gain (SI, or the thesis's units with ``units: thesis``), or names a
+        preset with ``base:`` and gives only the gains it changes (in the file's units).
 
         Thesis units use the thesis's names (M, B, K in N s^2/mm, N s/mm, N/mm)."""
         file = Path(path)
@@ -77,9 +83,16 @@ class ImpedanceGains:
         names = ["M", "B", "K" if units == "thesis" else "k0", "kp", "kd", "ki", "eta"]
         if units not in ("si", "thesis"):
             raise ConfigError(f"{file.name}: units must be 'si' or 'thesis', got {units!r}")
+        base = data.pop("base", None)
+        if base is not None:
+            if base not in PRESETS:
+                raise ConfigError(f"{file.name}: base must be a preset, one of {sorted(PRESETS)}; got {base!r}")
+            preset = PRESETS[base].in_thesis_units() if units == "thesis" else dataclasses.asdict(PRESETS[base])
+            data = {**preset, **data}
         missing = [n for n in names if n not in data]
         if missing:
-            raise ConfigError(f"{file.name}: missing gain(s) {missing}; a gain file gives all of {names}")
+            raise ConfigError(f"{file.name}: missing gain(s) {missing}; a gain file gives all of {names}, "
+                              f"or names a preset with 'base:' and gives only what it changes")
         if units == "thesis":
             unknown = [k for k in data if k not in names]
             if unknown:

@@ -211,11 +211,34 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     return best
 
 
+def tune_warnings(result: dict) -> list[str]:
+    """What a user must know before using ``tune``'s design: worse than the baseline in its worst
+    case (objective > 1), worse nominally than the scenarios' own gains, or refused by the
+    verification; and that it was not verified when ``verify_plant`` was None."""
+    out = []
+    if result["objective"] > 1:
+        out.append(f"the design is worse than {BASELINE}: its worst case's p95 STD is {result['objective']:.2f}x "
+                   f"{BASELINE}'s (more --budget or --draws, or keep {BASELINE})")
+    if result["nominal_excess"] > 0:
+        out.append(f"the design is worse nominally than the scenarios' own gains (by more than {NOMINAL_TOLERANCE:.0%} "
+                   f"in some scenario on the {result['plant']} station)")
+    if result.get("verify_plant") is None:
+        out.append("not verified on another station (--verify-plant none)")
+    elif result.get("verified_ok") is False:
+        out.append(f"no candidate passed the verification on the {result['verify_plant']} station: the best "
+                   "unverified one is written")
+    return out
+
+
 def write_design(result: dict, path) -> None:
-    """The controller YAML (``ControllerConfig`` keys), its provenance and certificates as comments."""
+    """The controller YAML (``ControllerConfig`` keys), its provenance and certificates as comments,
+    the ``tune_warnings`` first."""
     cert = result["certificates"]
-    lines = ["# ropeclean tune: among the certified candidates, no worse nominally first, the lowest objective "
-             "that the verification passed (module docstring of montecarlo/tune.py)",
+    how = ("the lowest objective that the verification passed" if result.get("verify_plant") else
+           "the lowest objective (not verified on another station)")
+    lines = [f"# WARNING: {w}" for w in tune_warnings(result)]
+    lines += [f"# ropeclean tune: among the certified candidates, no worse nominally first, {how} "
+             "(module docstring of montecarlo/tune.py)",
              f"# objective {result['objective']:.3f} (the worst over {result['scenarios']} x {list(TUNE_MODES)} of p95 STD "
              f"/ {BASELINE}'s, {result['draws']} random and {result['stress']} stress draws, seed {result['seed']}, {result['plant']} station; "
              f"{len(result['trials'])} candidates screened over {result['screen_draws']} predicted draws, "

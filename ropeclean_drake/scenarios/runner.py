@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -30,6 +31,8 @@ from ..physics.disturbances import add_disturbance_source
 from ..safety import SafetyConfig, add_supervisor
 from ..station import STATION_KINDS, StationConfig, make_station
 from .catalog import load_scenario
+
+PROGRESS_STEP = 0.5   # s of simulated time between two calls of run_scenario's progress
 
 
 @dataclasses.dataclass
@@ -273,7 +276,7 @@ def scenario_loop(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody"
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
                  meshcat=None, supervised: bool = False, operator_schedule=None,
-                 realtime: bool = False) -> "Result":
+                 realtime: bool = False, progress=None) -> "Result":
     """Run ``scenario`` (a Scenario or its name, or a ``RunConfig``: then the other configuration
     arguments are not used) with controller ``mode`` on station ``plant``.
 
@@ -281,7 +284,9 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
     controller and the station; its mode and reason are logged in ``extras``.
     ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs).
     ``realtime``: pace the simulation at real time (to watch it live in ``meshcat``); a Meshcat
-    recording does not need it."""
+    recording does not need it. ``progress(t)`` is told the simulated time every
+    ``PROGRESS_STEP`` s (the run advanced in pieces at multiples of the control period: the same
+    samples)."""
     loop = scenario_loop(scenario, mode, plant, controller_overrides, station_overrides, meshcat, supervised,
                          operator_schedule)
     diagram, logs, scenario = loop.diagram, loop.logs, loop.scenario
@@ -292,7 +297,13 @@ def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
         simulator.set_target_realtime_rate(1.0)
     start = time.perf_counter()
     # Ctrl-C reaches only the main thread; elsewhere skip the per-step check, which takes the GIL
-    simulator.AdvanceTo(scenario.duration, interruptible=threading.current_thread() is threading.main_thread())
+    interruptible = threading.current_thread() is threading.main_thread()
+    steps = [scenario.duration] if progress is None else \
+        [min(scenario.duration, PROGRESS_STEP * k) for k in range(1, math.ceil(scenario.duration / PROGRESS_STEP) + 1)]
+    for t in steps:
+        simulator.AdvanceTo(t, interruptible=interruptible)
+        if progress is not None:
+            progress(t)
     wall_time = time.perf_counter() - start
     data = {}
     for log in logs:

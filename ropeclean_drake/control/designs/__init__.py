@@ -37,7 +37,9 @@ def controller_overrides(spec) -> dict:
     if spec in PRESETS:
         return {"gains": spec}
     path = controller_design_path(spec)
-    if path.suffix not in (".yaml", ".yml") or not path.is_file():
+    if path.suffix in (".yaml", ".yml") and not path.is_file():
+        raise ConfigError(f"gains: no such file {str(path)!r}")
+    if path.suffix not in (".yaml", ".yml"):
         raise ConfigError(f"unknown gains {spec!r}: a gain preset {sorted(PRESETS)}, a controller design "
                           f"{controller_designs()} or a YAML file")
     try:
