@@ -8,7 +8,7 @@ its final state equals the loop's to the bit). The static floor (the plant press
 rest) is printed too: SAP costs more when the unit and the wall move, and against the static floor
 that cost would count as time outside the plant. The linear loop's reference is one AffineSystem.
 
-Issue 12 targets: multibody closed loop >= 0.7 of the bare plant + servo, linear closed loop >= 0.1
+Targets: multibody closed loop >= 0.7 of the bare plant + servo, linear closed loop >= 0.1
 of one AffineSystem, in every mode; ``make demo`` under 60 s on 2 cores.
 """
 

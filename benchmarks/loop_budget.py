@@ -1,4 +1,4 @@
-"""What a closed loop may spend beyond its station for issue 12's targets, measured.
+"""What a closed loop may spend beyond its station for the speed targets, measured.
 
 The cheapest loop that closes the force loop around a station: the force error and a linearised
 inverse kinematics as two stateless C++ ``AffineSystem``s, FTIC's linear law as one discrete C++

@@ -1,4 +1,4 @@
-"""Monte-Carlo scaling (issue 14): the wall time of N linear-station draws on a LocalCluster of 1
+"""Monte-Carlo scaling: the wall time of N linear-station draws on a LocalCluster of 1
 and of 2 workers, the speed-up, and the cost of one draw (a worker's seconds per run).
 
 Target: speed-up >= 1.7x with 2 workers for 1000 draws (``--samples 1000``, about 25 minutes on

@@ -4,7 +4,7 @@ its drive servo doing the station's own physics (the same run's nut commands and
 replayed, ``replay_floor``), with the static floor (pressing the wall at rest) printed too; one
 discrete C++ AffineSystem for the linear station.
 
-Issue 12 targets: multibody station >= 0.9 of its reference, linear station >= 0.3 of its.
+Targets: multibody station >= 0.9 of its reference, linear station >= 0.3 of its.
 """
 
 import argparse

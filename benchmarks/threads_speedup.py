@@ -2,7 +2,7 @@
 
 A simulated closed loop has no Python system at run time (every stage evaluates in C++), so
 ``Simulator.AdvanceTo`` runs without the GIL. Prints the wall time of N runs of one scenario
-serially and in T threads, and the speed-up (issue 12 target: 8 runs in 2 threads >= 1.6x on 2
+serially and in T threads, and the speed-up (target: 8 runs in 2 threads >= 1.6x on 2
 cores). Building each diagram takes the GIL, so the speed-up is below the core count.
 """
 

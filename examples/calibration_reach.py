@@ -1,4 +1,4 @@
-"""The calibration model's reach (issue 15): fit the bench's unknowns for one brush to every cell of
+"""The calibration model's reach: fit the bench's unknowns for one brush to every cell of
 its rows of Table 5.10 at once (FTIC, FTIC+DOB and FTIC+DOB+SMC; max-min and STD), not only the
 FTIC cells ``ropeclean calibrate`` fits, and print how close the model can come to each.
 

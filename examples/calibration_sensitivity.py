@@ -1,4 +1,4 @@
-"""How much of a calibration's prediction error (issue 15) is set by what no fitted cell sees.
+"""How much of a calibration's prediction error is set by what no fitted cell sees.
 
 Three things the thesis does not state, and no FTIC cell can pin, decide predicted cells outright:
 

@@ -1,4 +1,4 @@
-"""Certificates over the plant band and the robust tuner (issue 14)."""
+"""Certificates over the plant band and the robust tuner."""
 
 import dataclasses
 

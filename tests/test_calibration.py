@@ -1,4 +1,4 @@
-"""Calibration to the thesis's cells (issue 15): the cells and claims, the fit recovering known
+"""Calibration to the thesis's cells: the cells and claims, the fit recovering known
 parameters from cells the model itself made, and the command's refusals."""
 
 import math

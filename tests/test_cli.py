@@ -1,4 +1,4 @@
-"""sysid refuses arguments that cannot give a fit before any experiment runs (issue 9, item 5)."""
+"""sysid refuses arguments that cannot give a fit before any experiment runs."""
 
 import time
 

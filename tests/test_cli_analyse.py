@@ -1,4 +1,4 @@
-"""What a new user tripped on (issue 9): gains unstable with the plant, margin frequencies, the
+"""What a new user tripped on: gains unstable with the plant, margin frequencies, the
 default cut-off against the whole-loop test, and one overall verdict from ``analyse``."""
 
 import warnings

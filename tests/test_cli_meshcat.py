@@ -1,4 +1,4 @@
-"""The recorded Meshcat page draws the scene in a real browser (issue 9, item 8)."""
+"""The recorded Meshcat page draws the scene in a real browser."""
 
 import os
 import shutil

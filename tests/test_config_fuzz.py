@@ -1,4 +1,4 @@
-"""Property-based fuzzing of every input format a user writes (issue 9): scenario, gain, controller
+"""Property-based fuzzing of every input format a user writes: scenario, gain, controller
 and bench YAML, and sysid / spectrum CSV logs. Every input gives a result or a one-line
 configuration error (a ``ValueError``, of which ``ConfigError`` is one), never another exception.
 

@@ -1,4 +1,4 @@
-"""The control laws as the thesis derives them (issue 10): the SMC's terms, the reaching premise,
+"""The control laws as the thesis derives them: the SMC's terms, the reaching premise,
 anti-windup, (4.15) with M, the DOB's sample alignment and the Q filter's shape."""
 
 import dataclasses

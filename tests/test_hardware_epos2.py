@@ -1,4 +1,4 @@
-"""A bench a real EPOS2 70/10 would accept (issue 11), against the adversarial emulator: drives built
+"""A bench a real EPOS2 70/10 would accept, against the adversarial emulator: drives built
 from the EDS (the maker's defaults: four RxPDOs valid, TxPDO1 asynchronous), PDOs decoded by the
 mapping written, the controlword evaluated when written, its own clock for heartbeats, an
 un-referenced encoder, following error and limits. One test (or a few) per item 1-7 of the issue."""

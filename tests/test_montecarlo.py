@@ -1,4 +1,4 @@
-"""Monte-Carlo over the plant band, contact, brush, noise, stroke and wall (issue 14)."""
+"""Monte-Carlo over the plant band, contact, brush, noise, stroke and wall."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The tuner's brush-stage search (issue 14, ``montecarlo.stage_search``)."""
+"""The tuner's brush-stage search (``montecarlo.stage_search``)."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""Bench stops a user can rely on (issue 9, item 4): SIGTERM and SIGINT at any moment, start-up
+"""Bench stops a user can rely on: SIGTERM and SIGINT at any moment, start-up
 included, lead to the same orderly stop; exit codes by cause; a log that explains itself; one line
 for a bench that does not answer."""
 

@@ -1,4 +1,4 @@
-"""Figures a reader would rather look at than the table (issue 9, item 7)."""
+"""Figures a reader would rather look at than the table."""
 
 from ropeclean_drake import report
 from ropeclean_drake.scenarios import load_scenario, run_scenario

@@ -1,4 +1,4 @@
-"""The closed loop's response to the wall and the brush over the plant band (issue 14): the force
+"""The closed loop's response to the wall and the brush over the plant band: the force
 ripple and the nut speed a design asks for, predicted before any simulation.
 
 A displacement w of the contact toward the unit (the wall, or the brush's eccentricity, which

@@ -1,4 +1,4 @@
-"""Certificates of a controller design over the plant band (issue 14), checked analytically before
+"""Certificates of a controller design over the plant band, checked analytically before
 any simulation: what ``ropeclean tune`` requires of every candidate and ``ropeclean analyse
 --gains`` prints.
 

@@ -1,4 +1,4 @@
-"""Calibration of the bench's unknowns to the thesis's FTIC cells, and prediction of the rest (issue 15)."""
+"""Calibration of the bench's unknowns to the thesis's FTIC cells, and prediction of the rest."""
 
 from .cells import CLAIMS, Cell, table_cells
 from .fit import BENCH_GAINS, all_unknowns, calibrate, fit_group, predict

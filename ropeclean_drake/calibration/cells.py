@@ -1,4 +1,4 @@
-"""The thesis's table cells a calibration fits and predicts (issue 15), and the claims it checks.
+"""The thesis's table cells a calibration fits and predicts, and the claims it checks.
 
 - Fitted: the **FTIC** cells (max-min and STD) of Table 5.10 (the bench: 0.1 and 0.4 Hz, 30 mm
   sines x the general, spiral and V brushes) and of Tables 5.2 and 5.6 (the simulated 30 mm step,

@@ -1,4 +1,4 @@
-"""Calibration of the bench's physical unknowns to the thesis's FTIC cells (issue 15).
+"""Calibration of the bench's physical unknowns to the thesis's FTIC cells.
 
 The unknowns (``all_unknowns()``, also ``UNKNOWNS``, read when asked for; each bounded to a physical
 range docs/calibration.md justifies):

@@ -1,4 +1,4 @@
-"""What ``ropeclean calibrate`` writes (issue 15): ``calibration.csv`` (one row per cell:
+"""What ``ropeclean calibrate`` writes: ``calibration.csv`` (one row per cell:
 scenario, mode, metric, thesis, ours, role), ``parameters.csv`` (each fitted unknown with its bounds,
 1-sigma interval, whether the data pin it and whether it sits on a bound), ``brush_shares.csv``
 (the brush's share of each bench FTIC reading, ours against the thesis's bound), ``calibration.png``

@@ -1,4 +1,4 @@
-"""``ropeclean calibrate``: fit the bench's unknowns to the thesis's FTIC cells, predict the rest (issue 15)."""
+"""``ropeclean calibrate``: fit the bench's unknowns to the thesis's FTIC cells, predict the rest."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""``ropeclean montecarlo``: the closed loop over what varies on a facade, on Dask (issue 14)."""
+"""``ropeclean montecarlo``: the closed loop over what varies on a facade, on Dask."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The DOB's and the SMC's settings scheduled on the brush's commanded speed (issue 14; not in the
+"""The DOB's and the SMC's settings scheduled on the brush's commanded speed (not in the
 thesis).
 
 The brush (``ropeclean_drake.physics.brush``, Sec. 5.1.2) pushes the contact once a turn, at f_b = rpm/60,

@@ -1,7 +1,7 @@
 """An adversarial emulated bench on a python-can bus: three software EPOS2 nodes
 (``drive``) and a sensor node backed by the simulated plant (``plant``), so that
 the hardware station runs over CAN with no hardware (tests, ``ropeclean bench --emulate``,
-``ropeclean emulate-bench``) and fails where a real drive would (issue 11): the drives are built
+``ropeclean emulate-bench``) and fails where a real drive would: the drives are built
 from an EDS with the maker's defaults and act on what was written into their dictionaries.
 
 ``clock="sync"`` (lock-step) advances one period per SYNC, for fast tests; ``clock="wall"`` runs on

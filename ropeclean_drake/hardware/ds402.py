@@ -86,7 +86,7 @@ def next_state(state: State, controlword: int, fault_edge: bool) -> State:
 
 
 # EPOS2 error codes (EMCY / 0x1003), Firmware Specification 'Error Code Definition' (subset);
-# 0xFF06 is the negative limit switch (it was decoded as 'sensor resolution' before issue 11).
+# 0xFF06 is the negative limit switch (not 'sensor resolution').
 ERROR_CODES = {
     0x0000: "no error", 0x1000: "generic error", 0x2310: "over current", 0x3210: "over voltage",
     0x3220: "under voltage", 0x4210: "over temperature", 0x5113: "supply voltage (+5 V) too low",

@@ -1,4 +1,4 @@
-"""Monte-Carlo over what varies on a facade (issue 14): ``distributions`` (what is drawn, by seed)
+"""Monte-Carlo over what varies on a facade: ``distributions`` (what is drawn, by seed)
 and ``run`` (the closed loop per draw, on Dask)."""
 
 from .distributions import Distributions, draw, load_distributions

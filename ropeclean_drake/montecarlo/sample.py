@@ -1,4 +1,4 @@
-"""The tuner's simulated sample (issue 14), shared by its phases (``montecarlo.tune``,
+"""The tuner's simulated sample, shared by its phases (``montecarlo.tune``,
 ``montecarlo.stage_search``): the tuning scenarios and modes, the draws of each scenario, the
 harshest of them by brush severity, and the supervised runs of a design on them."""
 

@@ -1,4 +1,4 @@
-"""The tuner's first stage (issue 14): candidates screened by the linear loop's prediction of the
+"""The tuner's first stage: candidates screened by the linear loop's prediction of the
 Monte-Carlo, before any simulation.
 
 For each draw, ``analysis.disturbance_response.predict_draw`` gives the force's STD and peak and

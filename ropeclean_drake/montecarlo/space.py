@@ -1,4 +1,4 @@
-"""The tuner's search space (issue 14) and what a candidate must meet before it is run: the
+"""The tuner's search space and what a candidate must meet before it is run: the
 certificates over the band, and "no worse" within NOMINAL_TOLERANCE of the thesis's gains."""
 
 from __future__ import annotations

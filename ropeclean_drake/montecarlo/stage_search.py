@@ -1,4 +1,4 @@
-"""The tuner's second phase (issue 14): the brush stage of a design (``control.brush_schedule``),
+"""The tuner's second phase: the brush stage of a design (``control.brush_schedule``),
 that is above which commanded brush speed, and with which Q cut-off and SMC boundary layer, the
 design hands over.
 

@@ -1,4 +1,4 @@
-"""Robust tuning (issue 14): the controller design that minimises the 95th-percentile force STD
+"""Robust tuning: the controller design that minimises the 95th-percentile force STD
 over the thesis's sinusoidal scenarios and a Monte-Carlo draw, among the designs that pass every
 certificate of ``analysis.robust_design`` (checked before any simulation).
 

@@ -1,5 +1,5 @@
 title: "30 mm step rising over 0.5 s + brush 100 rpm, 3 mm (not in the thesis)"
-source: "not in the thesis (issue 14)"
+source: "not in the thesis"
 # An unseen disturbance for the robust design: the thesis's steps rise in about 20 ms, and their
 # damping spike (about 280 N) is past the supervisor's 60 N limit, so every supervised run of them is taken over.
 kind: simulation

@@ -1,5 +1,5 @@
 title: "120 mm wall step toward the unit (beyond the stroke), back at 30 mm/s"
-source: "ours (issue 10): anti-windup at the stroke and speed limits"
+source: "ours: anti-windup at the stroke and speed limits"
 kind: simulation
 duration: 12.0
 gains: thesis-tuned

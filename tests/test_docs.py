@@ -1,6 +1,7 @@
 """The README's quick start and common tasks run as written (its fenced blocks, in a fresh folder),
 and every command it names inline parses; the README stays a user's guide (no dates, no issue
-numbers, at most 300 lines)."""
+numbers, at most 300 lines); the docs' tables agree with the code they describe. (`make docs`
+builds the site with warnings as errors; CI runs it.)"""
 
 import re
 import shlex
@@ -76,3 +77,24 @@ def test_every_command_named_inline_parses():
     assert len(inline) >= 4
     for command in inline:
         parser.parse_args(shlex.split(command)[1:])
+
+
+def test_the_hardware_guide_lists_every_exit_code():
+    from ropeclean_drake.realtime.runner import EXIT_CODES
+    guide = (README.parent / "docs" / "hardware.md").read_text().split("## Exit codes", 1)[1]
+    codes = {int(m) for m in re.findall(r"^\|\s*(\d+)\s*\|", guide, re.M)}
+    assert codes == set(EXIT_CODES.values()) | {2}
+
+
+def test_every_page_of_the_docs_is_in_the_site_navigation():
+    import yaml
+    config = yaml.safe_load((README.parent / "mkdocs.yml").read_text().replace("!!python", "#"))
+
+    def pages(nav):
+        for item in nav:
+            for value in item.values():
+                yield from pages(value) if isinstance(value, list) else [value]
+    listed = set(pages(config["nav"]))
+    docs = README.parent / "docs"
+    assert {str(p.relative_to(docs)) for p in docs.rglob("*.md")} <= listed
+    assert "reference/cli.md" in listed     # written at build time by the hook
