@@ -135,8 +135,15 @@ def test_the_fit_recovers_known_parameters_from_cells_the_model_made(dask_cluste
     made = predict(client, [Cell(s, "ftic", m, 1.0, "fit") for s in scenarios for m in ("max_min", "std")],
                    truth, "thesis-tuned")
     cells = [Cell(s, "ftic", m, made[(s, "ftic", m)], "fit") for s in scenarios for m in ("max_min", "std")]
+    class Bar:                      # the progress bar calibrate shows: every run moves it
+        n = 0
+
+        def update(self, k):
+            self.n += k
+    bar = Bar()
     fitted = fit_group(client, unknowns, cells, "linear", "thesis-tuned",
-                       fixed={"be_general": 1.0, "phase_general": 0.0}, max_nfev=8)
+                       fixed={"be_general": 1.0, "phase_general": 0.0}, max_nfev=8, bar=bar)
+    assert bar.n >= 2 * (1 + len(unknowns))        # each evaluation's runs, the Jacobian's included
     for name in ("ke_general", "amplitude_general"):
         assert fitted["theta"][name] == pytest.approx(truth[name], rel=0.03)
         assert math.isfinite(fitted["std"][name])
@@ -217,3 +224,34 @@ def test_the_sensitivity_example_reads_a_calibration_and_refuses_what_it_cannot_
     (tmp_path / "parameters.csv").write_text("name,value,unit\nwall_scale,0.3,x\nke_v,0.7,x\n")
     theta = module.read_theta(tmp_path)
     assert theta["wall_scale"] == 0.3 and theta["ke_v"] == 0.7 and theta["be_general"] == 1.0
+
+
+def test_calibrate_writes_its_tables_into_the_page_between_its_markers(tmp_path, capsys):
+    """The docs' results are the command's: every cell and unknown in the block, the prose around it
+    untouched; a page without the block is refused before the fit starts."""
+    from ropeclean_drake.calibration import outputs, table_cells
+    from ropeclean_drake.calibration.fit import Unknown
+    from ropeclean_drake.cli import main
+    cells = table_cells()
+    ours = {c.key: 1.5 * c.thesis for c in cells}
+    unknown = Unknown("wall_scale", 0.25, 1.0, 0.5, "x the stated 30 mm")
+    group = {"theta": {"wall_scale": 0.5}, "std": {"wall_scale": 0.1}, "pinned": {"wall_scale": True},
+             "at_bound": {"wall_scale": False}}
+    result = {"gains": "thesis-sim", "costs": {"thesis-sim": 0.009, "thesis-tuned": 0.53},
+              "kept": {"bench": (group, [unknown])}}
+    shares = [{"scenario": "exp_sine_0.1hz_general", "ours": 0.925, "thesis_bound": 0.022, "within": False}]
+    page = tmp_path / "calibration.md"
+    page.write_text(f"# Calibration\n\nbefore\n\n{outputs.DOC_START}\nold\n{outputs.DOC_END}\n\nafter\n")
+    block = outputs.doc_block("ropeclean calibrate --max-evals 20", "linear", result, cells, ours,
+                              outputs.parameter_rows(result), shares)
+    outputs.write_doc(page, block)
+    text = page.read_text()
+    assert text.startswith("# Calibration\n\nbefore\n\n") and text.endswith("\n\nafter\n") and "old" not in text
+    rows = [line for line in text.splitlines() if line.startswith("| exp_") or line.startswith("| sim_")]
+    assert len(rows) == len(cells) // 2 + 1 and all("+50 % / +50 %" in r for r in rows[:-1])
+    assert "**thesis-sim** gains (the cost per candidate: thesis-sim 0.009, thesis-tuned 0.530)" in text
+    assert "| wall_scale (x the stated 30 mm) | 0.5 | 0.452–0.553 | 0.25–1 | True | False |" in text
+    assert "0 of 16 within 10 %" in text and "| exp_sine_0.1hz_general | 92.5 % | 2.2 % |" in text
+    (tmp_path / "plain.md").write_text("# no block\n")
+    assert main(["calibrate", "--out", str(tmp_path / "cal"), "--doc", str(tmp_path / "plain.md")]) == 2
+    assert "no calibration block" in capsys.readouterr().err

@@ -32,9 +32,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 
 import numpy as np
 from scipy.optimize import least_squares
+from tqdm import tqdm
 
 from ..analysis.metrics import force_metrics
 from ..config import ConfigError
@@ -236,8 +238,9 @@ class _Residuals:
     ``share_bounds`` {bench sine: bound}, also max(0, brush share - bound) / ``SHARE_SCALE`` for each
     (the share from the same FTIC run made again without the brush)."""
 
-    def __init__(self, client, unknowns, cells, plant, gains, fixed, share_bounds=None):
+    def __init__(self, client, unknowns, cells, plant, gains, fixed, share_bounds=None, bar=None):
         self.client, self.unknowns, self.cells, self.plant, self.gains = client, unknowns, cells, plant, gains
+        self.bar = bar      # a tqdm bar each finished run moves (None: no progress shown)
         self.fixed, self.share_bounds = dict(fixed), dict(share_bounds or {})
         self.runs = sorted({(c.scenario, c.mode) for c in cells}) + [(s, FIT_MODE + NO_BRUSH) for s in self.share_bounds]
         self.cache = {}
@@ -254,7 +257,7 @@ class _Residuals:
             calls += [(run_cell, s, m.removesuffix(NO_BRUSH), self.plant, self.gains,
                        {**run_parameters(s, theta), **(WITHOUT_BRUSH if m.endswith(NO_BRUSH) else {})})
                       for s, m in self.runs]
-        results = gather(self.client, calls)
+        results = gather(self.client, calls, bar=self.bar)
         for n, k in enumerate(todo):
             mine = results[n * len(self.runs):(n + 1) * len(self.runs)]
             self.cache[k] = {(s, m, metric): r[metric] for (s, m), r in zip(self.runs, mine) for metric in METRICS}
@@ -276,11 +279,11 @@ class _Residuals:
 
 
 def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_nfev: int = 30,
-              share_bounds=None) -> dict:
+              share_bounds=None, bar=None) -> dict:
     """Fit ``unknowns`` to ``cells`` (module docstring; ``share_bounds``: ``_Residuals``): {theta,
     cost (sum of squared residuals / 2), values {cell key: ours}, std (per unknown, in its fitted
-    coordinate), pinned, at_bound, nfev}."""
-    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {}, share_bounds)
+    coordinate), pinned, at_bound, nfev}. ``bar``: a tqdm bar that counts the runs."""
+    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {}, share_bounds, bar)
     lo, hi = _bounds(unknowns)
     x0 = np.clip(_to_x(unknowns, {u.name: u.start for u in unknowns}), lo, hi)
     res = least_squares(lambda x: model.evaluate([x])[0], x0, jac=lambda x: model.jacobian(x, lo, hi),
@@ -299,12 +302,13 @@ def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_n
 
 
 def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS, max_nfev: int = 30,
-              joint: bool = False, brush_bound: bool = False, progress=print) -> dict:
+              joint: bool = False, brush_bound: bool = False, progress=print, bars: bool = False) -> dict:
     """Fit the bench group (``bench_unknowns``) for each candidate of the bench's gains and the step's
     group, keep the gains with the lowest cost over Table 5.10; returns {gains, theta, groups
     (name: (fit, unknowns)), kept, costs}. ``brush_bound``: also hold each brush's share of the bench
     FTIC readings under ``cells.thesis_brush_share_bounds`` (which the thesis's FTIC+DOB STD cells
-    set: those predictions are then bounded by the fit, not independent of it)."""
+    set: those predictions are then bounded by the fit, not independent of it). ``bars``: a progress
+    bar per group on stderr, moved by every run."""
     unknown = set(gains_candidates) - set(BENCH_GAINS)
     if unknown or not gains_candidates:
         raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
@@ -312,15 +316,19 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     bench = [c for c in fit if c.scenario.startswith("exp_") and c.mode == FIT_MODE]
     groups, costs = {}, {}
     unknowns, bounds = bench_unknowns(joint), thesis_brush_share_bounds() if brush_bound else None
+    def bar(label):
+        return tqdm(desc=f"fit {label}", unit=" runs", file=sys.stderr, disable=not bars, leave=False)
     for gains in gains_candidates:
-        result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev,
-                           share_bounds=bounds)
+        with bar(f"{gains}, bench") as runs:
+            result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev,
+                               share_bounds=bounds, bar=runs)
         groups[(gains, "bench")] = (result, unknowns)
         costs[gains] = result["cost"]
         progress(f"  {gains:14s} bench    cost {result['cost']:.4f} ({result['nfev']} iterations)")
     best = min(costs, key=costs.get)
     step = [c for c in fit if c.scenario in SIM_STEPS]
-    groups["step"] = (fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev), STEP_UNKNOWNS)
+    with bar("step") as runs:
+        groups["step"] = (fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev, bar=runs), STEP_UNKNOWNS)
     progress(f"  step           cost {groups['step'][0]['cost']:.4f} ({groups['step'][0]['nfev']} iterations)")
     kept = {k: v for k, v in groups.items() if k == "step" or k[0] == best}
     theta = dict(BENCH_FIXED)
@@ -329,19 +337,21 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     return {"gains": best, "theta": theta, "groups": groups, "kept": kept, "costs": costs}
 
 
-def predict(client, cells, theta: dict, gains: str, plant: str = "linear") -> dict:
+def predict(client, cells, theta: dict, gains: str, plant: str = "linear", progress: bool = False) -> dict:
     """{cell key: ours} of every cell with ``theta`` fixed and the bench's ``gains``."""
     runs = sorted({(c.scenario, c.mode) for c in cells})
-    results = gather(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs])
+    results = gather(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs],
+                     progress=progress, desc="predict")
     return {(s, m, metric): r[metric] for (s, m), r in zip(runs, results) for metric in METRICS}
 
 
-def brush_shares(client, theta: dict, gains: str, plant: str = "linear", scenarios=None) -> dict:
+def brush_shares(client, theta: dict, gains: str, plant: str = "linear", scenarios=None,
+                 progress: bool = False) -> dict:
     """{bench sine: the share of its FTIC reading's variance that is the brush's} under ``theta``:
     1 - (STD without the brush / STD)^2, the same run made again with the brush's eccentricity 0.
     ``scenarios``: the bench sines to do (default all six)."""
     scenarios = list(scenarios or [s for pair in BENCH_SINES.values() for s in pair])
     calls = [(run_cell, s, FIT_MODE, plant, gains, {**run_parameters(s, theta), **extra})
              for s in scenarios for extra in ({}, WITHOUT_BRUSH)]
-    r = gather(client, calls)
+    r = gather(client, calls, progress=progress, desc="brush shares")
     return {s: _brush_share(r[2 * n]["std"], r[2 * n + 1]["std"]) for n, s in enumerate(scenarios)}

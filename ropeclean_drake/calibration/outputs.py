@@ -83,3 +83,53 @@ def plot(cells, ours: dict, path: Path, title: str):
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+DOC_START = "<!-- calibration: written by `ropeclean calibrate --doc` -->"
+DOC_END = "<!-- calibration end -->"
+
+
+def doc_block(command: str, plant: str, result: dict, cells, ours: dict, params: list, shares: list) -> str:
+    """The results of a calibration as Markdown: the bench gains kept and each candidate's cost, every
+    cell (fitted and predicted), every unknown, the errors' summary and the brush's shares."""
+    costs = ", ".join(f"{g} {c:.3f}" for g, c in result["costs"].items())
+    lines = [DOC_START, "", f"**Result, {plant} station** (`{command}`). The cells fit best with "
+             f"**{result['gains']}** gains (the cost per candidate: {costs}).", "",
+             "| scenario | mode | role | max−min thesis | ours | STD thesis | ours | error (max−min / STD) |",
+             "|---|---|---|---:|---:|---:|---:|---:|"]
+    by_key = {c.key: c for c in cells}
+    for scenario, mode in dict.fromkeys((c.scenario, c.mode) for c in cells):
+        mm, sd = by_key[(scenario, mode, "max_min")], by_key[(scenario, mode, "std")]
+        e = [100 * (ours[c.key] / c.thesis - 1) for c in (mm, sd)]
+        lines.append(f"| {scenario} | {mode} | {mm.role} | {mm.thesis:.2f} | {ours[mm.key]:.2f} | {sd.thesis:.2f} | "
+                     f"{ours[sd.key]:.2f} | {e[0]:+.0f} % / {e[1]:+.0f} % |")
+    lines += ["", "| unknown | value | 1σ (within bounds) | bounds | pinned | on a bound |", "|---|---:|---|---|---|---|"]
+    for p in params:
+        lines.append(f"| {p['name']} ({p['unit']}) | {p['value']:.3g} | {p['sigma_low']:.3g}–{p['sigma_high']:.3g} | "
+                     f"{p['low_bound']:g}–{p['high_bound']:g} | {p['pinned']} | {p['at_bound']} |")
+    fit, pred = errors(cells, ours, "fit"), errors(cells, ours, "predict")
+    lines += ["", f"Fitted cells: {int(np.sum(fit <= 0.10))} of {fit.size} within 10 %, worst {100 * fit.max():.1f} %. "
+              f"Predicted cells: median error {100 * np.median(pred):.0f} % over {pred.size}.", "",
+              "| bench sine | brush's share of the FTIC reading's variance, ours | most the thesis's FTIC+DOB cell allows |",
+              "|---|---:|---:|"]
+    lines += [f"| {r['scenario']} | {100 * r['ours']:.1f} % | {100 * r['thesis_bound']:.1f} % |" for r in shares]
+    return "\n".join(lines + ["", DOC_END])
+
+
+def check_doc(path) -> str:
+    """The page's text, if it has a calibration block to write (``DOC_START`` ... ``DOC_END``)."""
+    page = Path(path)
+    if not page.is_file():
+        raise ValueError(f"--doc: no such file {str(page)!r}")
+    text = page.read_text()
+    if DOC_START not in text or DOC_END not in text:
+        raise ValueError(f"--doc {page}: no calibration block ({DOC_START} ... {DOC_END}) to write")
+    return text
+
+
+def write_doc(path, block: str) -> None:
+    """Put ``block`` between the page's ``DOC_START`` and ``DOC_END`` markers (the rest of the page
+    is left as it is); a page without the markers is refused."""
+    page = Path(path)
+    head, rest = check_doc(page).split(DOC_START, 1)
+    page.write_text(head + block + rest.split(DOC_END, 1)[1])

@@ -41,6 +41,8 @@ def add_calibrate_parser(sub, plants):
     p.add_argument("--dashboard", metavar="HOST:PORT", help="serve the LocalCluster's Dask dashboard there "
                    "(default: none; 127.0.0.1:8787 for this machine only)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--doc", metavar="FILE", help="also write the results into FILE's calibration block "
+                   "(the project's docs/calibration.md)")
     p.set_defaults(func=cmd_calibrate)
 
 
@@ -55,6 +57,8 @@ def cmd_calibrate(args) -> int:
     from .robust import check_counts
 
     check_counts(max_evals=args.max_evals, workers=args.workers)
+    if args.doc:   # refuse a page without the block now, not after the fit
+        outputs.check_doc(args.doc)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     cells = table_cells()
@@ -63,9 +67,9 @@ def cmd_calibrate(args) -> int:
           f"{sum(c.role == 'predict' for c in cells)} predicted")
     with dask_client(args.workers, args.scheduler, args.dashboard) as client:
         result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
-                           joint=args.joint, brush_bound=args.brush_bound)
-        ours = predict(client, cells, result["theta"], result["gains"], args.plant)
-        shares = brush_shares(client, result["theta"], result["gains"], args.plant)
+                           joint=args.joint, brush_bound=args.brush_bound, bars=True)
+        ours = predict(client, cells, result["theta"], result["gains"], args.plant, progress=True)
+        shares = brush_shares(client, result["theta"], result["gains"], args.plant, progress=True)
     report.write_csv(outputs.cell_rows(cells, ours), out / "calibration.csv")
     params = outputs.parameter_rows(result)
     report.write_csv(params, out / "parameters.csv")
@@ -92,6 +96,12 @@ def cmd_calibrate(args) -> int:
     print("the brush's share of each FTIC reading's variance, ours against the most the thesis's FTIC+DOB cell allows:")
     for row in share_rows:
         print(f"  {row['scenario']:24s} {100 * row['ours']:5.1f} %  (at most {100 * row['thesis_bound']:4.1f} %)")
+    if args.doc:
+        command = (f"ropeclean calibrate --plant {args.plant} --max-evals {args.max_evals}"
+                   + (f" --gains {' '.join(args.gains)}" if args.gains else "") + (" --joint" if args.joint else "")
+                   + (" --brush-bound" if args.brush_bound else "") + f" --doc {args.doc}")
+        outputs.write_doc(args.doc, outputs.doc_block(command, args.plant, result, cells, ours, params, share_rows))
+        print(f"results written into {args.doc}")
     print(f"{time.perf_counter() - start:.0f} s; {out / 'calibration.csv'}, {out / 'parameters.csv'}, "
           f"{out / 'brush_shares.csv'}, {out / 'calibration.png'}")
     return 0

@@ -161,16 +161,17 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, dashbo
         yield client
 
 
-def gather(client, calls, progress: bool = False, desc: str = "runs") -> list:
-    """Results of ``calls`` [(function, *args)] run on ``client``, in the order given."""
+def gather(client, calls, progress: bool = False, desc: str = "runs", bar=None) -> list:
+    """Results of ``calls`` [(function, *args)] run on ``client``, in the order given; ``progress``
+    shows a bar of their own, or each finished call moves ``bar`` (a tqdm bar the caller keeps)."""
     calls = list(calls)
     results = [None] * len(calls)
     futures = {client.submit(fn, *args, pure=False): k for k, (fn, *args) in enumerate(calls)}
-    with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress) as bar:
+    with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress or bar is not None) as own:
         for future in as_completed(futures):
             results[futures[future]] = future.result()
             future.release()
-            bar.update(1)
+            (bar or own).update(1)
     return results
 
 
