@@ -206,6 +206,12 @@ def test_a_run_tells_its_progress_without_changing_its_samples():
     assert seen[0] == PROGRESS_STEP and seen[-1] == told.t[-1] and np.allclose(np.diff(seen), PROGRESS_STEP)
 
 
+def test_simulate_shows_the_simulated_seconds_as_it_goes(tmp_path, capsys):
+    assert main(["simulate", "sim_step_30mm", "--plant", "linear", "--mode", "ftic", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.replace("\r", "\n")
+    assert "0.5/11.0 s simulated" in err and "5.0/11.0 s simulated" in err
+
+
 def test_compare_moves_its_bar_while_the_runs_go_on(tmp_path, capsys):
     assert main(["compare", "--plant", "linear", "--scenarios", "sim_sine_0.1hz_30mm", "--modes", "ftic",
                  "ftic+dob", "--jobs", "1", "--out", str(tmp_path)]) == 0

@@ -114,8 +114,14 @@ def cmd_simulate(args) -> int:
     dob = {k: v for k, v in (("cutoff_hz", args.cutoff), ("kind", args.q_kind)) if v is not None}
     if dob:
         overrides["dob"] = dob
-    result = run_scenario(scenario, args.mode, args.plant, controller_overrides=overrides, meshcat=meshcat,
-                          supervised=args.supervised, realtime=bool(args.meshcat))
+    from tqdm import tqdm
+    with tqdm(total=scenario.duration, unit=" s simulated", desc=f"{scenario.name}, {args.mode}", file=sys.stderr,
+              leave=False, bar_format="{desc}: {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]") as bar:
+        def progress(t):
+            bar.n = t
+            bar.refresh()
+        result = run_scenario(scenario, args.mode, args.plant, controller_overrides=overrides, meshcat=meshcat,
+                              supervised=args.supervised, realtime=bool(args.meshcat), progress=progress)
     if args.html:
         meshcat.StopRecording()
         meshcat.PublishRecording()
