@@ -135,12 +135,10 @@ def test_the_fit_recovers_known_parameters_from_cells_the_model_made(dask_cluste
     made = predict(client, [Cell(s, "ftic", m, 1.0, "fit") for s in scenarios for m in ("max_min", "std")],
                    truth, "thesis-tuned")
     cells = [Cell(s, "ftic", m, made[(s, "ftic", m)], "fit") for s in scenarios for m in ("max_min", "std")]
-    class Bar:                      # the progress bar calibrate shows: every run moves it
-        n = 0
+    import io
 
-        def update(self, k):
-            self.n += k
-    bar = Bar()
+    from tqdm import tqdm
+    bar = tqdm(file=io.StringIO())  # the progress bar calibrate shows (no total): every run moves it
     fitted = fit_group(client, unknowns, cells, "linear", "thesis-tuned",
                        fixed={"be_general": 1.0, "phase_general": 0.0}, max_nfev=8, bar=bar)
     assert bar.n >= 2 * (1 + len(unknowns))        # each evaluation's runs, the Jacobian's included

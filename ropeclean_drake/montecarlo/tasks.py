@@ -171,7 +171,7 @@ def gather(client, calls, progress: bool = False, desc: str = "runs", bar=None) 
         for future in as_completed(futures):
             results[futures[future]] = future.result()
             future.release()
-            (bar or own).update(1)
+            (own if bar is None else bar).update(1)
     return results
 
 
