@@ -58,8 +58,10 @@ def test_each_command_runs_as_written(argv, tmp_path, monkeypatch, capsys):
     for name, body in FILES.items():
         (tmp_path / name).write_text(body)
     assert main(argv) == 0
-    out = capsys.readouterr().out
-    assert EXPECT.get(argv[0], "") in out
+    captured = capsys.readouterr()
+    assert EXPECT.get(argv[0], "") in captured.out
+    if argv[0] == "sysid":          # a long command shows its progress
+        assert "sine experiment on the linear station" in captured.err and "6/6" in captured.err
     if "--csv" in argv:
         assert Path(argv[argv.index("--csv") + 1]).read_text().startswith("time_s,wall_offset_m,wall_angle_rad,")
 
