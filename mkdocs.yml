@@ -18,7 +18,7 @@ markdown_extensions:
       permalink: true
   - admonition
 hooks:
-  - scripts/docs_cli_reference.py
+  - scripts/docs_hooks.py
 plugins:
   - search
   - include-markdown

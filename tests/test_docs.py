@@ -100,3 +100,18 @@ def test_every_page_of_the_docs_is_in_the_site_navigation():
     docs = README.parent / "docs"
     assert {str(p.relative_to(docs)) for p in docs.rglob("*.md")} <= listed
     assert "reference/cli.md" in listed     # written at build time by the hook
+
+
+def test_the_docs_hooks_write_the_cli_reference_and_the_port_contract_from_the_code():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("docs_hooks", README.parent / "scripts" / "docs_hooks.py")
+    hooks = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hooks)
+    page = hooks.reference()
+    for name in ("compare", "simulate", "analyse", "bench", "presets"):
+        assert f"## ropeclean {name}" in page
+    assert "| `--plant` | multibody |" in page and "| `--cutoff` | 0.5 1.0 2.0 3.0 5.0 |" in page
+    design = (README.parent / "docs" / "design.md").read_text()
+    assert hooks.PORT_TABLE in design
+    table = hooks.on_page_markdown(design, None, None, None)
+    assert "| `load_cell.force_measured` | out | 2 | N |" in table and hooks.PORT_TABLE not in table

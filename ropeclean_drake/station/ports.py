@@ -1,4 +1,4 @@
-"""The station port contract (DESIGN.md): name -> (direction, size, unit)."""
+"""The station port contract (docs/design.md): name -> (direction, size, unit)."""
 
 CONTRACT_PORTS = {
     "ball_screw.position_command": ("in", 2, "m"),

@@ -1,6 +1,7 @@
-"""The docs' command-line reference (reference/cli.md), written from ``ropeclean``'s own parser so
-that every option and its default are the ones the command takes. A MkDocs hook (``hooks:`` in
-mkdocs.yml) adds the page at ``make docs``; ``python scripts/docs_cli_reference.py`` prints it."""
+"""MkDocs hooks (``hooks:`` in mkdocs.yml), so that the docs' tables are the code's: the
+command-line reference (reference/cli.md) written from ``ropeclean``'s own parser, every option
+with the default the command takes; and the station port contract in the design page, from
+``station.ports.CONTRACT_PORTS``. ``python scripts/docs_hooks.py`` prints the CLI page."""
 
 from __future__ import annotations
 
@@ -11,6 +12,9 @@ import re
 os.environ["COLUMNS"] = "100"   # argparse wraps its usage lines to the terminal's width
 
 from ropeclean_drake.cli import build_parser  # noqa: E402
+from ropeclean_drake.station.ports import CONTRACT_PORTS  # noqa: E402
+
+PORT_TABLE = "<!-- port contract: written by scripts/docs_hooks.py -->"
 
 
 def _cell(text: str) -> str:
@@ -30,7 +34,7 @@ def reference() -> str:
     helps = {choice.dest: choice.help for choice in sub._choices_actions}
     lines = ["# Command line", "",
              "`ropeclean COMMAND --help` prints the same. Written from the parser by "
-             "`scripts/docs_cli_reference.py` at `make docs`.", "",
+             "`scripts/docs_hooks.py` at `make docs`.", "",
              "| command | what it does |", "|---|---|"]
     lines += [f"| [`{name}`](#ropeclean-{name}) | {_cell(helps.get(name, ''))} |" for name in sub.choices]
     for name, command in sub.choices.items():
@@ -48,6 +52,17 @@ def reference() -> str:
                 lines.append(f"| `{flag}` | {_default(action)} | {_cell(meaning)}{choices} |")
     return "\n".join(lines) + "\n"
 
+
+
+def port_table() -> str:
+    rows = ["| port | direction | size | unit |", "|---|---|---:|---|"]
+    rows += [f"| `{name}` | {d} | {n} | {unit} |" for name, (d, n, unit) in CONTRACT_PORTS.items()]
+    return "\n".join(rows)
+
+
+def on_page_markdown(markdown, page, config, files):
+    """MkDocs hook: the port contract's table where a page asks for it."""
+    return markdown.replace(PORT_TABLE, port_table())
 
 
 def on_files(files, config):
