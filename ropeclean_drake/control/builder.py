@@ -173,11 +173,18 @@ LAW_OUTPUTS = ("dh_ctrl", "error", "int_error", "x_dc")
 
 
 def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
+    """``control_law`` as one stateless C++ ``SymbolicVectorSystem``, and its state's layout."""
+    inputs, outputs, layout = control_law(config, gains)
+    return SymbolicVectorSystem(input=inputs, output=outputs), layout
+
+
+def control_law(config: "ControllerConfig", gains: ImpedanceGains):
     """Force input (``signals.force_input_law``), FTIC (``impedance.ftic_law``) and, in the SMC mode,
     the SMC (``smc.sliding_mode_law``) as one stateless C++ system evaluated once a step, and the size
     of its state (``_add_discrete_law`` holds it). Input [force_reference (2), force_measured (2),
     hold (1), operating point force (4), the position stage's shortfall (2), own state]; output
-    [next state, the rows of ``LAW_OUTPUTS`` (2 each)]. Returns the system and the state's layout, {stage: slice}:
+    [next state, the rows of ``LAW_OUTPUTS`` (2 each)]. Returns the input variables, the output
+    expressions and the state's layout, {stage: slice}:
     ``force`` (rows of ``FORCE_STATE``), ``ftic`` (6) and, with the SMC, ``smc`` (``SMC_STATE`` per side)."""
     T = config.control_period
     smc = config.mode == "ftic+dob+smc"
@@ -198,11 +205,18 @@ def control_law_system(config: "ControllerConfig", gains: ImpedanceGains):
     layout = {"force": slice(0, 9), "ftic": slice(9, 15)}
     if smc:
         layout["smc"] = slice(15, 15 + len(xs))
-    return SymbolicVectorSystem(input=list(u) + state, output=dynamics + outputs), layout
+    return list(u) + state, dynamics + outputs, layout
 
 
 def position_systems(config: "ControllerConfig", geom, with_dob: bool):
-    """The position stage (``signals``) as three C++ systems: the clamped pose, input [dh (2), (DOB
+    """``position_laws`` as three stateless C++ ``SymbolicVectorSystem``s."""
+    return tuple(SymbolicVectorSystem(input=inputs, output=outputs)
+                 for inputs, outputs in position_laws(config, geom, with_dob))
+
+
+def position_laws(config: "ControllerConfig", geom, with_dob: bool):
+    """The position stage (``signals``) as three laws (input variables, output expressions): the
+    clamped pose, input [dh (2), (DOB
     estimate d_hat (2),) operating point pose (4)]; the inverse kinematics of that pose; both
     stateless; and the next state (speed limit, fault hold, the supervisor's hold), input
     [``TARGET_ROWS`` (7), q_measured (2), hold (1), fault (1), q0 (2), operating point pose (4), own
@@ -211,15 +225,14 @@ def position_systems(config: "ControllerConfig", geom, with_dob: bool):
     d_hat = MakeVectorVariable(2, "d_hat") if with_dob else []
     pose = MakeVectorVariable(4, "pose")
     correction = [dh[i] - d_hat[i] for i in range(2)] if with_dob else list(dh)
-    clamped_pose = SymbolicVectorSystem(input=list(dh) + list(d_hat) + list(pose),
-                                        output=position_pose_law(correction, pose[2:4], geom))
+    clamped_pose = (list(dh) + list(d_hat) + list(pose), position_pose_law(correction, pose[2:4], geom))
     rows = MakeVectorVariable(max(r.stop for r in POSE_ROWS.values()), "pose_rows")
-    target = SymbolicVectorSystem(input=rows, output=inverse_kinematics_law(rows, geom))
+    target = (list(rows), inverse_kinematics_law(rows, geom))
     u = MakeVectorVariable(7 + 2 + 1 + 1 + 2 + 4, "u")
     x = MakeVectorVariable(9, "position")
     update = position_output_law(x, u[0:7], u[7:9], u[9], u[10], u[11:13], u[13:15], u[15:17], geom,
                                  config.control_period, config.max_nut_speed)
-    return clamped_pose, target, SymbolicVectorSystem(input=list(u) + list(x), output=update)
+    return clamped_pose, target, (list(u) + list(x), update)
 
 
 def _add_discrete_law(builder, name: str, law, input_sizes, n_state: int, period: float):
