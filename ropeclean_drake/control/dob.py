@@ -57,16 +57,21 @@ def dob_filters(config: DobConfig, period: float):
     return _two_channel(q_delayed, period), _two_channel(q_pn_inv, period)
 
 
-def dob_estimator_system(config: DobConfig, period: float) -> AffineSystem:
-    """The observer's linear part for both sides as one discrete C++ system (``dob_filters`` side by
+def dob_estimator_matrices(config: DobConfig, period: float) -> tuple:
+    """(A, B, f0, C, D, y0) of the observer's linear part for both sides (``dob_filters`` side by
     side): input [f (2, N), u_t (2, m)], output Q_d Pn_d^-1 f - Q_d z^-n u_t (2, m), the estimate
-    before its bound."""
+    before its bound; x' = A x + B u + f0, y = C x + D u + y0."""
     q_delayed, q_pn_inv = dob_filters(config, period)
     A = scipy.linalg.block_diag(q_pn_inv.A(), q_delayed.A())
     B = scipy.linalg.block_diag(q_pn_inv.B(), q_delayed.B())
     C = np.hstack([q_pn_inv.C(), -q_delayed.C()])
     D = np.hstack([q_pn_inv.D(), -q_delayed.D()])
-    return AffineSystem(A, B, np.zeros(A.shape[0]), C, D, np.zeros(2), period)
+    return A, B, np.zeros(A.shape[0]), C, D, np.zeros(2)
+
+
+def dob_estimator_system(config: DobConfig, period: float) -> AffineSystem:
+    """``dob_estimator_matrices`` as one discrete C++ ``AffineSystem``."""
+    return AffineSystem(*dob_estimator_matrices(config, period), period)
 
 
 def lumped_disturbance(force_change, applied, period: float, delay_steps: int = 2) -> np.ndarray:

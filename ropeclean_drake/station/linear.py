@@ -65,7 +65,16 @@ def force_rows(config) -> np.ndarray:
 
 
 def _plant_system(config, geom, exact: bool):
-    """One discrete AffineSystem holding the whole linear station, its load cells included.
+    """``plant_matrices`` as one discrete C++ ``AffineSystem``, its default state set."""
+    A, B, f0, C, D, y0, x_default = plant_matrices(config, geom, exact)
+    system = AffineSystem(A, B, f0, C, D, y0, config.time_step)
+    system.configure_default_state(x_default)
+    return system
+
+
+def plant_matrices(config, geom, exact: bool) -> tuple:
+    """(A, B, f0, C, D, y0, default state) of the whole linear station, its load cells included:
+    x' = A x + B u + f0, y = C x + D u + y0.
 
     Input u = [c (2), wall_offset (2), brush (2), load-cell noise (2)], where c is the nut command q_cmd
     (linearised kinematics: dh_cmd = Jh (q_cmd - q0)) or the pad-distance command dh_cmd
@@ -134,11 +143,9 @@ def _plant_system(config, geom, exact: bool):
     B[8:10, :] = force_D
     B[8:10, 6:] += cells.B()[:, 2:]
     f0[8:10] = config.initial_force + cells.f0()
-    system = AffineSystem(A, B, f0, C, D, y0, T)
     x_default = np.zeros(n)
     x_default[8:10] = config.initial_force + cells.f0()
-    system.configure_default_state(x_default)
-    return system
+    return A, B, f0, C, D, y0, x_default
 
 
 class ExactEnds(LeafSystem):
