@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..textblock import block_text, replace_block
 from .cells import CLAIM_TOLERANCE, CLAIMS, thesis_brush_share_bounds
 
 
@@ -118,18 +119,10 @@ def doc_block(command: str, plant: str, result: dict, cells, ours: dict, params:
 
 def check_doc(path) -> str:
     """The page's text, if it has a calibration block to write (``DOC_START`` ... ``DOC_END``)."""
-    page = Path(path)
-    if not page.is_file():
-        raise ValueError(f"--doc: no such file {str(page)!r}")
-    text = page.read_text()
-    if DOC_START not in text or DOC_END not in text:
-        raise ValueError(f"--doc {page}: no calibration block ({DOC_START} ... {DOC_END}) to write")
-    return text
+    return block_text(path, DOC_START, DOC_END, "calibration")
 
 
 def write_doc(path, block: str) -> None:
-    """Put ``block`` between the page's ``DOC_START`` and ``DOC_END`` markers (the rest of the page
-    is left as it is); a page without the markers is refused."""
-    page = Path(path)
-    head, rest = check_doc(page).split(DOC_START, 1)
-    page.write_text(head + block + rest.split(DOC_END, 1)[1])
+    """Put ``block`` in place of the page's calibration block (the rest of the page is left as it
+    is); a page without the markers is refused."""
+    replace_block(path, DOC_START, DOC_END, block, "calibration")

@@ -194,8 +194,7 @@ def _show_defaults(parser: argparse.ArgumentParser) -> None:
     """Append "(default: X)" to each option's help that does not state its default already."""
     for action in parser._actions:
         value = action.default
-        if (not action.option_strings or action.help in (None, argparse.SUPPRESS) and action.help is not None
-                or value in (None, False, argparse.SUPPRESS) or isinstance(action, argparse._StoreTrueAction)
+        if (not action.option_strings or action.help == argparse.SUPPRESS or value in (None, False, argparse.SUPPRESS)
                 or "default" in (action.help or "")):
             continue
         shown = " ".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)

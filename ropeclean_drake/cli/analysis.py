@@ -118,7 +118,8 @@ def print_disturbance_response(design) -> list[str]:
 
 def _threshold(value: float) -> str:
     """A gain threshold of ``rootlocus.stability_threshold``: NaN means unstable already."""
-    return "unstable now" if value != value else f"{value:.4g}"
+    import math
+    return "unstable now" if math.isnan(value) else f"{value:.4g}"
 
 
 def cmd_analyse(args) -> int:

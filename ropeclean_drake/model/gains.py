@@ -49,12 +49,7 @@ class ImpedanceGains:
         if isinstance(spec, ImpedanceGains):
             return spec
         if isinstance(spec, dict):
-            spec = dict(spec)
-            base = spec.pop("base", None)
-            if base is not None and base not in PRESETS:
-                raise ConfigError(f"controller.gains.base must be a preset, one of {sorted(PRESETS)}; got {base!r}")
-            return load_dataclass(ImpedanceGains, {**(dataclasses.asdict(PRESETS[base]) if base else {}), **spec},
-                                  "controller.gains")
+            return load_dataclass(ImpedanceGains, _with_base(dict(spec), "si", "controller.gains."), "controller.gains")
         if isinstance(spec, str) and spec in PRESETS:
             return PRESETS[spec]
         if isinstance(spec, str) and not spec.endswith((".yaml", ".yml")):
@@ -83,12 +78,7 @@ class ImpedanceGains:
         names = ["M", "B", "K" if units == "thesis" else "k0", "kp", "kd", "ki", "eta"]
         if units not in ("si", "thesis"):
             raise ConfigError(f"{file.name}: units must be 'si' or 'thesis', got {units!r}")
-        base = data.pop("base", None)
-        if base is not None:
-            if base not in PRESETS:
-                raise ConfigError(f"{file.name}: base must be a preset, one of {sorted(PRESETS)}; got {base!r}")
-            preset = PRESETS[base].in_thesis_units() if units == "thesis" else dataclasses.asdict(PRESETS[base])
-            data = {**preset, **data}
+        data = _with_base(data, units, f"{file.name}: ")
         missing = [n for n in names if n not in data]
         if missing:
             raise ConfigError(f"{file.name}: missing gain(s) {missing}; a gain file gives all of {names}, "
@@ -101,6 +91,18 @@ class ImpedanceGains:
             return ImpedanceGains.from_thesis_units(values.M, values.B, values.k0, values.kp, values.kd,
                                                     values.ki, values.eta)
         return load_dataclass(ImpedanceGains, data, file.name)
+
+
+def _with_base(data: dict, units: str, where: str) -> dict:
+    """Gains that name a preset (``base:``): the preset's values, in ``units`` ("si" or "thesis"),
+    under the ones ``data`` gives; ``data`` as it is without one."""
+    base = data.pop("base", None)
+    if base is None:
+        return data
+    if base not in PRESETS:
+        raise ConfigError(f"{where}base must be a preset, one of {sorted(PRESETS)}; got {base!r}")
+    preset = PRESETS[base].in_thesis_units() if units == "thesis" else dataclasses.asdict(PRESETS[base])
+    return {**preset, **data}
 
 
 PRESETS = {

@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from ..model import loops
+from ..textblock import replace_block
 from ..model.dob import DobConfig
 from ..model.gains import ImpedanceGains
 from ..scenarios import load_scenario
@@ -314,8 +315,4 @@ def readme_block(claims: list) -> str:
 
 def update_readme(path: Path, claims: list):
     """Replace the block between ``README_BEGIN`` and ``README_END`` in ``path`` by ``readme_block``."""
-    text = path.read_text()
-    start, end = text.find(README_BEGIN), text.find(README_END)
-    if start < 0 or end < start:
-        raise ValueError(f"{path} has no block {README_BEGIN!r} ... {README_END!r} to write the claims into")
-    path.write_text(text[:start] + readme_block(claims) + text[end + len(README_END):])
+    replace_block(path, README_BEGIN, README_END, readme_block(claims))
