@@ -57,21 +57,57 @@ def _call(name):
     return lambda parts: f"{name}({', '.join(parts)})"
 
 
+def _sum(parts):
+    """Drake evaluates a sum as its constant plus each term in turn: a constant 0 adds nothing (but
+    a zero's sign), and adding a term -1 * t is subtracting t, to the bit."""
+    if len(parts) > 1 and parts[0] in ("0.0", "-0.0"):
+        parts = parts[1:]
+    code = parts[0]
+    for part in parts[1:]:
+        code += f" - {part[1:]}" if part.startswith("-") and part[1:].isidentifier() else f" + {part}"
+    return f"({code})"
+
+
+def _product(parts):
+    """Drake evaluates a product as its constant times each factor in turn: a constant 1 multiplies
+    by nothing, and -1 is a negation, to the bit."""
+    if len(parts) > 1 and parts[0] == "1.0":
+        parts = parts[1:]
+    elif len(parts) == 2 and parts[0] == "-1.0":
+        return f"-{parts[1]}"
+    elif len(parts) > 2 and parts[0] == "-1.0":
+        parts = [f"(-{parts[1]})"] + parts[2:]
+    return "(" + " * ".join(parts) + ")"
+
+
 # pydrake.symbolic's constructors (``Unapply``'s first item), as numpy code on their arguments' names
 _NUMPY_CODE = {
-    symbolic._reduce_add: _fold("+"), symbolic._reduce_mul: _fold("*"),
+    symbolic._reduce_add: _sum, symbolic._reduce_mul: _product,
     operator.truediv: _fold("/"), operator.lt: _fold("<"), operator.le: _fold("<="), operator.gt: _fold(">"),
     operator.ge: _fold(">="), operator.eq: _fold("=="), operator.ne: _fold("!="),
-    symbolic.logical_and: lambda p: "np.logical_and.reduce([" + ", ".join(p) + "])",
-    symbolic.logical_or: lambda p: "np.logical_or.reduce([" + ", ".join(p) + "])",
-    symbolic.logical_not: _call("np.logical_not"),
+    symbolic.logical_and: _fold("&"), symbolic.logical_or: _fold("|"), symbolic.logical_not: _call("np.logical_not"),
     symbolic.if_then_else: _call("np.where"), symbolic.min: _call("np.minimum"), symbolic.max: _call("np.maximum"),
-    symbolic.abs: _call("np.abs"), symbolic.pow: _call("np.power"), symbolic.sqrt: _call("np.sqrt"),
+    symbolic.abs: _call("np.abs"), symbolic.pow: _call("_pow"), symbolic.sqrt: _call("np.sqrt"),
     symbolic.sin: _call("np.sin"), symbolic.cos: _call("np.cos"), symbolic.tan: _call("np.tan"),
     symbolic.asin: _call("np.arcsin"), symbolic.acos: _call("np.arccos"), symbolic.atan: _call("np.arctan"),
     symbolic.atan2: _call("np.arctan2"), symbolic.exp: _call("np.exp"), symbolic.log: _call("np.log"),
-    symbolic.tanh: _call("np.tanh"), symbolic.isnan: _call("np.isnan"),
+    symbolic.tanh: _call("np.tanh"), symbolic.isnan: _call("np.isnan"), symbolic.floor: _call("np.floor"),
+    symbolic.ceil: _call("np.ceil"),
 }
+
+
+def _pow(base, exponent):
+    """C's pow elementwise, as Drake evaluates a power: numpy squares for an exponent 2 given as a
+    number, which differs from pow in the last bit for about one base in a thousand."""
+    base, exponent = np.asarray(base, float), np.asarray(exponent, float)
+    if base.ndim == 0 and exponent.ndim == 0:
+        return math.pow(base, exponent)
+    shape = np.broadcast_shapes(base.shape, exponent.shape)
+    return np.power(np.broadcast_to(base, shape), np.array(np.broadcast_to(exponent, shape)))   # a full array: no squaring
+
+
+class _Code(str):
+    """Code already written (a sum's term), passed through ``emit`` as it is."""
 
 
 def vectorized(outputs, inputs):
@@ -86,6 +122,8 @@ def vectorized(outputs, inputs):
     lines, memo = [], {}
 
     def emit(e):
+        if isinstance(e, _Code):
+            return str(e)
         if isinstance(e, (int, float)):
             return repr(float(e))
         if isinstance(e, Variable):
@@ -100,17 +138,37 @@ def vectorized(outputs, inputs):
         if isinstance(e, Formula) and e.get_kind() in (FormulaKind.True_, FormulaKind.False_):
             return repr(e.get_kind() == FormulaKind.True_)
         function, args = e.Unapply()
+        if function is symbolic._reduce_add:   # Drake: constant, then + term * coefficient, term by term
+            args = [args[0]] + [_add_term(a) for a in args[1:]]
         if function not in _NUMPY_CODE:
             raise ValueError(f"vectorized: no numpy form for {getattr(function, '__name__', function)} in {key[:80]}")
         code = _NUMPY_CODE[function]([emit(a) for a in args])
+        if code.startswith("-") and code[1:].isidentifier():   # a negation: written where it is used
+            memo[key] = code
+            return code
         name = f"t{len(lines)}"
         lines.append(f"    {name} = {code}")
         memo[key] = name
         return name
 
+    def _add_term(a):
+        """A sum's term c * t as Drake evaluates it inside the sum, t first and then times c (a
+        product standing alone is c times its factors in turn: another rounding)."""
+        if not (isinstance(a, Expression) and a.get_kind() == ExpressionKind.Mul):
+            return a
+        _, (c, *factors) = a.Unapply()
+        c = float(c) if isinstance(c, (int, float)) else float(c.Evaluate())
+        product = emit(factors[0]) if len(factors) == 1 else "(" + " * ".join(emit(f) for f in factors) + ")"
+        if c == 1.0:
+            return _Code(product)
+        if c == -1.0:
+            return _Code(f"-{product}" if product.isidentifier() else f"(-{product})")
+        return _Code(f"({product} * {c!r})")
+
     results = [emit(o) for o in outputs]
     source = (f"def law({', '.join(names.values())}):\n" + "\n".join(lines)
               + f"\n    return [{', '.join(results)}]\n")
-    scope = {"np": np, "inf": math.inf, "nan": math.nan}
+    scope = {"np": np, "inf": math.inf, "nan": math.nan, "_pow": _pow}
     exec(compile(source, "<vectorized law>", "exec"), scope)   # noqa: S102 - code written above, from the law
+    scope["law"].source = source
     return scope["law"]

@@ -149,6 +149,52 @@ class SafetySupervisor(LeafSystem):
         state.get_mutable_vector(self._state).SetFromVector([mode, reason, timer, progress] + q_safe + q_hold)
 
 
+    def update_many(self, x, command, position, force, ir, station_status, operator_on) -> np.ndarray:
+        """``Update`` for many draws at once (the batched engine, ``montecarlo.batched_loop``): x
+        (8, N) states and the inputs (size, N), one column per draw; returns the next states. Branch
+        for branch the rules of ``causes``, ``Update`` and ``_limit`` (a test holds the two equal
+        on random states); ``_obstacle_at_hold`` runs per draw, for the draws retracting without
+        a cause."""
+        mode, reason, timer, progress = x[0], x[1], x[2], x[3]
+        q_safe, q_hold = x[4:6], x[6:8]
+        now = station_status[0].astype(np.int64) & self._causes_mask
+        finite = np.isfinite(force).all(axis=0)
+        now |= np.where(~finite, _NONFINITE, np.where((force > self._cfg.force_limit).any(axis=0), _OVERLOAD, 0))
+        now |= np.where((np.isfinite(ir) & (ir < self._cfg.ir_obstacle)).any(axis=0), _OBSTACLE, 0)
+        now |= np.where(operator_on[0] < 0.5, _OPERATOR_OFF, 0)
+        if not (now.any() or mode.any()):   # every draw running, no cause: the command, limited
+            return np.vstack([x[:4], self._limit_many(command, q_safe), q_hold])
+        latched = reason.astype(np.int64) & _LATCHING
+        retract = np.asarray(self._retract, float)[:, None]
+        run, back, ret = mode == RUN, mode == RETRACT, mode == RETURN
+        start = run & (now != 0)                     # RUN: a cause takes over
+        blocked = np.zeros(len(mode), bool)          # RETRACT: back once clear for clear_time
+        for k in np.flatnonzero(back & (now == 0)):
+            blocked[k] = self._obstacle_at_hold(ir[:, k].tolist(), position[:, k].tolist(), q_hold[:, k].tolist())
+        now_back = np.where(blocked, now | int(Status.OBSTACLE), now)
+        reason = np.where(back, (reason.astype(np.int64) | now).astype(float), reason)
+        timer = np.where(back, np.where(now_back != 0, 0.0, timer + self._T), timer)
+        cleared = back & (timer >= self._cfg.clear_time) & (latched == 0)
+        again = ret & (now != 0)                     # RETURN: a cause retracts again; else back, then RUN
+        going = ret & (now == 0)
+        progress = np.where(going, np.minimum(1.0, progress + self._T / self._cfg.return_time), progress)
+        arrived = going & (progress >= 1.0) & (np.abs(q_safe - q_hold).max(axis=0) < 1e-6)
+        q_hold = np.where(start, q_safe, q_hold)
+        takeover = start | again
+        reason = np.where(takeover, now.astype(float), np.where(cleared, 0.0, reason))
+        timer = np.where(takeover, 0.0, timer)
+        progress = np.where(cleared, 0.0, progress)
+        target = np.where(takeover | back, retract, np.where(going & ~arrived, q_hold, command))
+        mode = np.where(takeover, RETRACT, np.where(cleared, RETURN, np.where(arrived, RUN, mode)))
+        return np.vstack([mode, reason, timer, progress, self._limit_many(target, q_safe), q_hold])
+
+    def _limit_many(self, target, last) -> np.ndarray:
+        """``_limit`` for (2, N) targets and last commands."""
+        lo, hi = np.asarray(self._lo, float)[:, None], np.asarray(self._hi, float)[:, None]
+        v = np.where(np.isfinite(target), np.minimum(np.maximum(target, lo), hi), last)
+        return last + np.maximum(-self._step, np.minimum(self._step, v - last))
+
+
 SUPERVISOR_STATE = {"mode": slice(0, 1), "reason": slice(1, 2), "clear_timer": slice(2, 3), "return_progress": slice(3, 4),
                     "position_command": slice(4, 6), "held_position": slice(6, 8)}
 

@@ -65,4 +65,4 @@ def test_a_law_vectorizes_its_branches_and_refuses_what_it_cannot_write():
     assert np.allclose(first, np.where(xs < ys, np.minimum(xs, 2 * ys) + np.abs(xs), np.maximum(xs, ys) * 3 - xs / ys))
     assert np.allclose(second, np.sin(xs) * ys ** 2) and np.allclose(third, 5.0)
     with pytest.raises(ValueError, match="no numpy form"):
-        vectorized([symbolic.ceil(x)], [x])
+        vectorized([symbolic.cosh(x)], [x])

@@ -1,5 +1,6 @@
 """The batched engine's linear stages against the Drake systems built from the same matrices: the
-linear station's plant and the DOB, over drawn contacts, plants, strokes and cut-offs."""
+linear station's plant and the DOB, over drawn contacts, plants, strokes and cut-offs, equal to the
+bit."""
 
 import numpy as np
 import pytest
@@ -33,8 +34,8 @@ def assert_batched_equals_drake(per_draw, period, rng):
     x_next, y = batched.step(A, B, f0, x, u), batched.output(C, D, y0, x, u)
     for k, matrices in enumerate(per_draw):
         theirs_x, theirs_y = drake_step(matrices, period, x[k], u[k])
-        assert np.allclose(x_next[k], theirs_x, rtol=1e-12, atol=1e-15)
-        assert np.allclose(y[k], theirs_y, rtol=1e-12, atol=1e-12)
+        # summed in Eigen's order: Drake's values to the last bit, not only to rounding
+        assert np.array_equal(x_next[k], theirs_x) and np.array_equal(y[k], theirs_y)
 
 
 def test_the_linear_station_steps_every_draw_as_its_drake_system_does():

@@ -5,6 +5,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+ENGINES = ("batched", "drake")   # montecarlo.tasks.ENGINES (a test holds them equal; this module stays light)
+
+
+def add_engine_argument(p, what: str):
+    p.add_argument("--engine", choices=ENGINES, default="batched",
+                   help=f"batched (default): the linear station's draws of {what} run many at once in one array "
+                        "loop derived from the Drake diagram's own laws and matrices (the same rows); drake: one "
+                        "Drake diagram per draw. The multibody station always runs on Drake")
+
 
 def check_counts(**counts):
     """Refuse (ConfigError, naming the option) a count below 1; None is an option not given."""
@@ -45,6 +54,7 @@ def add_montecarlo_parser(sub, modes, plants):
     p.add_argument("--gains", help="a gain preset (thesis-tuned, ...), a controller design (robust) or a gains or "
                    "controller YAML (default: the scenario's gains)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_engine_argument(p, "a mode")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_montecarlo)
 
@@ -66,7 +76,7 @@ def cmd_montecarlo(args) -> int:
     with dask_client(args.workers, args.scheduler, args.dashboard) as client:
         rows = run_montecarlo(args.scenario, args.modes, args.samples, args.seed, distributions, args.plant,
                               client=client, controller_overrides=overrides, progress=not args.quiet,
-                              indices=args.indices)
+                              indices=args.indices, engine=args.engine)
     elapsed = time.perf_counter() - start
     write_csv(rows, out / "montecarlo.csv")
     summary = summarise(rows)

@@ -37,7 +37,11 @@ from ..physics.disturbances import DisturbanceComponent
 from ..scenarios import load_scenario, run_config, run_scenario
 from ..station.config import SIMULATED_KINDS
 from ..status import Status
+from .batched_loop import BatchedLoop, batchable, controller_key
 from .distributions import Distributions, draw, load_distributions
+
+ENGINES = ("batched", "drake")
+CHUNK_DRAWS = 128   # draws per batched task: cut by draw index, so a row never depends on the workers
 
 RESULT_COLUMNS = ("mode", "plant", "scenario", "std", "max_min", "stable", "took_over", "takeover_reason", "error",
                   "wall_time")
@@ -99,19 +103,36 @@ def loop_is_stable(params: dict, mode: str, controller_config) -> bool:
                            dob) for side in ("left", "right"))
 
 
+def _draw_run(scenario, mode: str, plant: str, params: dict, controller_overrides, supervised: bool):
+    """(the row a draw starts with, its ``RunConfig``): its metrics NaN until run."""
+    row = dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
+               stable="", took_over="", takeover_reason="", error="")
+    drawn, station = run_arguments(scenario, params, plant)
+    run = run_config(drawn, mode, plant, {**(controller_overrides or {}), "allow_unstable_gains": True},
+                     station, supervised)
+    row["stable"] = loop_is_stable(params, mode, run.controller.scheduled())
+    return row, run
+
+
+def _failed(row: dict, err: Exception) -> dict:
+    """The row of a draw whose run raised: kept, its metrics NaN, the error said."""
+    row["error"] = f"{type(err).__name__}: {err}".replace("\n", " ")[:300]
+    if os.environ.get("ROPECLEAN_DEBUG"):
+        traceback.print_exc()
+    return row
+
+
 def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overrides=None,
              supervised: bool = True) -> dict:
     """One task: the closed loop with the drawn parameters, under the supervisor unless not
-    ``supervised`` (the tuner's runs: half the cost, ``took_over`` left empty); one row."""
+    ``supervised`` (the tuner's runs: half the cost, ``took_over`` left empty); one row. The Drake
+    engine: one diagram per draw."""
     start = time.perf_counter()
     scenario = load_scenario(scenario_ref)
     row = dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
                stable="", took_over="", takeover_reason="", error="")
     try:
-        drawn, station = run_arguments(scenario, params, plant)
-        run = run_config(drawn, mode, plant, {**(controller_overrides or {}), "allow_unstable_gains": True},
-                         station, supervised)
-        row["stable"] = loop_is_stable(params, mode, run.controller.scheduled())
+        row, run = _draw_run(scenario, mode, plant, params, controller_overrides, supervised)
         result = run_scenario(run)
         row.update(std=result.metrics["std"], max_min=result.metrics["max_min"])
         if supervised:
@@ -120,11 +141,49 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
             _, reason = result.extras["safety_reason"]
             row["takeover_reason"] = Status.describe(int(np.bitwise_or.reduce(reason[:, 0].astype(int))))
     except Exception as err:   # keep the row: a draw that breaks the run is a finding, not a crash
-        row["error"] = f"{type(err).__name__}: {err}".replace("\n", " ")[:300]
-        if os.environ.get("ROPECLEAN_DEBUG"):
-            traceback.print_exc()
+        _failed(row, err)
     row["wall_time"] = time.perf_counter() - start
     return row
+
+
+def run_draws(scenario_ref, mode: str, plant: str, draws, controller_overrides=None, supervised: bool = True) -> list:
+    """``run_draw`` for each of ``draws`` (parameter mappings), on the batched engine
+    (``batched_loop.BatchedLoop``): the draws that pick the same controller (brush stage) run as one
+    array loop. A draw the batched engine does not run (``batched_loop.batchable``), or a batch that
+    raises, runs on Drake, draw by draw. Rows in the order of ``draws``."""
+    start = time.perf_counter()
+    scenario = load_scenario(scenario_ref)
+    rows, groups = [], {}
+    for params in draws:
+        try:
+            row, run = _draw_run(scenario, mode, plant, params, controller_overrides, supervised)
+        except Exception as err:
+            row = _failed(dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
+                               stable="", took_over="", takeover_reason="", error=""), err)
+            run = None
+        rows.append(row)
+        if run is not None:
+            key = repr(controller_key(run)) if not batchable(run) else None
+            groups.setdefault(key, []).append((len(rows) - 1, run, params))
+    for key, members in groups.items():
+        result = None
+        if key is not None:
+            try:
+                result = BatchedLoop([run for _, run, _ in members]).run()
+            except Exception:   # the Drake engine runs them one by one, and says what breaks
+                result = None
+        for n, (k, _, params) in enumerate(members):
+            if result is None:
+                rows[k] = run_draw(scenario_ref, mode, plant, params, controller_overrides, supervised)
+                continue
+            rows[k].update(std=result.metrics[n]["std"], max_min=result.metrics[n]["max_min"])
+            if supervised:
+                rows[k]["took_over"] = bool(result.took_over[n])
+                rows[k]["takeover_reason"] = Status.describe(int(result.reason[n]))
+    elapsed = (time.perf_counter() - start) / max(len(rows), 1)
+    for row in rows:
+        row.setdefault("wall_time", elapsed)
+    return rows
 
 
 # pydrake 1.51 never frees a diagram built from Python: a closed-loop run leaks about 9 MB (its
@@ -175,17 +234,64 @@ def gather(client, calls, progress: bool = False, desc: str = "runs", bar=None) 
     return results
 
 
+def gather_draws(client, calls, engine: str = "batched", progress: bool = False, desc: str = "runs", bar=None) -> list:
+    """``gather`` for ``run_draw`` calls [(run_draw, scenario, mode, plant, params, design, supervised)]:
+    on the Drake engine one task per call; on the batched engine the calls of one (scenario, mode,
+    plant, design, supervised) in tasks of ``CHUNK_DRAWS`` consecutive calls (``run_draws``), the
+    multibody station's one per call. Results in the order of ``calls``; the bar moves per draw."""
+    if engine not in ENGINES:
+        raise ConfigError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
+    calls = [tuple(c) for c in calls]
+    if engine == "drake":
+        return gather(client, calls, progress, desc, bar)
+    groups = {}
+    for k, (fn, scenario, mode, plant, params, *rest) in enumerate(calls):
+        if fn is not run_draw:
+            raise ValueError(f"gather_draws runs run_draw calls, got {fn!r}")
+        design, supervised = (list(rest) + [None, True][len(rest):])[:2]
+        key = (repr(scenario), mode, plant, repr(design), supervised) if plant == "linear" else k
+        groups.setdefault(key, []).append(k)
+    chunks, tasks = [], []
+    for members in groups.values():
+        for i in range(0, len(members), CHUNK_DRAWS):
+            part = members[i:i + CHUNK_DRAWS]
+            _, scenario, mode, plant, _, *rest = calls[part[0]]
+            design, supervised = (list(rest) + [None, True][len(rest):])[:2]
+            chunks.append(part)
+            tasks.append((run_draws, scenario, mode, plant, [calls[k][4] for k in part], design, supervised))
+    results = [None] * len(calls)
+    with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress or bar is not None) as own:
+        for part, rows in zip(chunks, gather(client, tasks, bar=_Sized(bar or own, [len(c) for c in chunks]))):
+            for k, row in zip(part, rows):
+                results[k] = row
+    return results
+
+
+class _Sized:
+    """A bar that ``gather`` moves by one per finished task, moved by that task's number of draws."""
+
+    def __init__(self, bar, sizes):
+        self._bar, self._sizes, self._done = bar, sizes, 0
+
+    def update(self, _):
+        self._bar.update(self._sizes[self._done] if self._done < len(self._sizes) else 1)
+        self._done += 1
+
+
 def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="default", plant: str = "linear",
                    client=None, workers: int | None = None, scheduler: str | None = None,
-                   controller_overrides=None, progress: bool = True, indices=None) -> list[dict]:
+                   controller_overrides=None, progress: bool = True, indices=None, engine: str = "batched") -> list[dict]:
     """Rows of ``run_draw`` for ``samples`` draws x ``modes``, on ``client`` (or a new one, see
     ``dask_client``); the same draws in every mode. Sorted by (mode, index). ``indices``: run the
     draws of these indices instead of the first ``samples`` (a draw depends only on seed and index,
-    so these are the rows a larger run has for them)."""
+    so these are the rows a larger run has for them). ``engine``: ``batched`` (the linear station's
+    draws in array loops, ``gather_draws``) or ``drake`` (one diagram per draw); the rows agree."""
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"montecarlo: samples must be a whole number >= 1, got {samples!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"montecarlo: seed must be a whole number >= 0, got {seed!r}")
+    if engine not in ENGINES:
+        raise ConfigError(f"montecarlo: engine must be one of {list(ENGINES)}, got {engine!r}")
     if indices is not None:
         indices = list(indices)
         if not indices or any(isinstance(i, bool) or not isinstance(i, int) or i < 0 for i in indices) \
@@ -203,9 +309,9 @@ def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="
     if client is None:
         with dask_client(workers, scheduler) as own:
             return run_montecarlo(ref, modes, samples, seed, dist, plant, own, controller_overrides=controller_overrides,
-                                  progress=progress, indices=indices)
-    rows = gather(client, [(run_draw, ref, mode, plant, params, controller_overrides) for mode, params in tasks],
-                  progress, f"montecarlo {plant}")
+                                  progress=progress, indices=indices, engine=engine)
+    rows = gather_draws(client, [(run_draw, ref, mode, plant, params, controller_overrides) for mode, params in tasks],
+                        engine, progress, f"montecarlo {plant}")
     order = {mode: k for k, mode in enumerate(modes)}
     return sorted(rows, key=lambda r: (order[r["mode"]], r["index"]))
 

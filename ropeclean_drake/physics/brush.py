@@ -63,12 +63,19 @@ def brush_eccentricity(config: BrushConfig, period: float) -> SymbolicVectorSyst
     A_i at the first sample, and its backward-difference rate be*A_i/T read 245 N on the linear
     station at 300 rpm). With the phases 0 of the thesis's scenarios nothing changes.
     """
+    amp, phase = config.amplitudes, np.asarray(config.side_phase, dtype=float)
+    state, inputs, dynamics, output = brush_law(amp, phase, [math.sin(p) for p in phase], period)
+    return SymbolicVectorSystem(state=state, input=inputs, dynamics=dynamics, output=output, time_period=period)
+
+
+def brush_law(amplitudes, phases, sin_phases, period: float):
+    """(state, input, dynamics, output) of ``brush_eccentricity``: the brush angle phi, the speed
+    omega, phi's next value and A_i (sin(phi + phase_i) - sin(phase_i)). ``amplitudes``, ``phases``
+    and ``sin_phases`` (2 each) are numbers, or Variables for a law evaluated over many draws
+    (``expressions.vectorized``)."""
     phi = MakeVectorVariable(1, "phi")[0]
     omega = MakeVectorVariable(1, "omega")[0]
     step = phi + if_then_else(is_finite(omega), omega, 0.0) * period
     two_pi = 2.0 * math.pi
     update = step - two_pi * floor(step / two_pi)
-    amp, phase = config.amplitudes, np.asarray(config.side_phase, dtype=float)
-    return SymbolicVectorSystem(state=[phi], input=[omega], dynamics=[update],
-                                output=[amp[i] * (sin(phi + phase[i]) - math.sin(phase[i])) for i in range(2)],
-                                time_period=period)
+    return [phi], [omega], [update], [amplitudes[i] * (sin(phi + phases[i]) - sin_phases[i]) for i in range(2)]

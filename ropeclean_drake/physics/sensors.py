@@ -67,20 +67,32 @@ def sensor_noise_sources(load_cell_period: float, ir_period: float, horizon: flo
     ``ir_period``, for ``horizon`` seconds, then zero. Drawn once from
     ``numpy.random.default_rng(seed)`` (load cells first) and held between samples by C++
     ``TrajectorySource``s: about 0.3 us a step, against 10 us a sample for ``RandomSource``."""
+    return tuple(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(breaks, values))
+                 for breaks, values in sensor_noise_samples(load_cell_period, ir_period, horizon, seed))
+
+
+def sensor_noise_samples(load_cell_period: float, ir_period: float, horizon: float, seed: int) -> tuple:
+    """The samples ``sensor_noise_sources`` plays: ((breaks, values (2, n + 1)) of the load cells,
+    (breaks, values (4, m + 1)) of the IR sensors), each value held from its break to the next."""
     rng = np.random.default_rng(seed)
-    sources = []
+    out = []
     for period, rows in ((load_cell_period, 2), (ir_period, 4)):
         n = max(int(math.ceil(horizon / period)), 1)
         values = rng.standard_normal((rows, n + 1))
         values[:, -1] = 0.0
-        sources.append(TrajectorySource(PiecewisePolynomial.ZeroOrderHold(np.arange(n + 1) * period, values)))
-    return tuple(sources)
+        out.append((np.arange(n + 1) * period, values))
+    return tuple(out)
 
 
 def quantizer_system(size: int, resolution: float) -> SymbolicVectorSystem:
     """y = resolution * round(u / resolution), elementwise (halves round up)."""
     u = MakeVectorVariable(size, "u")
-    return SymbolicVectorSystem(input=u, output=np.array([resolution * floor(v / resolution + 0.5) for v in u]))
+    return SymbolicVectorSystem(input=u, output=quantizer_law(u, resolution))
+
+
+def quantizer_law(u, resolution: float) -> np.ndarray:
+    """The outputs of ``quantizer_system`` for the inputs ``u``."""
+    return np.array([resolution * floor(v / resolution + 0.5) for v in u])
 
 
 def load_cell_system(config: LoadCellConfig, period: float, initial_force=(0.0, 0.0),
@@ -141,15 +153,22 @@ def ir_sensor_system(config: IrConfig, initial_reading) -> SymbolicVectorSystem:
     [min_range, max_range] is NaN. The state holds the reading minus ``initial_reading`` (the
     noiseless reading at the initial pose), so that before the first sample the sensors read
     the initial pose, not zero."""
+    state, inputs, dynamics, output = ir_sensor_law(config, np.asarray(initial_reading, float))
+    return SymbolicVectorSystem(state=state, input=inputs, dynamics=dynamics, output=output,
+                                time_period=config.period)
+
+
+def ir_sensor_law(config: IrConfig, initial_reading):
+    """(state, input, dynamics, output) of ``ir_sensor_system``; ``initial_reading`` (4) numbers, or
+    Variables for a law evaluated over many draws (``expressions.vectorized``)."""
     x = MakeVectorVariable(4, "ir")
     u = MakeVectorVariable(8, "u")
     n = u[4:]
-    d0 = np.asarray(initial_reading, float)
+    d0 = initial_reading
     d = ir_distances(config.mounts, u[0], u[1], (u[2], u[3]), sin=symbolic.sin, cos=symbolic.cos, choose=if_then_else)
     lo, hi = config.min_range, config.max_range
     update = []
     for i in range(4):
         v = d[i] + config.noise_std * n[i]
         update.append(nan_unless(logical_and(v >= lo, v <= hi), v - d0[i]))
-    return SymbolicVectorSystem(state=x, input=u, dynamics=update, output=[x[i] + d0[i] for i in range(4)],
-                                time_period=config.period)
+    return list(x), list(u), update, [x[i] + d0[i] for i in range(4)]

@@ -135,7 +135,7 @@ def plant_matrices(config, geom, exact: bool) -> tuple:
     D = np.zeros((12, nu))
     D[4:6, :] = force_D
     D[8:10, :] = -Uw
-    face0 = _plant_system_faces(config, geom)
+    face0 = wall_faces_at_rest(config, geom)
     y0 = np.r_[q0, 0.0, 0.0, config.initial_force, config.initial_force, x1, x2, face0, 0.0, 0.0]
     # load cells: s' = F + offset + noise_std n, sampled with the plant
     cells = load_cell_system(config.load_cell, T)
@@ -210,7 +210,7 @@ def build_linear_station(config):
         [rows.stop - rows.start for rows in OUTPUT_ROWS.values()]))
     builder.Connect(plant.get_output_port(), split.get_input_port())
     ports = {name: split.get_output_port(i) for i, name in enumerate(OUTPUT_ROWS)}
-    faces = _plant_system_faces(config, geom)
+    faces = wall_faces_at_rest(config, geom)
     export_sensor_ports(builder, config, geom, position=ports["nut_position"], velocity=ports["nut_velocity"],
                         true_force=ports["true_force"], ir_input=ports["pose_and_wall"],
                         initial_ir=initial_ir_reading(config, faces), noise=noise,
@@ -220,7 +220,7 @@ def build_linear_station(config):
     return diagram
 
 
-def _plant_system_faces(config, geom) -> np.ndarray:
+def wall_faces_at_rest(config, geom) -> np.ndarray:
     """The wall faces at rest: where the pads at the initial pose press with the initial force."""
     h0 = np.array(kinematics.ends_from_pose(geom, *config.initial_pose))
     ke = np.array([p[2] for p in side_plants(config)])

@@ -20,6 +20,12 @@ def station_monitor(q_range, force_capacity: float, period: float) -> SymbolicVe
     raised they stay until the simulation is reset, as a drive fault does. One discrete C++
     system: a state per flag (0 or 1); the output is the ``Status`` code.
     """
+    flag, u, update, code = station_monitor_law(q_range, force_capacity)
+    return SymbolicVectorSystem(state=flag, input=u, dynamics=np.array(update), output=code, time_period=period)
+
+
+def station_monitor_law(q_range, force_capacity: float):
+    """(state, input, dynamics, output) of ``station_monitor``."""
     lo, hi = (np.asarray(v, float).tolist() for v in q_range)
     flag = MakeVectorVariable(len(FLAGS), "flag")
     u = MakeVectorVariable(4, "u")      # [q (2), force (2)]
@@ -32,4 +38,4 @@ def station_monitor(q_range, force_capacity: float, period: float) -> SymbolicVe
     }
     update = [if_then_else(logical_or(flag[i] > 0.5, raised[name]), 1.0, 0.0) for i, name in enumerate(FLAGS)]
     code = sum(float(name) * flag[i] for i, name in enumerate(FLAGS))
-    return SymbolicVectorSystem(state=flag, input=u, dynamics=np.array(update), output=[code], time_period=period)
+    return list(flag), list(u), update, [code]
