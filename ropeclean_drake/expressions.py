@@ -99,11 +99,12 @@ _NUMPY_CODE = {
 def _pow(base, exponent):
     """C's pow elementwise, as Drake evaluates a power: numpy squares for an exponent 2 given as a
     number, which differs from pow in the last bit for about one base in a thousand."""
-    base, exponent = np.asarray(base, float), np.asarray(exponent, float)
-    if base.ndim == 0 and exponent.ndim == 0:
+    if np.ndim(exponent) == 0 and np.ndim(base) > 0:
+        return np.power(base, np.full(np.shape(base), exponent))   # a full array: no squaring
+    if np.ndim(exponent) == 0 and np.ndim(base) == 0:
         return math.pow(base, exponent)
-    shape = np.broadcast_shapes(base.shape, exponent.shape)
-    return np.power(np.broadcast_to(base, shape), np.array(np.broadcast_to(exponent, shape)))   # a full array: no squaring
+    base, exponent = np.broadcast_arrays(np.asarray(base, float), np.asarray(exponent, float))
+    return np.power(base, np.array(exponent))
 
 
 class _Code(str):

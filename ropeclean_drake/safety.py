@@ -162,14 +162,25 @@ class SafetySupervisor(LeafSystem):
         now |= np.where(~finite, _NONFINITE, np.where((force > self._cfg.force_limit).any(axis=0), _OVERLOAD, 0))
         now |= np.where((np.isfinite(ir) & (ir < self._cfg.ir_obstacle)).any(axis=0), _OBSTACLE, 0)
         now |= np.where(operator_on[0] < 0.5, _OPERATOR_OFF, 0)
-        if not (now.any() or mode.any()):   # every draw running, no cause: the command, limited
-            return np.vstack([x[:4], self._limit_many(command, q_safe), q_hold])
+        busy = (now != 0) | (mode != RUN)
+        if not busy.all():   # a draw running with no cause passes the command on, limited
+            out = np.vstack([x[:4], self._limit_many(command, q_safe), q_hold])
+            if busy.any():   # the others by the rules below, on their columns only
+                k = np.flatnonzero(busy)
+                out[:, k] = self._update_busy(x[:, k], command[:, k], position[:, k], ir[:, k], now[k])
+            return out
+        return self._update_busy(x, command, position, ir, now)
+
+    def _update_busy(self, x, command, position, ir, now) -> np.ndarray:
+        """``update_many``'s rules for draws with a cause or out of RUN, given their causes ``now``."""
+        mode, reason, timer, progress = x[0], x[1], x[2], x[3]
+        q_safe, q_hold = x[4:6], x[6:8]
         latched = reason.astype(np.int64) & _LATCHING
         retract = np.asarray(self._retract, float)[:, None]
         run, back, ret = mode == RUN, mode == RETRACT, mode == RETURN
         start = run & (now != 0)                     # RUN: a cause takes over
         blocked = np.zeros(len(mode), bool)          # RETRACT: back once clear for clear_time
-        for k in np.flatnonzero(back & (now == 0)):
+        for k in self._may_be_blocked(back & (now == 0), ir, position, q_hold):
             blocked[k] = self._obstacle_at_hold(ir[:, k].tolist(), position[:, k].tolist(), q_hold[:, k].tolist())
         now_back = np.where(blocked, now | int(Status.OBSTACLE), now)
         reason = np.where(back, (reason.astype(np.int64) | now).astype(float), reason)
@@ -187,6 +198,26 @@ class SafetySupervisor(LeafSystem):
         target = np.where(takeover | back, retract, np.where(going & ~arrived, q_hold, command))
         mode = np.where(takeover, RETRACT, np.where(cleared, RETURN, np.where(arrived, RUN, mode)))
         return np.vstack([mode, reason, timer, progress, self._limit_many(target, q_safe), q_hold])
+
+    def _may_be_blocked(self, asked, ir, position, q_hold):
+        """The draws of ``asked`` for which ``_obstacle_at_hold`` must run: the others have every IR
+        reading NaN or farther than the obstacle distance plus the farthest the pads can come back
+        (``travel_bound`` times the nuts' way back), with both nut positions in their travel."""
+        lo, hi = np.asarray(self._lo, float)[:, None], np.asarray(self._hi, float)[:, None]
+        inside = ((position >= lo) & (position <= hi) & (q_hold >= lo) & (q_hold <= hi)).all(axis=0)
+        reach = self.travel_bound() * np.abs(q_hold - position).max(axis=0)
+        clear = (~np.isfinite(ir) | (ir - reach >= self._cfg.ir_obstacle)).all(axis=0)
+        return np.flatnonzero(asked & ~(inside & clear))
+
+    def travel_bound(self) -> float:
+        """Twice the largest row sum of |dh/dq| (``kinematics.ends_jacobian_q``) over a grid of the
+        workspace: no pad moves farther than this times the largest nut move (m per m)."""
+        if not hasattr(self, "_travel_bound"):
+            g = self._geom
+            self._travel_bound = 2.0 * max(
+                float(np.abs(kinematics.ends_jacobian_q(g, *kinematics.inverse(g, x1, x2), pose=(x1, x2))).sum(axis=1).max())
+                for x1 in np.linspace(g.x1_min, g.x1_max, 9) for x2 in np.linspace(-g.x2_max, g.x2_max, 9))
+        return self._travel_bound
 
     def _limit_many(self, target, last) -> np.ndarray:
         """``_limit`` for (2, N) targets and last commands."""

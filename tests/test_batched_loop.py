@@ -146,3 +146,15 @@ def test_chunks_are_cut_by_draw_index_so_rows_do_not_depend_on_them(short_scenar
 def test_the_cli_offers_the_engines_the_montecarlo_runs():
     from ropeclean_drake.cli import robust
     assert robust.ENGINES == tasks.ENGINES
+
+
+@pytest.mark.parametrize("name", ["sim_sine_0.4hz_30mm", "sim_step_30mm", "exp_angle_3.5deg", "sim_climbing_log"])
+def test_the_wall_is_read_as_drakes_trajectory_source_plays_it(name):
+    """The batched engine interpolates the wall's samples itself (building Drake's trajectory cost
+    20 ms a draw): the same values, to the bit, steps and logged data included."""
+    from ropeclean_drake.montecarlo.batched_loop import _first_order_hold
+    scenario = load_scenario(name)
+    t = np.arange(int(round(scenario.duration / 1e-3)) + 1) * 1e-3
+    wall = scenario.disturbance
+    assert np.array_equal(_first_order_hold(*wall.samples(scenario.duration, 1e-3), t),
+                          wall.trajectory(scenario.duration, 1e-3).vector_values(t).T)

@@ -181,7 +181,7 @@ class BatchedLoop:
             self.noise_ir.append(_held(ir_breaks, ir, self.t[::self.ir_every]))
         self.noise_lc = np.stack(self.noise_lc, axis=2)     # (K + 1, 2, N)
         self.noise_ir = np.stack(self.noise_ir, axis=2)
-        self.wall = np.stack([r.scenario.disturbance.trajectory(r.scenario.duration, T).vector_values(self.t).T
+        self.wall = np.stack([_first_order_hold(*r.scenario.disturbance.samples(r.scenario.duration, T), self.t)
                               for r in runs], axis=2)
         self.reference = np.array([[r.scenario.force_reference] * 2 for r in runs])
 
@@ -275,6 +275,16 @@ class BatchedLoop:
             log = {name: np.stack(v) for name, v in log.items()}
             log.update(safety_mode=modes, safety_reason=reasons)
         return BatchResult(metrics, (modes > 0).any(axis=0), reason, self.t, log)
+
+
+def _first_order_hold(breaks, values, t) -> np.ndarray:
+    """(len(t), 2): ``values`` (len(breaks), 2) interpolated linearly at the times ``t``, as a
+    ``FirstOrderHold`` ``PiecewisePolynomial`` (the wall's ``TrajectorySource``) evaluates it: the
+    segment holding t (a break starts its segment), v0 + (v1 - v0) / (b1 - b0) (t - b0)."""
+    i = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(breaks) - 2)
+    b0 = breaks[i]
+    v0, v1 = values[i], values[i + 1]
+    return v0 + (v1 - v0) / (breaks[i + 1] - b0)[:, None] * (t - b0)[:, None]
 
 
 def _held(breaks, values, t) -> np.ndarray:

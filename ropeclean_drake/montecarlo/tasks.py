@@ -41,7 +41,8 @@ from .batched_loop import BatchedLoop, batchable, controller_key
 from .distributions import Distributions, draw, load_distributions
 
 ENGINES = ("batched", "drake")
-CHUNK_DRAWS = 128   # draws per batched task: cut by draw index, so a row never depends on the workers
+CHUNK_DRAWS = 500   # draws per batched task, cut by draw index (a row never depends on the workers); below
+#                     about 500 draws a step costs about the same whatever the count (numpy's cost per call)
 
 RESULT_COLUMNS = ("mode", "plant", "scenario", "std", "max_min", "stable", "took_over", "takeover_reason", "error",
                   "wall_time")

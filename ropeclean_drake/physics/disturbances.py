@@ -155,14 +155,18 @@ class Disturbance:
 
     def trajectory(self, duration: float, dt: float = 1e-3) -> PiecewisePolynomial:
         """Linear interpolation of the disturbance on [0, duration] (steps kept sharp)."""
+        t, values = self.samples(duration, dt)
+        return PiecewisePolynomial.FirstOrderHold(t, values.T)
+
+    def samples(self, duration: float, dt: float = 1e-3) -> tuple:
+        """(breaks, values (N, 2)) that ``trajectory`` interpolates."""
         n = max(int(math.ceil(duration / dt)), 1)
         t = np.linspace(0.0, n * dt, n + 1)
         jumps = [b for b in self.breaks() if 0.0 < b < t[-1]]
         if jumps:
             eps = 1e-7
             t = np.unique(np.concatenate([t, np.array(jumps) - eps, np.array(jumps)]))
-        values = self.evaluate(t)
-        return PiecewisePolynomial.FirstOrderHold(t, values.T)
+        return t, self.evaluate(t)
 
 
 def add_disturbance_source(builder, disturbance: Disturbance, duration: float, dt: float = 1e-3,

@@ -181,9 +181,12 @@ def forward(geom: Geometry, q1, q2, tol: float = 1e-13):
     if not (math.isfinite(q1) and math.isfinite(q2)):
         raise ValueError(f"nut positions are not finite: q1={q1}, q2={q2}")
 
-    def residual(x2):
-        x1 = _x1_given_x2(geom, q1, x2)
-        return constraint_residual(geom, x1, x2, q1, q2)[1]
+    b, l2 = geom.b, geom.l ** 2
+
+    def residual(x2):   # side 2 of ``constraint_residual`` at side 1's x1, in plain floats (the same operations)
+        s, c = math.sin(x2), math.cos(x2)
+        x1 = -q1 * s + math.sqrt(max(l2 - (q1 * c - b) ** 2, 0.0))
+        return (x1 - q2 * s) ** 2 + (b - q2 * c) ** 2 - l2
 
     x2 = _newton_x2(geom, q1, q2, residual)
     if x2 is None:
