@@ -80,19 +80,46 @@ def _product(parts):
     return "(" + " * ".join(parts) + ")"
 
 
+def _std_min(parts):
+    """std::min(a, b), as Drake evaluates min: b if b < a else a (with a NaN, not numpy's)."""
+    a, b = parts
+    return f"np.where({b} < {a}, {b}, {a})"
+
+
+def _std_max(parts):
+    """std::max(a, b): b if a < b else a."""
+    a, b = parts
+    return f"np.where({a} < {b}, {b}, {a})"
+
+
 # pydrake.symbolic's constructors (``Unapply``'s first item), as numpy code on their arguments' names
 _NUMPY_CODE = {
     symbolic._reduce_add: _sum, symbolic._reduce_mul: _product,
     operator.truediv: _fold("/"), operator.lt: _fold("<"), operator.le: _fold("<="), operator.gt: _fold(">"),
     operator.ge: _fold(">="), operator.eq: _fold("=="), operator.ne: _fold("!="),
     symbolic.logical_and: _fold("&"), symbolic.logical_or: _fold("|"), symbolic.logical_not: _call("np.logical_not"),
-    symbolic.if_then_else: _call("np.where"), symbolic.min: _call("np.minimum"), symbolic.max: _call("np.maximum"),
+    symbolic.if_then_else: _call("np.where"), symbolic.min: _std_min, symbolic.max: _std_max,
     symbolic.abs: _call("np.abs"), symbolic.pow: _call("_pow"), symbolic.sqrt: _call("np.sqrt"),
     symbolic.sin: _call("np.sin"), symbolic.cos: _call("np.cos"), symbolic.tan: _call("np.tan"),
     symbolic.asin: _call("np.arcsin"), symbolic.acos: _call("np.arccos"), symbolic.atan: _call("np.arctan"),
     symbolic.atan2: _call("np.arctan2"), symbolic.exp: _call("np.exp"), symbolic.log: _call("np.log"),
     symbolic.tanh: _call("np.tanh"), symbolic.isnan: _call("np.isnan"), symbolic.floor: _call("np.floor"),
     symbolic.ceil: _call("np.ceil"),
+}
+
+# the same, as scalar Python code for a compiled loop over the draws (``compiled``); a power's
+# exponent is read from an argument, so that the compiler cannot turn pow(x, 2) into x * x
+_SCALAR_CODE = {
+    **_NUMPY_CODE,
+    symbolic.logical_and: lambda p: "(" + " and ".join(p) + ")", symbolic.logical_or: lambda p: "(" + " or ".join(p) + ")",
+    symbolic.logical_not: lambda p: f"(not {p[0]})", symbolic.if_then_else: lambda p: f"({p[1]} if {p[0]} else {p[2]})",
+    symbolic.min: lambda p: f"({p[1]} if {p[1]} < {p[0]} else {p[0]})",
+    symbolic.max: lambda p: f"({p[1]} if {p[0]} < {p[1]} else {p[0]})",
+    symbolic.abs: _call("abs"), symbolic.pow: _call("math.pow"), symbolic.sqrt: _call("math.sqrt"),
+    symbolic.sin: _call("math.sin"), symbolic.cos: _call("math.cos"), symbolic.tan: _call("math.tan"),
+    symbolic.asin: _call("math.asin"), symbolic.acos: _call("math.acos"), symbolic.atan: _call("math.atan"),
+    symbolic.atan2: _call("math.atan2"), symbolic.exp: _call("math.exp"), symbolic.log: _call("math.log"),
+    symbolic.tanh: _call("math.tanh"), symbolic.isnan: _call("math.isnan"),
 }
 
 
@@ -111,16 +138,17 @@ class _Code(str):
     """Code already written (a sum's term), passed through ``emit`` as it is."""
 
 
-def vectorized(outputs, inputs):
-    """A numpy function of the ``inputs`` (Variables) giving the ``outputs`` (expressions), each
-    input an array (one entry per draw): the same law, evaluated for many draws at once.
-
-    The expression trees are walked once (``Expression.Unapply``) into straight-line numpy code,
-    every shared subtree computed once; sums and products keep Drake's order of terms, so that a
-    draw's value is Drake's to rounding. Returns ``f(*arrays) -> list of arrays``."""
-    inputs = list(inputs)
+def straight_line(outputs, inputs, dialect: str = "numpy", indent: str = "    "):
+    """(lines, results, constants) of the ``outputs`` (expressions) as straight-line code on the
+    ``inputs`` (Variables) named v0, v1, ...: the expression trees walked once
+    (``Expression.Unapply``), every shared subtree computed once, in Drake's order of evaluation
+    (a sum: its constant, then each term times its coefficient; a product: its constant times each
+    factor in turn; a power: C's pow), so that a value is Drake's to the bit. ``dialect``: numpy
+    (arrays, one entry per draw) or scalar (``_SCALAR_CODE``; a power's exponent, when a number, is
+    ``pw[k]`` with ``constants[k]``)."""
+    table = _NUMPY_CODE if dialect == "numpy" else _SCALAR_CODE
     names = {v.get_id(): f"v{k}" for k, v in enumerate(inputs)}
-    lines, memo = [], {}
+    lines, memo, constants = [], {}, []
 
     def emit(e):
         if isinstance(e, _Code):
@@ -141,14 +169,18 @@ def vectorized(outputs, inputs):
         function, args = e.Unapply()
         if function is symbolic._reduce_add:   # Drake: constant, then + term * coefficient, term by term
             args = [args[0]] + [_add_term(a) for a in args[1:]]
-        if function not in _NUMPY_CODE:
+        if function not in table:
             raise ValueError(f"vectorized: no numpy form for {getattr(function, '__name__', function)} in {key[:80]}")
-        code = _NUMPY_CODE[function]([emit(a) for a in args])
+        parts = [emit(a) for a in args]
+        if function is symbolic.pow and dialect == "scalar" and not parts[1].isidentifier():
+            constants.append(float(parts[1]))
+            parts[1] = f"pw[{len(constants) - 1}]"
+        code = table[function](parts)
         if code.startswith("-") and code[1:].isidentifier():   # a negation: written where it is used
             memo[key] = code
             return code
         name = f"t{len(lines)}"
-        lines.append(f"    {name} = {code}")
+        lines.append(f"{indent}{name} = {code}")
         memo[key] = name
         return name
 
@@ -167,7 +199,16 @@ def vectorized(outputs, inputs):
         return _Code(f"({product} * {c!r})")
 
     results = [emit(o) for o in outputs]
-    source = (f"def law({', '.join(names.values())}):\n" + "\n".join(lines)
+    return lines, results, constants
+
+
+def vectorized(outputs, inputs):
+    """A numpy function of the ``inputs`` (Variables) giving the ``outputs`` (expressions), each
+    input an array (one entry per draw): the same law, evaluated for many draws at once
+    (``straight_line``). Returns ``f(*arrays) -> list of arrays``."""
+    inputs = list(inputs)
+    lines, results, _ = straight_line(outputs, inputs)
+    source = (f"def law({', '.join(f'v{k}' for k in range(len(inputs)))}):\n" + "\n".join(lines)
               + f"\n    return [{', '.join(results)}]\n")
     scope = {"np": np, "inf": math.inf, "nan": math.nan, "_pow": _pow}
     exec(compile(source, "<vectorized law>", "exec"), scope)   # noqa: S102 - code written above, from the law

@@ -65,6 +65,7 @@ class SafetySupervisor(LeafSystem):
         self._lo, self._hi = (list(v) for v in nut_travel(geom, margin=0.0))
         self._retract = list(kinematics.inverse(geom, geom.x1_min, 0.0))
         self._step = config.max_nut_speed * period
+        self._held_ends = {}
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("controller_command", 2), ("position_measured", 2), ("force_measured", 2), ("ir", 4),
             ("station_status", 1), ("operator_on", 1))}
@@ -98,12 +99,20 @@ class SafetySupervisor(LeafSystem):
         Sensors 1, 2 look from side 1, sensors 3, 4 from side 2; the pads come back by
         h(q_hold) - h(q_now)."""
         try:
-            h_hold = kinematics.ends_from_nuts(self._geom, *q_hold)
-            h_now = kinematics.ends_from_nuts(self._geom, *q_now)
+            h_hold, h_now = self._ends(q_hold), kinematics.ends_from_nuts(self._geom, *q_now)
         except ValueError:
             return True
         travel = (h_hold[0] - h_now[0], h_hold[0] - h_now[0], h_hold[1] - h_now[1], h_hold[1] - h_now[1])
         return any(math.isfinite(d) and d - t < self._cfg.ir_obstacle for d, t in zip(ir, travel))
+
+    def _ends(self, q):
+        """``kinematics.ends_from_nuts`` of the held nut positions, kept while they are held."""
+        key = (float(q[0]), float(q[1]))
+        if key not in self._held_ends:
+            if len(self._held_ends) > 4096:
+                self._held_ends.clear()
+            self._held_ends[key] = kinematics.ends_from_nuts(self._geom, *key)
+        return self._held_ends[key]
 
     def _limit(self, target, last):
         out = []
@@ -155,8 +164,7 @@ class SafetySupervisor(LeafSystem):
         for branch the rules of ``causes``, ``Update`` and ``_limit`` (a test holds the two equal
         on random states); ``_obstacle_at_hold`` runs per draw, for the draws retracting without
         a cause."""
-        mode, reason, timer, progress = x[0], x[1], x[2], x[3]
-        q_safe, q_hold = x[4:6], x[6:8]
+        mode, q_safe, q_hold = x[0], x[4:6], x[6:8]
         now = station_status[0].astype(np.int64) & self._causes_mask
         finite = np.isfinite(force).all(axis=0)
         now |= np.where(~finite, _NONFINITE, np.where((force > self._cfg.force_limit).any(axis=0), _OVERLOAD, 0))

@@ -9,6 +9,7 @@ draw at once (``step``, ``output``)."""
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 
 def stack(per_draw) -> tuple:
@@ -23,32 +24,63 @@ def stack(per_draw) -> tuple:
     return tuple(np.stack([np.asarray(draw[k], float) for draw in per_draw]) for k in range(len(per_draw[0])))
 
 
+@njit(cache=True, error_model="numpy", nogil=True)
+def _plus_per_draw(start, M, v, out):
+    """out[:, n] = start[:, n] + M[n] v[:, n], each row summed over the columns in turn from zero."""
+    for n in range(v.shape[1]):
+        for i in range(M.shape[1]):
+            acc = 0.0
+            for j in range(M.shape[2]):
+                acc += M[n, i, j] * v[j, n]
+            out[i, n] = start[i, n if start.shape[1] > 1 else 0] + acc
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def _plus_shared(start, row_start, columns, values, v, out):
+    """out[:, n] = start[:, n] + M v[:, n] for one M of every draw, in compressed rows (its nonzero
+    entries, in column order)."""
+    for n in range(v.shape[1]):
+        for i in range(row_start.size - 1):
+            acc = 0.0
+            for k in range(row_start[i], row_start[i + 1]):
+                acc += values[k] * v[columns[k], n]
+            out[i, n] = start[i, n if start.shape[1] > 1 else 0] + acc
+
+
 class Product:
     """M v for every draw, signals as (size, N) arrays (one column per draw), M (N, r, c) or shared
-    (r, c); summed as Eigen's matrix-vector product sums: column by column, each column's product
-    rounded before it is added, no fused multiply-add; so a draw's value is Drake's
-    ``AffineSystem``'s to the last bit. Columns zero in every draw add nothing and are skipped."""
+    by every draw; summed as Eigen's matrix-vector product sums (each row over the columns in turn,
+    from zero, each product rounded before it is added, no fused multiply-add), so that a draw's
+    value is Drake's ``AffineSystem``'s to the last bit. A matrix zero in every draw adds nothing,
+    as Drake's ``AffineSystem`` skips it. A shared matrix skips its zero entries: adding 0 x changes
+    nothing while x is finite (the DOB's inputs: the sanitised force change and the applied
+    correction)."""
 
     def __init__(self, M):
         M = np.asarray(M, float)
         if M.ndim == 3 and bool(np.all(M == M[:1])):
             M = M[0]
         self.rows = M.shape[-2]
-        self.columns = []   # (j, first row, last row + 1, the column's rows there: (rows, 1) shared or (rows, N))
-        for j in range(M.shape[-1]):
-            column = M[..., j]
-            nonzero = np.flatnonzero(np.any(column != 0, axis=0) if column.ndim == 2 else column != 0)
-            if nonzero.size:
-                lo, hi = int(nonzero[0]), int(nonzero[-1]) + 1
-                part = column[lo:hi, None] if column.ndim == 1 else column[:, lo:hi].T
-                self.columns.append((j, lo, hi, np.ascontiguousarray(part)))
+        self.zero = not np.any(M)
+        self.shared = M.ndim == 2
+        if self.shared:
+            rows, cols = np.nonzero(M)   # row-major: each row's entries in column order
+            self.row_start = np.searchsorted(rows, np.arange(self.rows + 1)).astype(np.int64)
+            self.cols, self.values = cols.astype(np.int64), M[rows, cols].copy()
+        else:
+            self.M = np.ascontiguousarray(M)
 
     def plus(self, start, v) -> np.ndarray:
-        """start + M v; start (r, N) or (r, 1), v (c, N) or c rows (N,)."""
-        acc = np.zeros((self.rows, len(v[0])))
-        for j, lo, hi, column in self.columns:
-            acc[lo:hi] += column * v[j]
-        return start + acc
+        """start + M v; start (r, N) or (r, 1), v (c, N)."""
+        v = np.ascontiguousarray(v, dtype=float)
+        if self.zero:
+            return np.broadcast_to(start, (self.rows, v.shape[1])).copy()
+        out = np.empty((self.rows, v.shape[1]))
+        if self.shared:
+            _plus_shared(start, self.row_start, self.cols, self.values, v, out)
+        else:
+            _plus_per_draw(start, self.M, v, out)
+        return out
 
 
 class Affine:

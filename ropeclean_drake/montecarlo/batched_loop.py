@@ -28,7 +28,6 @@ from ..analysis.metrics import force_metrics
 from ..config import ConfigError
 from ..control.builder import control_law, position_laws
 from ..control.dob import dob_estimator_matrices
-from ..expressions import vectorized
 from ..model.units import rpm_to_rad_s
 from ..physics import kinematics
 from ..physics.brush import brush_law
@@ -39,22 +38,19 @@ from ..station.common import initial_ir_reading
 from ..station.linear import OUTPUT_ROWS, wall_faces_at_rest, plant_matrices
 from ..station.monitor import station_monitor_law
 from . import batched
+from .compiled import CompiledLaw
 
 
 class Law:
-    """A law's expressions over its variables, compiled once (``expressions.vectorized``) and called
+    """A law's expressions over its variables, compiled once (``compiled.CompiledLaw``) and called
     on blocks of (size, N) arrays, one column per draw; returns (outputs, N)."""
 
     def __init__(self, outputs, variables):
-        self._f = vectorized(list(outputs), list(variables))
-        self.size = len(outputs)
+        self._law = CompiledLaw(outputs, variables)
+        self.size = self._law.size
 
     def __call__(self, *blocks) -> np.ndarray:
-        rows = [row for b in blocks for row in b]
-        out = np.empty((self.size, blocks[0].shape[-1]))
-        for j, value in enumerate(self._f(*rows)):
-            out[j] = value
-        return out
+        return self._law(np.vstack(blocks))
 
 
 def _discrete(state, inputs, dynamics, output, parameters=()):
@@ -76,7 +72,8 @@ def batchable(run) -> str:
         return "the plant, the controller and the sensors must share one period"
     for name, period in (("monitor_period", station.monitor_period), ("ir.period", station.ir.period)):
         every = round(period / T)
-        if every < 1 or any(j * period != (j * every) * T for j in range(int(run.scenario.duration / period) + 2)):
+        j = np.arange(int(run.scenario.duration / period) + 2)
+        if every < 1 or np.any(j * period != (j * every) * T):   # Drake's event times: k period, coinciding
             return f"station.{name} {period} s is not a whole number of control periods"
     return ""
 
@@ -218,7 +215,7 @@ class BatchedLoop:
         every = round(0.5 / T)
         for k in range(self.steps + 1):
             b = self.brush_output(phi, omega, brush)
-            u = [*sup[4:6], *self.wall[k], *b, *self.noise_lc[k]]
+            u = np.vstack([sup[4:6], self.wall[k], b, self.noise_lc[k]])
             y = self.plant.output(x, u)
             q, force, pose_wall, measured = (y[rows[n]] for n in ("nut_position", "true_force", "pose_and_wall",
                                                                  "force_measured"))
@@ -234,7 +231,7 @@ class BatchedLoop:
             c = self.control(reference, measured, hold, op_force, pos[6:8], law)
             law_next, dh = c[:self.n_law], c[self.n_law:self.n_law + 2]
             if self.with_dob:
-                u_dob = [*law[2:4], *pos[4:6]]
+                u_dob = np.vstack([law[2:4], pos[4:6]])
                 d_hat = np.clip(self.dob.output(x_dob, u_dob), -bound, bound)
                 pose_rows = self.pose(dh, d_hat, op_pose)
             else:
@@ -242,7 +239,7 @@ class BatchedLoop:
             pos_next = self.position(self.target(pose_rows), q, hold, law[8:9], q0, op_pose, pos)
             command = q0 + pos[0:2]
             if not self.supervisor:   # the command goes to the station itself (the station's outputs read none)
-                u[0], u[1] = command
+                u[0:2] = command
             modes[k], reasons[k] = sup[0], sup[1]
             if keep[k]:
                 window.append(force.T)

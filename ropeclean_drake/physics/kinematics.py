@@ -191,14 +191,28 @@ def forward(geom: Geometry, q1, q2, tol: float = 1e-13):
     x2 = _newton_x2(geom, q1, q2, residual)
     if x2 is None:
         x2 = _bracket_x2(geom, q1, q2, residual)
-    x = np.array([_x1_given_x2(geom, q1, x2), x2])
-    for _ in range(3):
-        g = constraint_residual(geom, x[0], x[1], q1, q2)
-        if np.max(np.abs(g)) < tol:
+    x1 = _x1_given_x2(geom, q1, x2)
+    for _ in range(3):   # Newton on both equations: ``constraint_residual`` and ``constraint_gradients``
+        s, c = math.sin(x2), math.cos(x2)
+        g1 = (x1 + q1 * s) ** 2 + (q1 * c - b) ** 2 - l2
+        g2 = (x1 - q2 * s) ** 2 + (b - q2 * c) ** 2 - l2
+        if abs(g1) < tol and abs(g2) < tol:
             break
-        gx, _gq = constraint_gradients(geom, x[0], x[1], q1, q2)
-        x = x - np.linalg.solve(gx, g)
-    return float(x[0]), float(x[1])
+        d1, d2 = _solve_2x2(2 * (x1 + q1 * s), 2 * (q1 * (x1 * c + b * s)),
+                            2 * (x1 - q2 * s), 2 * (q2 * (b * s - x1 * c)), g1, g2)
+        x1, x2 = x1 - d1, x2 - d2
+    return float(x1), float(x2)
+
+
+def _solve_2x2(a00, a01, a10, a11, b0, b1):
+    """The solution of [[a00, a01], [a10, a11]] x = [b0, b1] as LAPACK's LU with partial pivoting
+    computes it (``numpy.linalg.solve``, to the bit: the column scaled by the pivot's reciprocal),
+    in plain floats: the forward kinematics runs per draw and step in the supervisor."""
+    if abs(a10) > abs(a00):
+        a00, a01, a10, a11, b0, b1 = a10, a11, a00, a01, b1, b0
+    m = a10 * (1.0 / a00)
+    x1 = (b1 - m * b0) / (a11 - m * a01)
+    return (b0 - a01 * x1) / a00, x1
 
 
 def _newton_x2(geom: Geometry, q1, q2, residual):

@@ -1,0 +1,90 @@
+"""Laws compiled for the batched engine: ``expressions.straight_line``'s scalar code in one loop over
+the draws, compiled by numba.
+
+A step of the batched loop in numpy is some 600 array calls whose fixed cost dominates up to
+hundreds of draws; compiled, a law costs one call a step. The code is Drake's order of evaluation
+as ``expressions.vectorized`` writes it, in scalar form: the same operations on the same values,
+with IEEE division (numba's ``error_model="numpy"``), no fused multiply-add, and C's ``pow`` with
+the exponent read at run time (a constant exponent 2 would be turned into x * x, which differs
+from pow in the last bit for about one value in a thousand).
+
+A law's module is written once into the cache folder (``ROPECLEAN_CACHE``, default
+``~/.cache/ropeclean_drake``) under the hash of its source, so that numba's own cache compiles it
+once per machine, not once per process or worker.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..expressions import straight_line
+
+_HEADER = """# written by ropeclean_drake.montecarlo.compiled from a law's expressions; do not edit
+import math
+
+import numpy as np
+from numba import njit
+
+inf, nan = math.inf, math.nan
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def law(x, out, pw):
+    for n in range(x.shape[1]):
+"""
+
+_LOADED = {}
+
+
+def cache_folder() -> Path:
+    """Where compiled laws are kept: ``ROPECLEAN_CACHE`` or ~/.cache/ropeclean_drake, then laws/."""
+    root = os.environ.get("ROPECLEAN_CACHE") or Path.home() / ".cache" / "ropeclean_drake"
+    return Path(root) / "laws"
+
+
+class CompiledLaw:
+    """The ``outputs`` (expressions) of the ``inputs`` (Variables) for many draws: called with an
+    (inputs, N) array, one column per draw, it returns (outputs, N)."""
+
+    def __init__(self, outputs, inputs):
+        inputs = list(inputs)
+        lines, results, constants = straight_line(list(outputs), inputs, "scalar", indent=" " * 8)
+        reads = [f"        v{k} = x[{k}, n]" for k in range(len(inputs))]
+        writes = [f"        out[{j}, n] = {r}" for j, r in enumerate(results)]
+        self.source = _HEADER + "\n".join(reads + lines + writes) + "\n"
+        self.size = len(results)
+        self._pw = np.array(constants + [0.0])
+        self._law = _load(self.source)
+
+    def __call__(self, x) -> np.ndarray:
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty((self.size, x.shape[1]))
+        self._law(x, out, self._pw)
+        return out
+
+
+def _load(source: str):
+    """The module of ``source`` in the cache folder (written once, atomically), its ``law``."""
+    digest = hashlib.sha256(source.encode()).hexdigest()[:20]
+    if digest in _LOADED:
+        return _LOADED[digest]
+    folder = cache_folder()
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"law_{digest}.py"
+    if not path.exists():
+        with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as f:
+            f.write(source)
+        os.replace(f.name, path)
+    spec = importlib.util.spec_from_file_location(f"ropeclean_law_{digest}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module   # numba's cache finds a compiled law's module by its name
+    spec.loader.exec_module(module)
+    _LOADED[digest] = module.law
+    return module.law
