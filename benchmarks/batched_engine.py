@@ -48,22 +48,8 @@ def batch_of(scenario, mode, count, steps):
     return BatchedLoop(runs)
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--samples", type=int, default=1000, help="draws of the batched Monte-Carlo (default 1000)")
-    parser.add_argument("--drake-samples", type=int, default=None,
-                        help="draws of the Drake engine's (default: --samples; fewer: its speed only)")
-    parser.add_argument("--scenario", default="sim_sine_0.4hz_30mm")
-    parser.add_argument("--mode", default="ftic+dob")
-    parser.add_argument("--sizes", type=int, nargs="*", default=[10, 100, 1000, 10000],
-                        help="batch sizes of the scaling (default 10 100 1000 10000; none: skip)")
-    parser.add_argument("--steps", type=int, default=300, help="steps timed per batch size (default 300)")
-    parser.add_argument("--chunks", type=int, nargs="*", default=[],
-                        help="draws per task to compare in the Monte-Carlo (for example 125 250 1000)")
-    args = parser.parse_args()
-    duration = load_scenario(args.scenario).duration
-    drake_samples = args.drake_samples or args.samples
-
+def montecarlo_part(args, drake_samples) -> list:
+    """Part 1: both engines' Monte-Carlo on 2 workers; returns the batched rows."""
     rows, batched_time = timed_montecarlo(args.scenario, args.mode, args.samples, "batched")
     print(f"batched: {args.samples} draws of {args.scenario} ({args.mode}) on 2 workers in {batched_time:.1f} s, "
           f"cluster start-up included: {args.samples / batched_time:.1f} draws/s (target < 20 s for 1000)", flush=True)
@@ -77,11 +63,37 @@ def main():
     print(f"same {drake_samples} draws: p50 {mine['p50']:.6f} / {theirs['p50']:.6f} N, p95 {mine['p95']:.6f} / "
           f"{theirs['p95']:.6f} N (batched / drake): largest relative difference {worst:.1e} (target <= 1e-6); "
           f"took over {mine['took_over']} / {theirs['took_over']}", flush=True)
+    return rows
 
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--samples", type=int, default=1000, help="draws of the batched Monte-Carlo (default 1000)")
+    parser.add_argument("--drake-samples", type=int, default=None,
+                        help="draws of the Drake engine's (default: --samples; fewer: its speed only)")
+    parser.add_argument("--scenario", default="sim_sine_0.4hz_30mm")
+    parser.add_argument("--mode", default="ftic+dob")
+    parser.add_argument("--sizes", type=int, nargs="*", default=[10, 100, 1000, 10000],
+                        help="batch sizes of the scaling (default 10 100 1000 10000; none: skip)")
+    parser.add_argument("--steps", type=int, default=300, help="steps timed per batch size (default 300)")
+    parser.add_argument("--chunks", type=int, nargs="*", default=[],
+                        help="draws per task to compare in the Monte-Carlo (for example 125 250 1000)")
+    parser.add_argument("--no-montecarlo", action="store_true", help="skip part 1 (and 3): the scaling only")
+    args = parser.parse_args()
+    duration = load_scenario(args.scenario).duration
+    drake_samples = args.drake_samples or args.samples
+    if args.no_montecarlo:
+        args.chunks = []
+
+    if not args.no_montecarlo:
+        rows = montecarlo_part(args, drake_samples)
+
+    if args.sizes:
+        batch_of(args.scenario, args.mode, 2, 10).run()   # the compiled laws loaded before timing
     for n in args.sizes:
         loop = batch_of(args.scenario, args.mode, n, args.steps)
         start = time.perf_counter()
-        loop.run()
+        loop.run(metrics=False)
         per_step = (time.perf_counter() - start) / args.steps
         print(f"scaling: N = {n:6d}: {per_step * 1e3:7.2f} ms a step, {n / (per_step * duration / 1e-3):8.1f} draws/s "
               f"of the whole scenario in one process", flush=True)

@@ -158,12 +158,12 @@ class SafetySupervisor(LeafSystem):
         state.get_mutable_vector(self._state).SetFromVector([mode, reason, timer, progress] + q_safe + q_hold)
 
 
-    def update_many(self, x, command, position, force, ir, station_status, operator_on) -> np.ndarray:
+    def update_many(self, x, command, position, force, ir, station_status, operator_on, ends=None) -> np.ndarray:
         """``Update`` for many draws at once (the batched engine, ``montecarlo.batched_loop``): x
         (8, N) states and the inputs (size, N), one column per draw; returns the next states. Branch
         for branch the rules of ``causes``, ``Update`` and ``_limit`` (a test holds the two equal
-        on random states); ``_obstacle_at_hold`` runs per draw, for the draws retracting without
-        a cause."""
+        on random states); ``_obstacle_at_hold`` runs for the draws retracting without a cause,
+        with ``ends`` (``montecarlo.compiled.ends_from_nuts_many``) for their pads, if given."""
         mode, q_safe, q_hold = x[0], x[4:6], x[6:8]
         now = station_status[0].astype(np.int64) & self._causes_mask
         finite = np.isfinite(force).all(axis=0)
@@ -175,11 +175,11 @@ class SafetySupervisor(LeafSystem):
             out = np.vstack([x[:4], self._limit_many(command, q_safe), q_hold])
             if busy.any():   # the others by the rules below, on their columns only
                 k = np.flatnonzero(busy)
-                out[:, k] = self._update_busy(x[:, k], command[:, k], position[:, k], ir[:, k], now[k])
+                out[:, k] = self._update_busy(x[:, k], command[:, k], position[:, k], ir[:, k], now[k], ends)
             return out
-        return self._update_busy(x, command, position, ir, now)
+        return self._update_busy(x, command, position, ir, now, ends)
 
-    def _update_busy(self, x, command, position, ir, now) -> np.ndarray:
+    def _update_busy(self, x, command, position, ir, now, ends=None) -> np.ndarray:
         """``update_many``'s rules for draws with a cause or out of RUN, given their causes ``now``."""
         mode, reason, timer, progress = x[0], x[1], x[2], x[3]
         q_safe, q_hold = x[4:6], x[6:8]
@@ -188,8 +188,8 @@ class SafetySupervisor(LeafSystem):
         run, back, ret = mode == RUN, mode == RETRACT, mode == RETURN
         start = run & (now != 0)                     # RUN: a cause takes over
         blocked = np.zeros(len(mode), bool)          # RETRACT: back once clear for clear_time
-        for k in self._may_be_blocked(back & (now == 0), ir, position, q_hold):
-            blocked[k] = self._obstacle_at_hold(ir[:, k].tolist(), position[:, k].tolist(), q_hold[:, k].tolist())
+        asked = self._may_be_blocked(back & (now == 0), ir, position, q_hold)
+        blocked[asked] = self._obstacle_at_hold_many(ir[:, asked], position[:, asked], q_hold[:, asked], ends)
         now_back = np.where(blocked, now | int(Status.OBSTACLE), now)
         reason = np.where(back, (reason.astype(np.int64) | now).astype(float), reason)
         timer = np.where(back, np.where(now_back != 0, 0.0, timer + self._T), timer)
@@ -206,6 +206,24 @@ class SafetySupervisor(LeafSystem):
         target = np.where(takeover | back, retract, np.where(going & ~arrived, q_hold, command))
         mode = np.where(takeover, RETRACT, np.where(cleared, RETURN, np.where(arrived, RUN, mode)))
         return np.vstack([mode, reason, timer, progress, self._limit_many(target, q_safe), q_hold])
+
+    def _obstacle_at_hold_many(self, ir, position, q_hold, ends) -> np.ndarray:
+        """``_obstacle_at_hold`` of each column, its pads' distances now from ``ends`` where it
+        gives them (the same operations, compiled), else from ``kinematics.ends_from_nuts``."""
+        out = np.zeros(ir.shape[1], bool)
+        h_now, ok = ends(self._geom, position) if ends is not None and ir.shape[1] else (None, np.zeros(ir.shape[1], bool))
+        for k in range(ir.shape[1]):
+            if not ok[k]:
+                out[k] = self._obstacle_at_hold(ir[:, k].tolist(), position[:, k].tolist(), q_hold[:, k].tolist())
+                continue
+            try:
+                h_hold = self._ends(q_hold[:, k])
+            except ValueError:
+                out[k] = True
+                continue
+            travel = (h_hold[0] - h_now[0, k], h_hold[0] - h_now[0, k], h_hold[1] - h_now[1, k], h_hold[1] - h_now[1, k])
+            out[k] = any(math.isfinite(d) and d - t < self._cfg.ir_obstacle for d, t in zip(ir[:, k].tolist(), travel))
+        return out
 
     def _may_be_blocked(self, asked, ir, position, q_hold):
         """The draws of ``asked`` for which ``_obstacle_at_hold`` must run: the others have every IR

@@ -1,6 +1,7 @@
-"""The laws evaluated for many draws at once (``expressions.vectorized``) equal the C++ systems
-Drake builds from the same expressions, draw by draw: the foundation of a batched engine that
-writes no law twice."""
+"""The laws evaluated for many draws at once (``expressions.vectorized`` in numpy, and
+``montecarlo.compiled`` as a compiled loop) equal the C++ systems Drake builds from the same
+expressions, draw by draw and to the bit: the foundation of a batched engine that writes no law
+twice."""
 
 import numpy as np
 import pytest
@@ -30,8 +31,20 @@ def random_inputs(inputs, n, rng, centre=None):
     return centre + rng.normal(0.0, 1.0, (n, len(inputs))) * np.maximum(np.abs(centre) * 0.2, 0.01)
 
 
+def numpy_law(outputs, inputs):
+    law = vectorized(outputs, inputs)
+    return lambda values: np.array(np.broadcast_arrays(*law(*values.T), values[:, 0])[:-1]).T
+
+
+def compiled_law(outputs, inputs):
+    from ropeclean_drake.montecarlo.compiled import CompiledLaw
+    law = CompiledLaw(outputs, inputs)
+    return lambda values: law(values.T).T
+
+
+@pytest.mark.parametrize("engine", [numpy_law, compiled_law])
 @pytest.mark.parametrize("mode", ["ftic", "ftic+dob", "ftic+dob+smc"])
-def test_the_vectorized_laws_equal_drakes_systems_draw_by_draw(mode):
+def test_the_vectorized_laws_equal_drakes_systems_draw_by_draw(mode, engine):
     rng = np.random.default_rng(0)
     config = ControllerConfig(mode=mode)
     geom = Geometry.default()
@@ -49,11 +62,11 @@ def test_the_vectorized_laws_equal_drakes_systems_draw_by_draw(mode):
         laws.append((name, law_inputs, law_outputs, around))
     for name, law_inputs, law_outputs, centre in laws:
         values = random_inputs(law_inputs, 64, rng, centre)
-        ours = np.array(vectorized(law_outputs, law_inputs)(*values.T)).T
+        ours = engine(law_outputs, law_inputs)(values)
         theirs = drake_outputs(law_inputs, law_outputs, values)
         both = np.isfinite(theirs)
         assert np.array_equal(both, np.isfinite(ours)), name
-        assert np.allclose(ours[both], theirs[both], rtol=1e-12, atol=1e-12), name
+        assert np.array_equal(ours[both], theirs[both]), name   # Drake's order of evaluation: to the bit
 
 
 def test_a_law_vectorizes_its_branches_and_refuses_what_it_cannot_write():

@@ -2,7 +2,7 @@
 
 Each draw's matrices come from the same functions the Drake diagram's ``AffineSystem``s are built
 from (``station.linear.plant_matrices``, ``control.dob.dob_estimator_matrices``), stacked along a
-leading draw axis; the laws between them come from ``expressions.vectorized``. A discrete
+leading draw axis; the laws between them are compiled by ``montecarlo.compiled``. A discrete
 ``AffineSystem`` updates x' = A x + B u + f0 and outputs y = C x + D u + y0; here the same for every
 draw at once (``step``, ``output``)."""
 

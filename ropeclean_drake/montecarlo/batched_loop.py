@@ -5,7 +5,7 @@ scenario, mode, controller and periods for every draw of a batch; its own plant 
 contact, servo scales, initial pose, brush, wall, noise seed and load-cell noise. Nothing here is a
 second copy of a law: the stages are the very matrices and expressions the Drake diagram is built
 from, stacked over draws (``station.linear.plant_matrices``, ``control.dob.dob_estimator_matrices``)
-or compiled by ``expressions.vectorized`` (``control.builder.control_law`` and ``position_laws``,
+or compiled as one loop over the draws (``montecarlo.compiled``: ``control.builder.control_law`` and ``position_laws``,
 ``physics.brush.brush_law``, ``physics.sensors.ir_sensor_law``, ``station.monitor.station_monitor_law``),
 and the supervisor is ``SafetySupervisor.update_many``. The wiring is ``build_loop``'s; a step
 follows Drake's discrete semantics (``Simulator``): at t_k = k T every output is evaluated from the
@@ -38,7 +38,7 @@ from ..station.common import initial_ir_reading
 from ..station.linear import OUTPUT_ROWS, wall_faces_at_rest, plant_matrices
 from ..station.monitor import station_monitor_law
 from . import batched
-from .compiled import CompiledLaw
+from .compiled import CompiledLaw, ends_from_nuts_many
 
 
 class Law:
@@ -194,9 +194,10 @@ class BatchedLoop:
             pose.append(list(x) + list(kinematics.ends_from_pose(self.geom, *x)))
         return np.vstack([f, self.reference.T]), q.copy(), np.array(pose).T
 
-    def run(self, record: bool = False, progress=None) -> BatchResult:
+    def run(self, record: bool = False, progress=None, metrics: bool = True) -> BatchResult:
         """Advance every draw to the scenario's end; ``progress(t)`` is told the simulated time
-        every 0.5 s. Signals are (size, N) arrays here, one column per draw."""
+        every 0.5 s; ``metrics`` False leaves them out (a benchmark of the loop alone). Signals are
+        (size, N) arrays here, one column per draw."""
         N, T = len(self.runs), self.T
         x = self.x_plant.T.copy()
         phi, x_ir, flags = np.zeros((1, N)), np.zeros((4, N)), np.zeros((3, N))
@@ -257,7 +258,7 @@ class BatchedLoop:
             if k % self.monitor_every == 0:
                 flags = self.monitor_update(flags, np.vstack([q, measured]))
             if self.supervisor:
-                sup = self.supervisor.update_many(sup, command, q, measured, ir, status, operator)
+                sup = self.supervisor.update_many(sup, command, q, measured, ir, status, operator, ends_from_nuts_many)
             if self.with_dob:
                 x_dob = self.dob.step(x_dob, u_dob)
             law, pos = law_next, pos_next
@@ -266,7 +267,7 @@ class BatchedLoop:
         window = np.stack(window, axis=1)   # (N, samples, 2)
         tw = self.t[keep]
         metrics = [force_metrics(tw, window[n], r.scenario.force_reference, self.scenario.metrics_window)
-                   for n, r in enumerate(self.runs)]
+                   for n, r in enumerate(self.runs)] if metrics else []
         reason = np.bitwise_or.reduce(reasons.astype(np.int64), axis=0)
         if record:
             log = {name: np.stack(v) for name, v in log.items()}

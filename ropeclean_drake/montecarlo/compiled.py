@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import inspect
 import os
 import sys
 import tempfile
@@ -25,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..expressions import straight_line
+from ..physics import kinematics
 
 _HEADER = """# written by ropeclean_drake.montecarlo.compiled from a law's expressions; do not edit
 import math
@@ -70,8 +72,8 @@ class CompiledLaw:
         return out
 
 
-def _load(source: str):
-    """The module of ``source`` in the cache folder (written once, atomically), its ``law``."""
+def _load(source: str, name: str = "law"):
+    """The module of ``source`` in the cache folder (written once, atomically): its ``name``."""
     digest = hashlib.sha256(source.encode()).hexdigest()[:20]
     if digest in _LOADED:
         return _LOADED[digest]
@@ -86,5 +88,35 @@ def _load(source: str):
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module   # numba's cache finds a compiled law's module by its name
     spec.loader.exec_module(module)
-    _LOADED[digest] = module.law
-    return module.law
+    _LOADED[digest] = getattr(module, name)
+    return _LOADED[digest]
+
+
+_KINEMATICS_DRIVER = """
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def ends_many(b, l, d, q, tol, two, out, ok):
+    for n in range(q.shape[1]):
+        x2 = newton_x2(b, l, q[0, n], q[1, n], two)
+        ok[n] = not math.isnan(x2)
+        if ok[n]:
+            x1, x2 = polish_pose(b, l, q[0, n], q[1, n], x2, tol, two)
+            out[0, n] = x1 + d * math.sin(x2)
+            out[1, n] = x1 - d * math.sin(x2)
+"""
+
+
+def ends_from_nuts_many(geom, q):
+    """``kinematics.ends_from_nuts`` for the columns of ``q`` (2, N): (h (2, N), ok (N,)), compiled
+    from the very source of ``kinematics.side2_residual``, ``newton_x2`` and ``polish_pose``; a
+    column not ok (non-finite, or where Newton wanders and ``forward`` brackets) is left to
+    ``kinematics.ends_from_nuts``."""
+    if "ends_many" not in _LOADED:
+        parts = [_HEADER[:_HEADER.index("@njit")]]
+        for fn in (kinematics.side2_residual, kinematics.newton_x2, kinematics.polish_pose):
+            parts.append('@njit(cache=True, error_model="numpy", nogil=True)\n' + inspect.getsource(fn))
+        _LOADED["ends_many"] = _load("\n\n".join(parts) + _KINEMATICS_DRIVER, "ends_many")
+    q = np.ascontiguousarray(q, dtype=float)
+    out, ok = np.full((2, q.shape[1]), np.nan), np.zeros(q.shape[1], bool)
+    _LOADED["ends_many"](geom.b, geom.l, geom.d, q, 1e-13, 2.0, out, ok)
+    return out, ok & np.isfinite(q).all(axis=0)

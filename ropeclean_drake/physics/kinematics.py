@@ -165,78 +165,85 @@ def inverse(geom: Geometry, x1, x2, check: bool = True):
     return _inverse_pose(geom, x1, x2)
 
 
-def _x1_given_x2(geom: Geometry, q1, x2):
-    s, c = math.sin(x2), math.cos(x2)
-    rad = geom.l ** 2 - (q1 * c - geom.b) ** 2
-    return -q1 * s + math.sqrt(max(rad, 0.0))
-
-
 def forward(geom: Geometry, q1, q2, tol: float = 1e-13):
     """Exact head pose (x1, x2) for nut positions (q1, q2): numeric solution of Eq. (3.1).
 
     The thesis notes there is no closed form (an 8th-order equation in cos x2). For each x2,
-    side 1 fixes x1; side 2's residual is then a scalar function of x2 solved by Brent's
-    method on a bracket around the workspace, then polished by Newton on both equations.
+    side 1 fixes x1; side 2's residual is then a scalar function of x2, solved by Newton from the
+    small-angle guess (``newton_x2``) or, where that wanders, by Brent's method on a bracket
+    around the workspace, then polished by Newton on both equations (``polish_pose``).
     """
     if not (math.isfinite(q1) and math.isfinite(q2)):
         raise ValueError(f"nut positions are not finite: q1={q1}, q2={q2}")
-
-    b, l2 = geom.b, geom.l ** 2
-
-    def residual(x2):   # side 2 of ``constraint_residual`` at side 1's x1, in plain floats (the same operations)
-        s, c = math.sin(x2), math.cos(x2)
-        x1 = -q1 * s + math.sqrt(max(l2 - (q1 * c - b) ** 2, 0.0))
-        return (x1 - q2 * s) ** 2 + (b - q2 * c) ** 2 - l2
-
-    x2 = _newton_x2(geom, q1, q2, residual)
-    if x2 is None:
-        x2 = _bracket_x2(geom, q1, q2, residual)
-    x1 = _x1_given_x2(geom, q1, x2)
-    for _ in range(3):   # Newton on both equations: ``constraint_residual`` and ``constraint_gradients``
-        s, c = math.sin(x2), math.cos(x2)
-        g1 = (x1 + q1 * s) ** 2 + (q1 * c - b) ** 2 - l2
-        g2 = (x1 - q2 * s) ** 2 + (b - q2 * c) ** 2 - l2
-        if abs(g1) < tol and abs(g2) < tol:
-            break
-        d1, d2 = _solve_2x2(2 * (x1 + q1 * s), 2 * (q1 * (x1 * c + b * s)),
-                            2 * (x1 - q2 * s), 2 * (q2 * (b * s - x1 * c)), g1, g2)
-        x1, x2 = x1 - d1, x2 - d2
+    x2 = newton_x2(geom.b, geom.l, q1, q2, 2.0)
+    if math.isnan(x2):
+        x2 = _bracket_x2(geom, q1, q2, lambda a: side2_residual(geom.b, geom.l, q1, q2, a, 2.0))
+    x1, x2 = polish_pose(geom.b, geom.l, q1, q2, x2, tol, 2.0)
     return float(x1), float(x2)
 
 
-def _solve_2x2(a00, a01, a10, a11, b0, b1):
-    """The solution of [[a00, a01], [a10, a11]] x = [b0, b1] as LAPACK's LU with partial pivoting
-    computes it (``numpy.linalg.solve``, to the bit: the column scaled by the pivot's reciprocal),
-    in plain floats: the forward kinematics runs per draw and step in the supervisor."""
-    if abs(a10) > abs(a00):
-        a00, a01, a10, a11, b0, b1 = a10, a11, a00, a01, b1, b0
-    m = a10 * (1.0 / a00)
-    x1 = (b1 - m * b0) / (a11 - m * a01)
-    return (b0 - a01 * x1) / a00, x1
+# The three below are plain float code, run as Python by ``forward`` and compiled as they are by
+# the batched engine (``montecarlo.compiled``): one source, the same operations. ``two`` is the
+# exponent 2 given at run time, so that a compiler keeps C's pow (x ** 2 in Python) and does not
+# square instead, which differs in the last bit for about one value in a thousand.
+
+def side2_residual(b, l, q1, q2, x2, two):
+    """Side 2's constraint of Eq. (3.1) at side 1's x1 for the angle x2 (``constraint_residual``)."""
+    s, c = math.sin(x2), math.cos(x2)
+    l2 = math.pow(l, two)
+    rad = l2 - math.pow(q1 * c - b, two)
+    x1 = -q1 * s + math.sqrt(0.0 if 0.0 > rad else rad)
+    return math.pow(x1 - q2 * s, two) + math.pow(b - q2 * c, two) - l2
 
 
-def _newton_x2(geom: Geometry, q1, q2, residual):
-    """Scalar Newton on side 2's residual from the small-angle guess; None if it wanders."""
-    c1 = (q1 - geom.b) / geom.l
-    c2 = (q2 - geom.b) / geom.l
+def newton_x2(b, l, q1, q2, two):
+    """Scalar Newton on side 2's residual from the small-angle guess; NaN if it wanders."""
+    c1 = (q1 - b) / l
+    c2 = (q2 - b) / l
     if abs(c1) >= 1 or abs(c2) >= 1:
-        return None
-    x2 = geom.l * (math.sqrt(1 - c1 * c1) - math.sqrt(1 - c2 * c2)) / (q1 + q2)
+        return math.nan
+    x2 = l * (math.sqrt(1 - c1 * c1) - math.sqrt(1 - c2 * c2)) / (q1 + q2)
     h = 1e-7
     for _ in range(20):
-        f = residual(x2)
+        f = side2_residual(b, l, q1, q2, x2, two)
         if abs(f) < 1e-15:
             break
-        df = (residual(x2 + h) - residual(x2 - h)) / (2 * h)
+        df = (side2_residual(b, l, q1, q2, x2 + h, two) - side2_residual(b, l, q1, q2, x2 - h, two)) / (2 * h)
         if df == 0:
-            return None
+            return math.nan
         step = f / df
         x2 -= step
         if abs(x2) > math.radians(44.0):
-            return None
+            return math.nan
         if abs(step) < 1e-15:
             break
-    return x2 if abs(residual(x2)) < 1e-12 else None
+    return x2 if abs(side2_residual(b, l, q1, q2, x2, two)) < 1e-12 else math.nan
+
+
+def polish_pose(b, l, q1, q2, x2, tol, two):
+    """(x1, x2): side 1's x1 at x2, then Newton on both equations (``constraint_residual``,
+    ``constraint_gradients``) until both are below ``tol``, at most three steps; the 2x2 solve
+    as LAPACK's LU with partial pivoting computes it (``numpy.linalg.solve``, to the bit)."""
+    s, c = math.sin(x2), math.cos(x2)
+    l2 = math.pow(l, two)
+    rad = l2 - math.pow(q1 * c - b, two)
+    x1 = -q1 * s + math.sqrt(0.0 if 0.0 > rad else rad)
+    for _ in range(3):
+        s, c = math.sin(x2), math.cos(x2)
+        g1 = math.pow(x1 + q1 * s, two) + math.pow(q1 * c - b, two) - l2
+        g2 = math.pow(x1 - q2 * s, two) + math.pow(b - q2 * c, two) - l2
+        if abs(g1) < tol and abs(g2) < tol:
+            break
+        a00, a01 = 2 * (x1 + q1 * s), 2 * (q1 * (x1 * c + b * s))
+        a10, a11 = 2 * (x1 - q2 * s), 2 * (q2 * (b * s - x1 * c))
+        b0, b1 = g1, g2
+        if abs(a10) > abs(a00):
+            a00, a01, a10, a11, b0, b1 = a10, a11, a00, a01, b1, b0
+        m = a10 * (1.0 / a00)   # LAPACK scales the column by the pivot's reciprocal
+        d2 = (b1 - m * b0) / (a11 - m * a01)
+        d1 = (b0 - a01 * d2) / a00
+        x1, x2 = x1 - d1, x2 - d2
+    return x1, x2
 
 
 def _bracket_x2(geom: Geometry, q1, q2, residual):
