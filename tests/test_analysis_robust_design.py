@@ -125,6 +125,8 @@ def test_the_tuner_refuses_a_bad_budget(capsys):
         tune(stress=201, screen_draws=200)
     with pytest.raises(ConfigError, match="stress"):
         tune(stress=-1)
+    with pytest.raises(ConfigError, match="engine must be one of"):
+        tune(engine="fast")
     assert main(["tune", "--budget", "0", "--out", "x.yaml"]) == 2
     assert "--budget" in capsys.readouterr().err
 

@@ -154,6 +154,7 @@ def add_tune_parser(sub, plants):
                    help="skip the screen and the simulated search: search only the brush stage of this controller "
                         "design (robust, or a controller YAML; a stage it has is the first candidate)")
     p.add_argument("--out", required=True, metavar="FILE", help="controller YAML to write")
+    add_engine_argument(p, "a candidate (the simulated phase)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_tune)
 
@@ -214,7 +215,8 @@ def cmd_tune(args) -> int:
         result = tune(args.budget, args.seed, args.draws, client=client, plant=args.plant, progress=not args.quiet,
                       verify_plant=None if args.verify_plant == "none" else args.verify_plant,
                       verify_top=args.verify_top, screen=args.screen, screen_draws=args.screen_draws,
-                      stress=args.stress, stage_trials=args.stage_trials, stage_draws=args.stage_draws)
+                      stress=args.stress, stage_trials=args.stage_trials, stage_draws=args.stage_draws,
+                      engine=args.engine)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     write_design(result, args.out)
     trials = Path(args.out).with_suffix(".trials.csv")   # every candidate's score, to see how the search went

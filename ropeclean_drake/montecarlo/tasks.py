@@ -239,21 +239,28 @@ def gather_draws(client, calls, engine: str = "batched", progress: bool = False,
     """``gather`` for ``run_draw`` calls [(run_draw, scenario, mode, plant, params, design, supervised)]:
     on the Drake engine one task per call; on the batched engine the calls of one (scenario, mode,
     plant, design, supervised) in tasks of ``CHUNK_DRAWS`` consecutive calls (``run_draws``), the
-    multibody station's one per call. Results in the order of ``calls``; the bar moves per draw."""
+    multibody station's, and any other call, one task each. Results in the order of ``calls``; the
+    bar moves per draw."""
     if engine not in ENGINES:
         raise ConfigError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
     calls = [tuple(c) for c in calls]
     if engine == "drake":
         return gather(client, calls, progress, desc, bar)
     groups = {}
-    for k, (fn, scenario, mode, plant, params, *rest) in enumerate(calls):
-        if fn is not run_draw:
-            raise ValueError(f"gather_draws runs run_draw calls, got {fn!r}")
+    for k, (fn, *args) in enumerate(calls):
+        if fn is not run_draw:   # another task (a nominal run, say): run as it is
+            groups[k] = [k]
+            continue
+        scenario, mode, plant, _, *rest = args
         design, supervised = (list(rest) + [None, True][len(rest):])[:2]
         key = (repr(scenario), mode, plant, repr(design), supervised) if plant == "linear" else k
         groups.setdefault(key, []).append(k)
     chunks, tasks = [], []
     for members in groups.values():
+        if calls[members[0]][0] is not run_draw or calls[members[0]][3] != "linear":
+            chunks.append(members)
+            tasks.append((_listed, *calls[members[0]]))
+            continue
         for i in range(0, len(members), CHUNK_DRAWS):
             part = members[i:i + CHUNK_DRAWS]
             _, scenario, mode, plant, _, *rest = calls[part[0]]
@@ -266,6 +273,11 @@ def gather_draws(client, calls, engine: str = "batched", progress: bool = False,
             for k, row in zip(part, rows):
                 results[k] = row
     return results
+
+
+def _listed(fn, *args) -> list:
+    """[fn(*args)]: a single task's result as a chunk of one."""
+    return [fn(*args)]
 
 
 class _Sized:

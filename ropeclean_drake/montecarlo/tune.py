@@ -55,7 +55,7 @@ from .screen import SCREEN_DRAWS
 from .screen import screen as screen_candidates
 from .space import NOMINAL_TOLERANCE
 from .stage_search import STAGE_DRAWS, search_stage, stage_lines
-from .tasks import dask_client, gather
+from .tasks import ENGINES, dask_client, gather, gather_draws
 
 
 def nominal_std(scenario, mode: str, plant: str, design=None) -> float:
@@ -116,7 +116,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
          plant: str = "linear", batch: int = 8, progress: bool = True, scenarios=TUNE_SCENARIOS,
          nominal_scenarios=None, verify_plant: str | None = "multibody", verify_top: int = 3,
          verify_scenarios=None, screen: int = 300, screen_draws: int = SCREEN_DRAWS, stress: int = STRESS,
-         stage_trials: int = 0, stage_draws: int = STAGE_DRAWS) -> dict:
+         stage_trials: int = 0, stage_draws: int = STAGE_DRAWS, engine: str = "batched") -> dict:
     """Run the search (module docstring): ``screen`` candidates scored analytically over
     ``screen_draws`` draws (``montecarlo.screen``), the best ``budget`` certified ones simulated on
     ``draws`` random and ``stress`` harshest draws and nominally; ``batch`` candidates are
@@ -126,7 +126,9 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     default the simulated thesis scenarios; ``verify_scenarios``: default every thesis scenario;
     ``verify_plant`` None skips the verification. ``stage_trials`` > 0: then search the chosen
     design's brush stage (``montecarlo.stage_search``, ``stage_draws`` random draws; under the key
-    ``stage_search``, and the design gets the stage found)."""
+    ``stage_search``, and the design gets the stage found). ``engine``: the simulated phase's
+    supervised draws on the batched engine or on Drake (``tasks.gather_draws``: the same rows);
+    the nominal runs, the verification and the stage search run on Drake."""
 
     for name, value, low in (("the budget", budget, 1), ("draws", draws, 1), ("screen", screen, 1),
                              ("screen_draws", screen_draws, 1), ("stress", stress, 0)):
@@ -137,6 +139,8 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     if stage_trials:
         if all(load_scenario(s).brush == "none" for s in scenarios):
             raise ConfigError("tune: a brush stage needs a tuning scenario with a brush; use --stage-trials 0")
+    if engine not in ENGINES:
+        raise ConfigError(f"tune: engine must be one of {list(ENGINES)}, got {engine!r}")
     if budget > screen:
         raise ConfigError(f"tune: the budget ({budget} simulated) cannot exceed the screen ({screen} candidates)")
     if stress > screen_draws:
@@ -147,7 +151,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
             return tune(budget, seed, draws, own, plant=plant, batch=batch, progress=progress, scenarios=scenarios,
                         nominal_scenarios=nominal_scenarios, verify_plant=verify_plant, verify_top=verify_top,
                         verify_scenarios=verify_scenarios, screen=screen, screen_draws=screen_draws, stress=stress,
-                        stage_trials=stage_trials, stage_draws=stage_draws)
+                        stage_trials=stage_trials, stage_draws=stage_draws, engine=engine)
     dist = load_distributions("default")
     req = Requirements.covering(dist)
     baseline_design = controller_overrides(BASELINE)
@@ -162,7 +166,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     sample = scenario_draws(dist, seed, draws, scenarios)
     for scenario, tail in stress_draws(pool, stress).items():
         sample[scenario] = sample[scenario] + tail
-    baseline = _p95_per_case(gather(client, supervised_calls(baseline_design, sample, plant, scenarios)))
+    baseline = _p95_per_case(gather_draws(client, supervised_calls(baseline_design, sample, plant, scenarios), engine))
     nominal_baseline = gather(client, _nominal_calls(None, plant, nominal_scenarios))
     if not all(math.isfinite(v) and v > 0 for v in list(baseline.values()) + nominal_baseline):
         raise RuntimeError(f"tune: the baselines did not run on every case: {baseline}, {nominal_baseline}")
@@ -172,7 +176,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
                 + _nominal_calls(c["design"], plant, nominal_scenarios))
         spans.append(slice(len(calls), len(calls) + len(mine)))
         calls += mine
-    rows = gather(client, calls, progress=progress, desc="simulate")
+    rows = gather_draws(client, calls, engine, progress=progress, desc="simulate")
     nominal_cases = [(sc, m) for sc in nominal_scenarios for m in TUNE_MODES]
     ranked, simulated = [], {}
     for c, span in zip(candidates, spans):
