@@ -78,7 +78,11 @@ def _load(source: str, name: str = "law"):
     if digest in _LOADED:
         return _LOADED[digest]
     folder = cache_folder()
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:   # a home without write access: a folder of this machine's temporary files
+        folder = Path(tempfile.gettempdir()) / "ropeclean_drake_laws"
+        folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"law_{digest}.py"
     if not path.exists():
         with tempfile.NamedTemporaryFile("w", dir=folder, suffix=".tmp", delete=False) as f:
