@@ -41,23 +41,11 @@ from . import batched
 from .compiled import CompiledLaw, ends_from_nuts_many
 
 
-class Law:
-    """A law's expressions over its variables, compiled once (``compiled.CompiledLaw``) and called
-    on blocks of (size, N) arrays, one column per draw; returns (outputs, N)."""
-
-    def __init__(self, outputs, variables):
-        self._law = CompiledLaw(outputs, variables)
-        self.size = self._law.size
-
-    def __call__(self, *blocks) -> np.ndarray:
-        return self._law(np.vstack(blocks))
-
-
 def _discrete(state, inputs, dynamics, output, parameters=()):
     """(update law, output law) of a discrete system's (state, input, dynamics, output), both over
     [state, inputs, parameters]."""
     variables = list(state) + list(inputs) + list(parameters)
-    return Law(dynamics, variables), Law(output, variables)
+    return CompiledLaw(dynamics, variables), CompiledLaw(output, variables)
 
 
 def batchable(run) -> str:
@@ -132,10 +120,10 @@ class BatchedLoop:
         cfg, geom = self.controller, self.geom
         inputs, outputs, layout = control_law(cfg, cfg.impedance_gains())
         self.n_law = max(rows.stop for rows in layout.values())
-        self.control = Law(outputs, inputs)
+        self.control = CompiledLaw(outputs, inputs)
         self.with_dob = self.mode != "ftic"
         (pose_in, pose_out), (rows_in, rows_out), (pos_in, pos_out) = position_laws(cfg, geom, self.with_dob)
-        self.pose, self.target, self.position = Law(pose_out, pose_in), Law(rows_out, rows_in), Law(pos_out, pos_in)
+        self.pose, self.target, self.position = CompiledLaw(pose_out, pose_in), CompiledLaw(rows_out, rows_in), CompiledLaw(pos_out, pos_in)
         amp, phase, sin_phase = (MakeVectorVariable(2, name) for name in ("amp", "phase", "sin_phase"))
         state, inp, dyn, out = brush_law(amp, phase, sin_phase, self.T)
         self.brush_update, self.brush_output = _discrete(state, inp, dyn, out, list(amp) + list(phase) + list(sin_phase))
@@ -145,7 +133,7 @@ class BatchedLoop:
             *station_monitor_law(nut_travel(geom), first.load_cell.capacity))
         resolution = first.load_cell.resolution
         u = MakeVectorVariable(2, "u")
-        self.quantizer = Law(quantizer_law(u, resolution), u) if resolution > 0 else None
+        self.quantizer = CompiledLaw(quantizer_law(u, resolution), u) if resolution > 0 else None
         self.monitor_every = round(first.monitor_period / self.T)
         self.ir_every = round(first.ir.period / self.T)
         self.supervisor = None if self.safety is None else \

@@ -65,8 +65,9 @@ class CompiledLaw:
         self._pw = np.array(constants + [0.0])
         self._law = _load(self.source)
 
-    def __call__(self, x) -> np.ndarray:
-        x = np.ascontiguousarray(x, dtype=float)
+    def __call__(self, *blocks) -> np.ndarray:
+        """The outputs for the inputs given as blocks of (size, N) arrays, in order."""
+        x = np.ascontiguousarray(np.vstack(blocks), dtype=float)
         out = np.empty((self.size, x.shape[1]))
         self._law(x, out, self._pw)
         return out

@@ -104,10 +104,15 @@ def loop_is_stable(params: dict, mode: str, controller_config) -> bool:
                            dob) for side in ("left", "right"))
 
 
+def _blank_row(scenario, mode: str, plant: str, params: dict) -> dict:
+    """The row a draw starts with: its parameters, its metrics NaN until run."""
+    return dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
+                stable="", took_over="", takeover_reason="", error="")
+
+
 def _draw_run(scenario, mode: str, plant: str, params: dict, controller_overrides, supervised: bool):
-    """(the row a draw starts with, its ``RunConfig``): its metrics NaN until run."""
-    row = dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
-               stable="", took_over="", takeover_reason="", error="")
+    """(the row a draw starts with, its ``RunConfig``)."""
+    row = _blank_row(scenario, mode, plant, params)
     drawn, station = run_arguments(scenario, params, plant)
     run = run_config(drawn, mode, plant, {**(controller_overrides or {}), "allow_unstable_gains": True},
                      station, supervised)
@@ -130,8 +135,7 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
     engine: one diagram per draw."""
     start = time.perf_counter()
     scenario = load_scenario(scenario_ref)
-    row = dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
-               stable="", took_over="", takeover_reason="", error="")
+    row = _blank_row(scenario, mode, plant, params)
     try:
         row, run = _draw_run(scenario, mode, plant, params, controller_overrides, supervised)
         result = run_scenario(run)
@@ -159,8 +163,7 @@ def run_draws(scenario_ref, mode: str, plant: str, draws, controller_overrides=N
         try:
             row, run = _draw_run(scenario, mode, plant, params, controller_overrides, supervised)
         except Exception as err:
-            row = _failed(dict(params, mode=mode, plant=plant, scenario=scenario.name, std=math.nan, max_min=math.nan,
-                               stable="", took_over="", takeover_reason="", error=""), err)
+            row = _failed(_blank_row(scenario, mode, plant, params), err)
             run = None
         rows.append(row)
         if run is not None:
