@@ -9,7 +9,9 @@ hence this small loader.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -104,6 +106,17 @@ def load_typed(value: Any, tp: Any, path: str) -> Any:
     return _coerce(value, tp, path)
 
 
+@functools.lru_cache(maxsize=256)
+def _parsed(text: str):
+    """``yaml.safe_load`` of ``text``, parsed once (a sweep loads the same few files per run)."""
+    return yaml.safe_load(text)
+
+
+@functools.lru_cache(maxsize=None)
+def _hints(schema: type) -> dict:
+    return typing.get_type_hints(schema)
+
+
 def _mapping(data: Any, path: str) -> tuple[dict, str]:
     """(mapping, key path) of ``data``: a mapping, a YAML file's path or a YAML string."""
     if isinstance(data, Path) or (isinstance(data, str) and "\n" not in data
@@ -115,7 +128,7 @@ def _mapping(data: Any, path: str) -> tuple[dict, str]:
         path = f"{file.name}"
     if isinstance(data, str):
         try:
-            data = yaml.safe_load(data)
+            data = copy.deepcopy(_parsed(data))   # the caller's to change
         except yaml.YAMLError as err:
             raise ConfigError(f"{path}: malformed YAML, {yaml_problem(err)}") from err
     if data is None:
@@ -140,7 +153,7 @@ def load_dataclass(schema: type, data: Any, path: str | None = None):
     if isinstance(data, schema):
         return data
     data, path = _mapping(data, path)
-    hints = typing.get_type_hints(schema)
+    hints = _hints(schema)
     fields = {f.name: f for f in dataclasses.fields(schema) if f.init}
     unknown = [k for k in data if k not in fields]
     if unknown:
@@ -167,7 +180,7 @@ def layered(base, overrides, path: str | None = None):
     if isinstance(overrides, schema):
         return overrides
     overrides, path = _mapping(overrides, path)
-    hints = typing.get_type_hints(schema)
+    hints = _hints(schema)
     fields = {f.name for f in dataclasses.fields(schema) if f.init}
     unknown = [k for k in overrides if k not in fields]
     if unknown:

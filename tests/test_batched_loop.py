@@ -66,9 +66,11 @@ def test_every_draw_of_every_mode_equals_the_drake_loop_and_its_supervisor_step_
         assert took_over >= 1
 
 
-def test_a_changed_law_moves_both_engines_alike(short_brush, monkeypatch):
-    """FTIC's law doubled in the one place both engines take it from: the two runs move together."""
-    _, runs = drawn_runs(short_brush, "ftic+dob", 1)
+@pytest.mark.parametrize("supervised", [True, False])
+def test_a_changed_law_moves_both_engines_alike(short_brush, monkeypatch, supervised):
+    """FTIC's law doubled in the one place both engines take it from: the two runs move together,
+    supervised (array steps) and not (the fused loop)."""
+    _, runs = drawn_runs(short_brush, "ftic+dob", 1, supervised=supervised)
     before = BatchedLoop(runs).run().metrics[0]["std"]
     law = builder.ftic_law
 
@@ -81,11 +83,24 @@ def test_a_changed_law_moves_both_engines_alike(short_brush, monkeypatch):
     assert batched == pytest.approx(drake, rel=1e-9)       # ... in both engines alike
 
 
-def test_unsupervised_runs_equal_the_drake_loop(short_scenario):
-    _, runs = drawn_runs(str(short_scenario), "ftic+dob", 3, supervised=False)
-    batch = BatchedLoop(runs).run()
+@pytest.mark.parametrize("mode", builder.MODES)
+def test_unsupervised_draws_of_different_scenarios_run_compiled_to_the_bit_of_drake(short_brush, short_scenario, mode):
+    """The fused loop (``montecarlo.fused``): draws of a 3 s brushed wall and of a 3 s plain sine cut
+    to 2 s, in one batch; every step's true and measured force equal Drake's, to the bit."""
+    _, brushed = drawn_runs(short_brush, mode, 2, supervised=False)
+    _, plain = drawn_runs(str(short_scenario), mode, 2, seed=5, supervised=False)
+    plain[1] = dataclasses.replace(plain[1], scenario=dataclasses.replace(plain[1].scenario, duration=2.0,
+                                                                          window=(1.0, 2.0)))
+    runs = brushed + plain
+    batch = BatchedLoop(runs).run(record=True)
     for n, run in enumerate(runs):
-        assert batch.metrics[n]["std"] == pytest.approx(run_scenario(run).metrics["std"], rel=1e-9)
+        drake = run_scenario(run)
+        k = len(drake.t)
+        assert np.array_equal(batch.log["force"][:k, n], drake.force), (mode, n)
+        assert np.array_equal(batch.log["force_measured"][:k, n], drake.force_measured), (mode, n)
+        assert np.isnan(batch.log["force"][k:, n]).all()   # past a shorter draw's end
+        assert batch.metrics[n]["std"] == drake.metrics["std"]
+    assert len(batch.log["force"]) == 3001 and not batch.took_over.any()
 
 
 def test_the_supervisor_of_many_draws_follows_the_rules_of_one(geom):

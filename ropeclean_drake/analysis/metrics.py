@@ -11,6 +11,27 @@ import math
 import numpy as np
 
 
+def _in_window(t, force, window):
+    """(t, force (n, 2)) of the samples in ``window`` (its ends within 1e-9 s)."""
+    t = np.asarray(t, float)
+    force = np.asarray(force, float).reshape(len(t), -1)
+    start, end = window
+    keep = (t >= start - 1e-9) & (t <= end + 1e-9)
+    if keep.sum() < 2:
+        raise ValueError(f"metrics window {window} holds fewer than two samples")
+    return t[keep], force[keep]
+
+
+def _spread(f) -> dict:
+    return {"max_min": float(f.max() - f.min()), "std": float(f.std())}
+
+
+def force_spread(t, force, window) -> dict:
+    """max_min and std of both sides pooled, as ``force_metrics`` computes them (the same
+    operations on the same samples), without its other metrics: what a sweep keeps."""
+    return _spread(_in_window(t, force, window)[1][:, [0, 1]])
+
+
 def force_metrics(t, force, reference: float, window, band: float = 0.5, final_span: float = 1.0) -> dict:
     """Metrics of a (N, 2) force record against a constant reference.
 
@@ -19,13 +40,8 @@ def force_metrics(t, force, reference: float, window, band: float = 0.5, final_s
     F_ref - F over the last ``final_span`` s). Keys: ``<metric>`` for both sides pooled and
     ``<metric>_left`` / ``<metric>_right``.
     """
-    t = np.asarray(t, float)
-    force = np.asarray(force, float).reshape(len(t), -1)
-    start, end = window
-    keep = (t >= start - 1e-9) & (t <= end + 1e-9)
-    if keep.sum() < 2:
-        raise ValueError(f"metrics window {window} holds fewer than two samples")
-    tw, fw = t[keep], force[keep]
+    tw, fw = _in_window(t, force, window)
+    start = window[0]
     out = {}
     for name, cols in (("", [0, 1]), ("_left", [0]), ("_right", [1])):
         f = fw[:, cols]
@@ -34,8 +50,7 @@ def force_metrics(t, force, reference: float, window, band: float = 0.5, final_s
         settled = tw[outside[-1] + 1] - start if outside.size and outside[-1] + 1 < len(tw) else \
             (0.0 if not outside.size else float("nan"))
         tail = tw >= tw[-1] - final_span
-        out[f"max_min{name}"] = float(f.max() - f.min())
-        out[f"std{name}"] = float(f.std())
+        out.update({f"{key}{name}": value for key, value in _spread(f).items()})
         out[f"overshoot{name}"] = float(max(f.max() - reference, 0.0))
         out[f"settling_time{name}"] = float(settled)
         out[f"steady_state_error{name}"] = float(np.mean(reference - f[tail]))

@@ -33,19 +33,16 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.optimize import least_squares
 from tqdm import tqdm
 
-from ..analysis.metrics import force_metrics
 from ..config import ConfigError
 from ..montecarlo.distributions import load_distributions
-from ..montecarlo.tasks import contact_overrides, gather
-from ..control.smc import SmcConfig
-from ..model.gains import ImpedanceGains
-from ..physics.brush import BRUSH_PRESETS_M
-from ..scenarios import load_scenario, run_scenario
+from .runs import GAIN_SCALED, gather_cells, run_cell, run_parameters
+from .runs import component_under, run_cells  # noqa: F401 - importable from here, as before
 from .cells import (
     BENCH_SINES,
     FIT_MODE,
@@ -105,7 +102,7 @@ def brush_unknowns(brush: str) -> tuple:
 GAIN_UNKNOWNS = (Unknown("kp_scale", 0.25, 4.0, 1.0, "x the preset's kp"),
                  Unknown("ki_scale", 0.25, 4.0, 1.0, "x the preset's ki"),
                  Unknown("B_scale", 0.25, 4.0, 1.0, "x the preset's impedance damping B"))
-GAIN_SCALED = tuple(u.name.removesuffix("_scale") for u in GAIN_UNKNOWNS)   # kp, ki, B
+assert GAIN_SCALED == tuple(u.name.removesuffix("_scale") for u in GAIN_UNKNOWNS)
 WALL_SCALE = Unknown("wall_scale", 0.25, 1.0, 0.5, "x the stated 30 mm amplitude of the bench's sines")
 
 
@@ -132,81 +129,6 @@ def __getattr__(name):   # UNKNOWNS on demand: the ke bands come from the Monte-
     if name == "UNKNOWNS":
         return all_unknowns()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def run_parameters(scenario: str, theta: dict) -> dict:
-    """The run parameters (ke, be, amplitude, phase, noise, wall_scale, rise_time, window) of
-    ``scenario`` under ``theta``: a bench scenario takes its brush's contact, eccentricity and noise,
-    the wall scale if it has an offset sine, and the step's rise time and window if it has a step; a
-    simulated step the step's; what ``theta`` does not give stays nominal."""
-    sc = load_scenario(scenario)
-    out = {}
-    if sc.kind == "experiment":
-        for key in ("ke", "be", "amplitude", "phase", "noise"):
-            if f"{key}_{sc.brush}" in theta:
-                out[key] = theta[f"{key}_{sc.brush}"]
-        out.update({f"{g}_scale": theta[f"{g}_scale"] for g in GAIN_SCALED if f"{g}_scale" in theta})
-        if "wall_scale" in theta and any(c.kind == "sine" and c.channel == "offset" for c in sc.wall):
-            out["wall_scale"] = theta["wall_scale"]
-    elif "be_step" in theta and any(c.kind == "step" for c in sc.wall):
-        out["be"] = theta["be_step"]
-    for key in ("rise_time", "window"):
-        if key in theta and any(c.kind == "step" for c in sc.wall):
-            out[key] = theta[key]
-    return out
-
-
-def run_cell(scenario: str, mode: str, plant: str, gains, params: dict) -> dict:
-    """One Dask task: ``scenario`` in ``mode`` with the run parameters ``params`` (and the bench's
-    ``gains`` when given, on a bench scenario); {metric: value} of ``METRICS``, NaN if it raised.
-    ``params`` may also hold, for ``examples/calibration_sensitivity.py`` (no fitted cell sees them):
-    ``smc_slope_scale``, the SMC's boundary-layer slope as a scale of ``SmcConfig``'s, and
-    ``disturbance_scale``, a scale of every wall component's amplitude.
-
-    A bench scenario's metrics are of the load cells' readings (what the thesis's bench recorded),
-    a simulation's of the true contact force; ``window`` (s) ends the metrics window that long after
-    its start (the step's)."""
-    sc = load_scenario(scenario)
-    changes = {"gains": gains} if gains and sc.kind == "experiment" else {}
-    if "rise_time" in params or "wall_scale" in params or "disturbance_scale" in params:
-        changes["wall"] = [component_under(c, params) for c in sc.wall]
-    if "window" in params:
-        start = sc.metrics_window[0]
-        changes["window"] = (start, min(start + params["window"], sc.duration))
-    sc = dataclasses.replace(sc, **changes)
-    controller = {}
-    scaled = {g: params[f"{g}_scale"] for g in GAIN_SCALED if f"{g}_scale" in params}
-    if scaled:   # the preset's gains with some scaled
-        base = ImpedanceGains.load(sc.gains)
-        controller = {"gains": dataclasses.replace(base, **{g: getattr(base, g) * v for g, v in scaled.items()}),
-                      "allow_unstable_gains": True}
-    if "smc_slope_scale" in params and "smc" in mode:   # the SMC's layer slope Ks c / phi scaled (phi / scale)
-        controller["smc"] = {"boundary_layer": SmcConfig().boundary_layer / params["smc_slope_scale"]}
-    station = contact_overrides(plant, params.get("ke", 1.0), params.get("be", 1.0))
-    if sc.brush != "none":
-        station["brush"] = {"preset": sc.brush, "amplitude": params.get("amplitude", 1.0) * BRUSH_PRESETS_M[sc.brush],
-                            "side_phase": (0.0, params.get("phase", 0.0))}
-    if "noise" in params:
-        station["load_cell"] = {"noise_std": params["noise"]}
-    try:
-        result = run_scenario(sc, mode, plant, controller_overrides=controller or None, station_overrides=station)
-        metrics = result.metrics if sc.kind != "experiment" else \
-            force_metrics(result.t, result.force_measured, sc.force_reference, sc.metrics_window)
-    except Exception:   # noqa: BLE001 - a point of the search that breaks the run scores NaN (inf cost)
-        return {m: math.nan for m in METRICS}
-    return {m: float(metrics[m]) for m in METRICS}
-
-
-def component_under(c, params: dict):
-    """A wall component with the run's ``rise_time`` (a step) or ``wall_scale`` (an offset sine), and
-    its amplitude times ``disturbance_scale`` (any component) if given."""
-    if c.kind == "step" and "rise_time" in params:
-        c = dataclasses.replace(c, rise_time=params["rise_time"])
-    if c.kind == "sine" and c.channel == "offset" and "wall_scale" in params:
-        c = dataclasses.replace(c, amplitude=c.amplitude * params["wall_scale"])
-    if "disturbance_scale" in params:
-        c = dataclasses.replace(c, amplitude=c.amplitude * params["disturbance_scale"])
-    return c
 
 
 def _to_x(unknowns, theta: dict) -> np.ndarray:
@@ -238,8 +160,9 @@ class _Residuals:
     ``share_bounds`` {bench sine: bound}, also max(0, brush share - bound) / ``SHARE_SCALE`` for each
     (the share from the same FTIC run made again without the brush)."""
 
-    def __init__(self, client, unknowns, cells, plant, gains, fixed, share_bounds=None, bar=None):
+    def __init__(self, client, unknowns, cells, plant, gains, fixed, share_bounds=None, bar=None, engine="batched"):
         self.client, self.unknowns, self.cells, self.plant, self.gains = client, unknowns, cells, plant, gains
+        self.engine = engine
         self.bar = bar      # a tqdm bar each finished run moves (None: no progress shown)
         self.fixed, self.share_bounds = dict(fixed), dict(share_bounds or {})
         self.runs = sorted({(c.scenario, c.mode) for c in cells}) + [(s, FIT_MODE + NO_BRUSH) for s in self.share_bounds]
@@ -257,7 +180,7 @@ class _Residuals:
             calls += [(run_cell, s, m.removesuffix(NO_BRUSH), self.plant, self.gains,
                        {**run_parameters(s, theta), **(WITHOUT_BRUSH if m.endswith(NO_BRUSH) else {})})
                       for s, m in self.runs]
-        results = gather(self.client, calls, bar=self.bar)
+        results = gather_cells(self.client, calls, self.engine, bar=self.bar)
         for n, k in enumerate(todo):
             mine = results[n * len(self.runs):(n + 1) * len(self.runs)]
             self.cache[k] = {(s, m, metric): r[metric] for (s, m), r in zip(self.runs, mine) for metric in METRICS}
@@ -279,11 +202,12 @@ class _Residuals:
 
 
 def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_nfev: int = 30,
-              share_bounds=None, bar=None) -> dict:
+              share_bounds=None, bar=None, engine: str = "batched") -> dict:
     """Fit ``unknowns`` to ``cells`` (module docstring; ``share_bounds``: ``_Residuals``): {theta,
     cost (sum of squared residuals / 2), values {cell key: ours}, std (per unknown, in its fitted
-    coordinate), pinned, at_bound, nfev}. ``bar``: a tqdm bar that counts the runs."""
-    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {}, share_bounds, bar)
+    coordinate), pinned, at_bound, nfev}. ``bar``: a tqdm bar that counts the runs; ``engine``:
+    ``runs.gather_cells``'s."""
+    model = _Residuals(client, unknowns, cells, plant, gains, fixed or {}, share_bounds, bar, engine)
     lo, hi = _bounds(unknowns)
     x0 = np.clip(_to_x(unknowns, {u.name: u.start for u in unknowns}), lo, hi)
     res = least_squares(lambda x: model.evaluate([x])[0], x0, jac=lambda x: model.jacobian(x, lo, hi),
@@ -302,34 +226,39 @@ def fit_group(client, unknowns, cells, plant: str, gains=None, fixed=None, max_n
 
 
 def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS, max_nfev: int = 30,
-              joint: bool = False, brush_bound: bool = False, progress=print, bars: bool = False) -> dict:
+              joint: bool = False, brush_bound: bool = False, progress=print, bars: bool = False,
+              engine: str = "batched") -> dict:
     """Fit the bench group (``bench_unknowns``) for each candidate of the bench's gains and the step's
     group, keep the gains with the lowest cost over Table 5.10; returns {gains, theta, groups
     (name: (fit, unknowns)), kept, costs}. ``brush_bound``: also hold each brush's share of the bench
     FTIC readings under ``cells.thesis_brush_share_bounds`` (which the thesis's FTIC+DOB STD cells
     set: those predictions are then bounded by the fit, not independent of it). ``bars``: a progress
-    bar per group on stderr, moved by every run."""
+    bar per group on stderr, moved by every run. The groups are fitted side by side (one thread
+    each), their runs sharing the client's workers."""
     unknown = set(gains_candidates) - set(BENCH_GAINS)
     if unknown or not gains_candidates:
         raise ConfigError(f"calibrate: bench gains must be among {list(BENCH_GAINS)}, got {list(gains_candidates)}")
     fit = [c for c in cells if c.role == "fit"]
     bench = [c for c in fit if c.scenario.startswith("exp_") and c.mode == FIT_MODE]
-    groups, costs = {}, {}
     unknowns, bounds = bench_unknowns(joint), thesis_brush_share_bounds() if brush_bound else None
-    def bar(label):
-        return tqdm(desc=f"fit {label}", unit=" runs", file=sys.stderr, disable=not bars, leave=False)
-    for gains in gains_candidates:
-        with bar(f"{gains}, bench") as runs:
-            result = fit_group(client, unknowns, bench, plant, gains, fixed=BENCH_FIXED, max_nfev=max_nfev,
-                               share_bounds=bounds, bar=runs)
-        groups[(gains, "bench")] = (result, unknowns)
-        costs[gains] = result["cost"]
-        progress(f"  {gains:14s} bench    cost {result['cost']:.4f} ({result['nfev']} iterations)")
-    best = min(costs, key=costs.get)
     step = [c for c in fit if c.scenario in SIM_STEPS]
-    with bar("step") as runs:
-        groups["step"] = (fit_group(client, STEP_UNKNOWNS, step, plant, max_nfev=max_nfev, bar=runs), STEP_UNKNOWNS)
-    progress(f"  step           cost {groups['step'][0]['cost']:.4f} ({groups['step'][0]['nfev']} iterations)")
+    fits = {(gains, "bench"): dict(unknowns=unknowns, cells=bench, gains=gains, fixed=BENCH_FIXED, share_bounds=bounds)
+            for gains in gains_candidates}
+    fits["step"] = dict(unknowns=STEP_UNKNOWNS, cells=step)
+
+    def run(name, spec):   # one group's fit, with its own bar
+        label = f"{name[0]}, bench" if name != "step" else "step"
+        with tqdm(desc=f"fit {label}", unit=" runs", file=sys.stderr, disable=not bars, leave=False) as runs:
+            return fit_group(client, plant=plant, max_nfev=max_nfev, bar=runs, engine=engine, **spec)
+    # the groups are independent: fitted side by side, so that their runs keep every worker busy
+    with ThreadPoolExecutor(max_workers=len(fits)) as pool:
+        futures = {name: pool.submit(run, name, spec) for name, spec in fits.items()}
+        groups = {name: (futures[name].result(), spec["unknowns"]) for name, spec in fits.items()}
+    costs = {gains: groups[(gains, "bench")][0]["cost"] for gains in gains_candidates}
+    for name, (result, _) in groups.items():
+        label = f"{name[0]:14s} bench" if name != "step" else f"{'step':14s}      "
+        progress(f"  {label}    cost {result['cost']:.4f} ({result['nfev']} iterations)")
+    best = min(costs, key=costs.get)
     kept = {k: v for k, v in groups.items() if k == "step" or k[0] == best}
     theta = dict(BENCH_FIXED)
     for result, _ in kept.values():
@@ -337,21 +266,22 @@ def calibrate(client, cells, plant: str = "linear", gains_candidates=BENCH_GAINS
     return {"gains": best, "theta": theta, "groups": groups, "kept": kept, "costs": costs}
 
 
-def predict(client, cells, theta: dict, gains: str, plant: str = "linear", progress: bool = False) -> dict:
+def predict(client, cells, theta: dict, gains: str, plant: str = "linear", progress: bool = False,
+            engine: str = "batched") -> dict:
     """{cell key: ours} of every cell with ``theta`` fixed and the bench's ``gains``."""
     runs = sorted({(c.scenario, c.mode) for c in cells})
-    results = gather(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs],
-                     progress=progress, desc="predict")
+    results = gather_cells(client, [(run_cell, s, m, plant, gains, run_parameters(s, theta)) for s, m in runs],
+                           engine, progress=progress, desc="predict")
     return {(s, m, metric): r[metric] for (s, m), r in zip(runs, results) for metric in METRICS}
 
 
 def brush_shares(client, theta: dict, gains: str, plant: str = "linear", scenarios=None,
-                 progress: bool = False) -> dict:
+                 progress: bool = False, engine: str = "batched") -> dict:
     """{bench sine: the share of its FTIC reading's variance that is the brush's} under ``theta``:
     1 - (STD without the brush / STD)^2, the same run made again with the brush's eccentricity 0.
     ``scenarios``: the bench sines to do (default all six)."""
     scenarios = list(scenarios or [s for pair in BENCH_SINES.values() for s in pair])
     calls = [(run_cell, s, FIT_MODE, plant, gains, {**run_parameters(s, theta), **extra})
              for s in scenarios for extra in ({}, WITHOUT_BRUSH)]
-    r = gather(client, calls, progress=progress, desc="brush shares")
+    r = gather_cells(client, calls, engine, progress=progress, desc="brush shares")
     return {s: _brush_share(r[2 * n]["std"], r[2 * n + 1]["std"]) for n, s in enumerate(scenarios)}

@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from .robust import add_engine_argument
+
 
 def add_calibrate_parser(sub, plants):
     p = sub.add_parser("calibrate", help="fit the bench's unknowns to the thesis's FTIC cells, predict the DOB and "
@@ -23,8 +25,8 @@ def add_calibrate_parser(sub, plants):
                                    "brush's share of each bench FTIC reading against the most the thesis's DOB cells "
                                    "allow) and DIR/calibration.png.")
     p.add_argument("--plant", choices=plants, default="linear",
-                   help="station (default linear: about 40 min on 2 cores, a thousand runs or so per gains "
-                        "candidate; a multibody run costs about 5 times a linear one)")
+                   help="station (default linear: a thousand runs or so per gains candidate; a multibody run "
+                        "runs on Drake and costs about 5 times a linear one there)")
     p.add_argument("--gains", nargs="+", default=None, metavar="PRESET",
                    help="candidates for the gains the bench ran (default: thesis-tuned thesis-sim thesis-initial)")
     p.add_argument("--joint", action="store_true",
@@ -43,6 +45,7 @@ def add_calibrate_parser(sub, plants):
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--doc", metavar="FILE", help="also write the results into FILE's calibration block "
                    "(the project's docs/calibration.md)")
+    add_engine_argument(p, "the fit, the predictions and the brush shares")
     p.set_defaults(func=cmd_calibrate)
 
 
@@ -67,9 +70,9 @@ def cmd_calibrate(args) -> int:
           f"{sum(c.role == 'predict' for c in cells)} predicted")
     with dask_client(args.workers, args.scheduler, args.dashboard) as client:
         result = calibrate(client, cells, args.plant, tuple(args.gains or BENCH_GAINS), args.max_evals,
-                           joint=args.joint, brush_bound=args.brush_bound, bars=True)
-        ours = predict(client, cells, result["theta"], result["gains"], args.plant, progress=True)
-        shares = brush_shares(client, result["theta"], result["gains"], args.plant, progress=True)
+                           joint=args.joint, brush_bound=args.brush_bound, bars=True, engine=args.engine)
+        ours = predict(client, cells, result["theta"], result["gains"], args.plant, progress=True, engine=args.engine)
+        shares = brush_shares(client, result["theta"], result["gains"], args.plant, progress=True, engine=args.engine)
     report.write_csv(outputs.cell_rows(cells, ours), out / "calibration.csv")
     params = outputs.parameter_rows(result)
     report.write_csv(params, out / "parameters.csv")

@@ -10,9 +10,9 @@ ENGINES = ("batched", "drake")   # montecarlo.tasks.ENGINES (a test holds them e
 
 def add_engine_argument(p, what: str):
     p.add_argument("--engine", choices=ENGINES, default="batched",
-                   help=f"batched (default): the linear station's draws of {what} run many at once in one array "
-                        "loop derived from the Drake diagram's own laws and matrices (the same rows); drake: one "
-                        "Drake diagram per draw. The multibody station always runs on Drake")
+                   help=f"batched (default): the linear station's runs of {what} run many at once in one compiled "
+                        "loop derived from the Drake diagram's own laws and matrices (the same results); drake: one "
+                        "Drake diagram per run. The multibody station always runs on Drake")
 
 
 def check_counts(**counts):

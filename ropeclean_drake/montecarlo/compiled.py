@@ -42,7 +42,7 @@ def law(x, out, pw):
     for n in range(x.shape[1]):
 """
 
-_LOADED = {}
+_LOADED = {}   # modules by their source's hash; and "ends_many"
 
 
 def cache_folder() -> Path:
@@ -77,7 +77,7 @@ def _load(source: str, name: str = "law"):
     """The module of ``source`` in the cache folder (written once, atomically): its ``name``."""
     digest = hashlib.sha256(source.encode()).hexdigest()[:20]
     if digest in _LOADED:
-        return _LOADED[digest]
+        return getattr(_LOADED[digest], name)
     folder = cache_folder()
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -93,8 +93,8 @@ def _load(source: str, name: str = "law"):
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module   # numba's cache finds a compiled law's module by its name
     spec.loader.exec_module(module)
-    _LOADED[digest] = getattr(module, name)
-    return _LOADED[digest]
+    _LOADED[digest] = module
+    return getattr(module, name)
 
 
 _KINEMATICS_DRIVER = """

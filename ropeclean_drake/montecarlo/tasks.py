@@ -37,7 +37,7 @@ from ..physics.disturbances import DisturbanceComponent
 from ..scenarios import load_scenario, run_config, run_scenario
 from ..station.config import SIMULATED_KINDS
 from ..status import Status
-from .batched_loop import BatchedLoop, batchable, controller_key
+from .batched_loop import run_grouped
 from .distributions import Distributions, draw, load_distributions
 
 ENGINES = ("batched", "drake")
@@ -158,7 +158,7 @@ def run_draws(scenario_ref, mode: str, plant: str, draws, controller_overrides=N
     raises, runs on Drake, draw by draw. Rows in the order of ``draws``."""
     start = time.perf_counter()
     scenario = load_scenario(scenario_ref)
-    rows, groups = [], {}
+    rows, runs = [], []
     for params in draws:
         try:
             row, run = _draw_run(scenario, mode, plant, params, controller_overrides, supervised)
@@ -166,24 +166,17 @@ def run_draws(scenario_ref, mode: str, plant: str, draws, controller_overrides=N
             row = _failed(_blank_row(scenario, mode, plant, params), err)
             run = None
         rows.append(row)
-        if run is not None:
-            key = repr(controller_key(run)) if not batchable(run) else None
-            groups.setdefault(key, []).append((len(rows) - 1, run, params))
-    for key, members in groups.items():
-        result = None
-        if key is not None:
-            try:
-                result = BatchedLoop([run for _, run, _ in members]).run()
-            except Exception:   # the Drake engine runs them one by one, and says what breaks
-                result = None
-        for n, (k, _, params) in enumerate(members):
-            if result is None:
+        runs.append(run)
+    for k, (done, run, params) in enumerate(zip(run_grouped(runs, metrics=False), runs, draws)):
+        if done is None:
+            if run is not None:
                 rows[k] = run_draw(scenario_ref, mode, plant, params, controller_overrides, supervised)
-                continue
-            rows[k].update(std=result.metrics[n]["std"], max_min=result.metrics[n]["max_min"])
-            if supervised:
-                rows[k]["took_over"] = bool(result.took_over[n])
-                rows[k]["takeover_reason"] = Status.describe(int(result.reason[n]))
+            continue
+        result, n = done
+        rows[k].update(result.metrics_of(n, spread=True))
+        if supervised:
+            rows[k]["took_over"] = bool(result.took_over[n])
+            rows[k]["takeover_reason"] = Status.describe(int(result.reason[n]))
     elapsed = (time.perf_counter() - start) / max(len(rows), 1)
     for row in rows:
         row.setdefault("wall_time", elapsed)
@@ -224,17 +217,20 @@ def dask_client(workers: int | None = None, scheduler: str | None = None, dashbo
         yield client
 
 
-def gather(client, calls, progress: bool = False, desc: str = "runs", bar=None) -> list:
+def gather(client, calls, progress: bool = False, desc: str = "runs", bar=None, weights=None) -> list:
     """Results of ``calls`` [(function, *args)] run on ``client``, in the order given; ``progress``
-    shows a bar of their own, or each finished call moves ``bar`` (a tqdm bar the caller keeps)."""
+    shows a bar of their own, or each finished call moves ``bar`` (a tqdm bar the caller keeps), by
+    one or by its entry of ``weights`` (a chunk's number of runs)."""
     calls = list(calls)
+    weights = list(weights) if weights is not None else [1] * len(calls)
     results = [None] * len(calls)
     futures = {client.submit(fn, *args, pure=False): k for k, (fn, *args) in enumerate(calls)}
-    with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress or bar is not None) as own:
+    with tqdm(total=sum(weights), desc=desc, file=sys.stderr, disable=not progress or bar is not None) as own:
         for future in as_completed(futures):
-            results[futures[future]] = future.result()
+            k = futures[future]
+            results[k] = future.result()
             future.release()
-            (own if bar is None else bar).update(1)
+            (own if bar is None else bar).update(weights[k])
     return results
 
 
@@ -272,7 +268,7 @@ def gather_draws(client, calls, engine: str = "batched", progress: bool = False,
             tasks.append((run_draws, scenario, mode, plant, [calls[k][4] for k in part], design, supervised))
     results = [None] * len(calls)
     with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress or bar is not None) as own:
-        for part, rows in zip(chunks, gather(client, tasks, bar=_Sized(bar or own, [len(c) for c in chunks]))):
+        for part, rows in zip(chunks, gather(client, tasks, bar=own if bar is None else bar, weights=[len(c) for c in chunks])):
             for k, row in zip(part, rows):
                 results[k] = row
     return results
@@ -281,17 +277,6 @@ def gather_draws(client, calls, engine: str = "batched", progress: bool = False,
 def _listed(fn, *args) -> list:
     """[fn(*args)]: a single task's result as a chunk of one."""
     return [fn(*args)]
-
-
-class _Sized:
-    """A bar that ``gather`` moves by one per finished task, moved by that task's number of draws."""
-
-    def __init__(self, bar, sizes):
-        self._bar, self._sizes, self._done = bar, sizes, 0
-
-    def update(self, _):
-        self._bar.update(self._sizes[self._done] if self._done < len(self._sizes) else 1)
-        self._done += 1
 
 
 def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="default", plant: str = "linear",
