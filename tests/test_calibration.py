@@ -10,6 +10,7 @@ from ropeclean_drake.calibration import CLAIMS, table_cells
 from ropeclean_drake.calibration.cells import BENCH_SINES
 from ropeclean_drake.calibration.fit import Unknown, brush_unknowns, fit_group, noise_bound, predict, run_parameters
 from ropeclean_drake.cli import main
+from ropeclean_drake.config import ConfigError
 
 
 def test_the_cells_are_the_tables_and_the_claims_are_the_thesis_s_own_numbers():
@@ -110,6 +111,24 @@ def test_a_bench_cell_is_of_the_load_cells_readings_and_a_step_s_window_is_the_f
     assert cell["std"] > 1.1 * run_cell(sc.name, "ftic+dob+smc", "linear", None, {})["std"]   # a softer SMC does less
     assert run_cell(sc.name, "ftic+dob", "linear", None, {"smc_slope_scale": 0.25}) == \
         pytest.approx(run_cell(sc.name, "ftic+dob", "linear", None, {}), rel=1e-12)
+
+
+def test_the_batched_engine_gives_every_cell_run_cell_gives_to_the_bit(dask_cluster):
+    """A calibration's runs on the batched engine (``runs.gather_cells``: the fused loop, chunks of
+    calls) against ``run_cell`` on Drake: every kind of parameter a cell takes, modes and walls of
+    different lengths in one chunk, bench readings and true forces; the same numbers exactly."""
+    from ropeclean_drake.calibration.runs import gather_cells, run_cell
+    calls = [("exp_sine_0.4hz_general", "ftic", "linear", "thesis-tuned",
+              {"ke": 0.8, "amplitude": 1.5, "noise": 0.2, "wall_scale": 0.5, "phase": 1.0}),
+             ("exp_sine_0.4hz_v", "ftic", "linear", "thesis-sim", {"amplitude": 0.0, "kp_scale": 1.5, "B_scale": 0.7}),
+             ("sim_step_30mm", "ftic", "linear", None, {"be": 1.5, "rise_time": 0.1, "window": 1.2}),
+             ("exp_step_50mm", "ftic+dob", "linear", "thesis-tuned", {"ke": 0.7, "rise_time": 0.1}),
+             ("exp_sine_0.4hz_spiral", "ftic+dob+smc", "linear", None, {"smc_slope_scale": 0.5, "disturbance_scale": 0.5})]
+    batched = gather_cells(dask_cluster, [(run_cell, *c) for c in calls], "batched")
+    assert batched == [run_cell(*c) for c in calls]
+    assert len({r["std"] for r in batched}) == len(calls)   # five different runs
+    with pytest.raises(ConfigError, match="engine must be one of"):
+        gather_cells(dask_cluster, [], "fast")
 
 
 @pytest.mark.slow

@@ -154,7 +154,7 @@ def add_tune_parser(sub, plants):
                    help="skip the screen and the simulated search: search only the brush stage of this controller "
                         "design (robust, or a controller YAML; a stage it has is the first candidate)")
     p.add_argument("--out", required=True, metavar="FILE", help="controller YAML to write")
-    add_engine_argument(p, "a candidate (the simulated phase)")
+    add_engine_argument(p, "a candidate (the simulated phase and the stage search)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_tune)
 
@@ -184,7 +184,7 @@ def cmd_tune_stage(args) -> int:
         found = search_stage(client, base, args.seed, args.stage_trials, args.stage_draws, args.stress,
                              args.screen_draws, args.plant, progress=not args.quiet,
                              verify_plant=None if args.verify_plant == "none" else args.verify_plant,
-                             verify_top=args.verify_top)
+                             verify_top=args.verify_top, engine=args.engine)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     elapsed = time.perf_counter() - start
     lines = header + [f"# base design: {args.base} (the lines above are its own; a stage it had was the first candidate)",

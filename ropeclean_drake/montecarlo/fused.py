@@ -16,6 +16,7 @@ The module of a loop is written into the compiled laws' cache folder under the h
 
 from __future__ import annotations
 
+import hashlib
 import re
 
 import numpy as np
@@ -147,15 +148,16 @@ def _affines(loop) -> list:
     return [_AffineCode("plant", loop.plant)] + ([_AffineCode("dob", loop.dob)] if loop.with_dob else [])
 
 
-_FUSED = {}   # FusedLoops by controller, geometry, period and the form of their stages
+_FUSED = {}   # FusedLoops by their laws and the form of their stages
 
 
 def fused_loop(loop) -> "FusedLoop":
-    """The ``FusedLoop`` of a ``BatchedLoop`` (unsupervised): its code written from the laws once per
-    process for each controller and form of its stages, compiled once per machine."""
-    first = loop.runs[0].station
-    key = repr((loop.controller, first.geometry, loop.T, first.load_cell.resolution,
-                [a.form() for a in _affines(loop)]))
+    """The ``FusedLoop`` of a ``BatchedLoop`` (unsupervised): its code written once per process for
+    each set of laws (read as text: a changed law is another loop) and form of its stages, compiled
+    once per machine."""
+    laws = "|".join(f"{name}:{list(map(str, outputs))}:{list(map(str, inputs))}"
+                    for name, (outputs, inputs) in loop.laws().items())
+    key = hashlib.sha256((laws + repr([a.form() for a in _affines(loop)])).encode()).hexdigest()
     if key not in _FUSED:
         if len(_FUSED) >= 64:
             _FUSED.clear()

@@ -79,7 +79,7 @@ from .sample import (
 )
 from .screen import SCREEN_DRAWS
 from .space import SPACE, config_certificates
-from .tasks import gather
+from .tasks import gather_draws
 
 STAGE_TRIALS = 20
 STAGE_DRAWS = 32
@@ -174,7 +174,7 @@ def stage_certificates(base: dict, stage: dict, requirements=None) -> dict:
     return config_certificates(config, requirements)
 
 
-def _staged_scores(client, base: dict, stages, base_rows, sample, plant) -> list:
+def _staged_scores(client, base: dict, stages, base_rows, sample, plant, engine: str = "batched") -> list:
     """The ``case_scores`` of ``base`` with each of ``stages`` (None: without one) on ``plant``: only
     the draws above a stage's speed are run, the others are ``base_rows`` (the base's own, on
     ``plant``), reused."""
@@ -185,7 +185,7 @@ def _staged_scores(client, base: dict, stages, base_rows, sample, plant) -> list
         mine = supervised_calls(staged(base, stage), full, plant, list(sample)) if keep else []
         spans.append((slice(len(calls), len(calls) + len(keep)), keep))
         calls += [mine[k] for k in keep]
-    rows = gather(client, calls) if calls else []
+    rows = gather_draws(client, calls, engine) if calls else []
     out = []
     for span, keep in spans:
         merged = list(base_rows)
@@ -216,7 +216,7 @@ def _first_candidate(base: dict, low_rpm: float):
 def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, draws: int = STAGE_DRAWS,
                  stress: int = STRESS, pool: int = SCREEN_DRAWS, plant: str = "linear", scenarios=TUNE_SCENARIOS,
                  batch: int = 4, progress: bool = True, requirements=None, verify_plant: str | None = None,
-                 verify_top: int = 3) -> dict:
+                 verify_top: int = 3, engine: str = "batched") -> dict:
     """Search ``trials`` stages of ``base`` (module docstring). Returns {stage (None: none beat the
     design without one), design (base with it), objective, scores {case: CaseScore}, baseline (the
     thesis-tuned gains' scores), unstaged (base's scores and objective), rpm_range, trials: one
@@ -224,7 +224,7 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     candidate scored again on ``verify_plant`` (stage, objective, scores, verified_objective,
     verified_scores), empty when ``verify_plant`` is None; the chosen one has the lowest of the
     larger of its two objectives}. ``objective`` and ``scores`` are those
-    on ``plant``."""
+    on ``plant``. ``engine``: the draws' (``tasks.gather_draws``: the same rows on either)."""
     import optuna
 
 
@@ -245,8 +245,9 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     req = requirements or Requirements.covering(dist)
     sample = stratified_sample(dist, seed, draws, stress, pool, scenarios)
     full = {s: d for s, (d, _) in sample.items()}
-    runs = gather(client, supervised_calls(controller_overrides(BASELINE), full, plant, scenarios)
-                  + supervised_calls(base, full, plant, scenarios), progress=progress, desc="stage: baselines")
+    runs = gather_draws(client, supervised_calls(controller_overrides(BASELINE), full, plant, scenarios)
+                        + supervised_calls(base, full, plant, scenarios), engine, progress=progress,
+                        desc="stage: baselines")
     baseline_rows, base_rows = runs[:len(runs) // 2], runs[len(runs) // 2:]
     baseline, unstaged = case_scores(baseline_rows, sample), case_scores(base_rows, sample)
     if not all(math.isfinite(v.p95) and v.p95 > 0 for v in baseline.values()):
@@ -267,7 +268,7 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
         stages = [stage_of(p, base) for p in points]
         certs = [stage_certificates(base, s, req) for s in stages]
         simulated = iter(_staged_scores(client, base, [s for s, c in zip(stages, certs) if c["ok"]], base_rows,
-                                        sample, plant))
+                                        sample, plant, engine))
         for trial, stage, cert in zip(asked, stages, certs):
             for key, value in cert["violations"].items():   # > 0: violated
                 trial.set_constraint(key, float(value))
@@ -287,10 +288,10 @@ def search_stage(client, base: dict, seed: int = 0, trials: int = STAGE_TRIALS, 
     best, verified = ranked[0], []
     if verify_plant:
         top = ranked[:verify_top]
-        verify_base = gather(client, supervised_calls(base, full, verify_plant, scenarios), progress=progress,
-                             desc=f"stage: {verify_plant}")
+        verify_base = gather_draws(client, supervised_calls(base, full, verify_plant, scenarios), engine,
+                                   progress=progress, desc=f"stage: {verify_plant}")
         for c, scores in zip(top, _staged_scores(client, base, [c["stage"] for c in top], verify_base, sample,
-                                                 verify_plant)):
+                                                 verify_plant, engine)):
             verified.append(dict(c, verified_scores=scores, verified_objective=objective(scores, baseline)))
         best = min(verified, key=lambda c: max(c["objective"], c["verified_objective"]))
     return dict(best, design=staged(base, best["stage"]), baseline=baseline,

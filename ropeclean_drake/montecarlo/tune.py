@@ -127,8 +127,8 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     ``verify_plant`` None skips the verification. ``stage_trials`` > 0: then search the chosen
     design's brush stage (``montecarlo.stage_search``, ``stage_draws`` random draws; under the key
     ``stage_search``, and the design gets the stage found). ``engine``: the simulated phase's
-    supervised draws on the batched engine or on Drake (``tasks.gather_draws``: the same rows);
-    the nominal runs, the verification and the stage search run on Drake."""
+    supervised draws and the stage search's on the batched engine or on Drake
+    (``tasks.gather_draws``: the same rows); the nominal runs and the verification run on Drake."""
 
     for name, value, low in (("the budget", budget, 1), ("draws", draws, 1), ("screen", screen, 1),
                              ("screen_draws", screen_draws, 1), ("stress", stress, 0)):
@@ -210,7 +210,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     if stage_trials:
         found = search_stage(client, best["design"], seed, stage_trials, stage_draws, stress, screen_draws, plant,
                              scenarios, progress=progress, requirements=req, verify_plant=verify_plant,
-                             verify_top=verify_top)
+                             verify_top=verify_top, engine=engine)
         best["design"], best["stage_search"] = found["design"], found
     return best
 
