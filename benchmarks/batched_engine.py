@@ -6,7 +6,8 @@
    per second). The Drake engine runs ``--drake-samples`` of the same draws (default: as many, the
    same p50/p95 within 1e-6 relative then checked; fewer give its draws per second only).
 2. Scaling: draws per second of one batch in this process at N = 10, 100, 1000, 10,000 draws
-   (``--sizes``), from ``--steps`` steps of the scenario (a step costs the same all along it).
+   (``--sizes``), from ``--steps`` steps of the scenario (a step costs the same all along it),
+   supervised (the Monte-Carlo's array steps) and unsupervised (the fused loop, a calibration's).
 3. Chunks: the batched Monte-Carlo of part 1 with ``--chunks`` draws per task.
 
 A draw of the Drake engine costs 1.25-2.1 s of a worker here; 1000 of them take about 12 minutes on
@@ -34,7 +35,7 @@ def timed_montecarlo(scenario, mode, samples, engine, indices=None):
     return rows, time.perf_counter() - start
 
 
-def batch_of(scenario, mode, count, steps):
+def batch_of(scenario, mode, count, steps, supervised=True):
     """A BatchedLoop of ``count`` draws of ``scenario``, cut to ``steps`` control periods."""
     import dataclasses
     sc = load_scenario(scenario)
@@ -44,7 +45,7 @@ def batch_of(scenario, mode, count, steps):
         params = draw(load_distributions("default"), 0, i, sc.brush if sc.brush != "none" else None)
         drawn, station = tasks.run_arguments(sc, params, "linear")
         drawn = dataclasses.replace(drawn, duration=duration, window=(0.0, duration))
-        runs.append(run_config(drawn, mode, "linear", {"allow_unstable_gains": True}, station, True))
+        runs.append(run_config(drawn, mode, "linear", {"allow_unstable_gains": True}, station, supervised))
     return BatchedLoop(runs)
 
 
@@ -88,15 +89,16 @@ def main():
     if not args.no_montecarlo:
         rows = montecarlo_part(args, drake_samples)
 
-    if args.sizes:
-        batch_of(args.scenario, args.mode, 2, 10).run()   # the compiled laws loaded before timing
-    for n in args.sizes:
-        loop = batch_of(args.scenario, args.mode, n, args.steps)
-        start = time.perf_counter()
-        loop.run(metrics=False)
-        per_step = (time.perf_counter() - start) / args.steps
-        print(f"scaling: N = {n:6d}: {per_step * 1e3:7.2f} ms a step, {n / (per_step * duration / 1e-3):8.1f} draws/s "
-              f"of the whole scenario in one process", flush=True)
+    for supervised, kind in ((True, "supervised"), (False, "unsupervised")):
+        if args.sizes:
+            batch_of(args.scenario, args.mode, 2, 10, supervised).run()   # the compiled code loaded before timing
+        for n in args.sizes:
+            loop = batch_of(args.scenario, args.mode, n, args.steps, supervised)
+            start = time.perf_counter()
+            loop.run(metrics=False)
+            per_step = (time.perf_counter() - start) / args.steps
+            print(f"scaling, {kind:12s}: N = {n:6d}: {per_step * 1e3:7.2f} ms a step, "
+                  f"{n / (per_step * duration / 1e-3):8.1f} draws/s of the whole scenario in one process", flush=True)
 
     default = tasks.CHUNK_DRAWS
     for chunk in args.chunks:

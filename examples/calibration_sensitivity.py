@@ -70,7 +70,8 @@ def main(argv=None) -> int:
     from ropeclean_drake.calibration import table_cells
     from ropeclean_drake.calibration.fit import BENCH_GAINS, METRICS, run_cell, run_parameters
     from ropeclean_drake.control.smc import SmcConfig
-    from ropeclean_drake.montecarlo.tasks import dask_client, gather
+    from ropeclean_drake.calibration.runs import gather_cells
+    from ropeclean_drake.montecarlo.tasks import dask_client
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -122,8 +123,8 @@ def main(argv=None) -> int:
         for label, change in variants:
             # only the runs a change touches are run again
             todo = [(s, m) for s, m in runs if not base or parameters(s, m, change) != parameters(s, m, {})]
-            results = gather(client, [(run_cell, s, m, args.plant, args.gains, parameters(s, m, change))
-                                      for s, m in todo])
+            results = gather_cells(client, [(run_cell, s, m, args.plant, args.gains, parameters(s, m, change))
+                                            for s, m in todo])
             values = {(s, m, metric): r[metric] for (s, m), r in zip(todo, results) for metric in METRICS}
             if not base:
                 base = values

@@ -28,14 +28,16 @@ import numpy as np
 from ..expressions import straight_line
 from ..physics import kinematics
 
-_HEADER = """# written by ropeclean_drake.montecarlo.compiled from a law's expressions; do not edit
+PREAMBLE = """# written by ropeclean_drake.montecarlo.compiled from a law's expressions; do not edit
 import math
 
 import numpy as np
 from numba import njit
 
 inf, nan = math.inf, math.nan
+"""   # a compiled module's imports and names
 
+_HEADER = PREAMBLE + """
 
 @njit(cache=True, error_model="numpy", nogil=True)
 def law(x, out, pw):
@@ -63,7 +65,7 @@ class CompiledLaw:
         self.source = _HEADER + "\n".join(reads + lines + writes) + "\n"
         self.size = len(results)
         self._pw = np.array(constants + [0.0])
-        self._law = _load(self.source)
+        self._law = load_compiled(self.source)
 
     def __call__(self, *blocks) -> np.ndarray:
         """The outputs for the inputs given as blocks of (size, N) arrays, in order."""
@@ -73,8 +75,9 @@ class CompiledLaw:
         return out
 
 
-def _load(source: str, name: str = "law"):
-    """The module of ``source`` in the cache folder (written once, atomically): its ``name``."""
+def load_compiled(source: str, name: str = "law"):
+    """The function ``name`` of the module ``source``, kept in the cache folder (written once,
+    atomically) and loaded once per process."""
     digest = hashlib.sha256(source.encode()).hexdigest()[:20]
     if digest in _LOADED:
         return getattr(_LOADED[digest], name)
@@ -117,10 +120,10 @@ def ends_from_nuts_many(geom, q):
     column not ok (non-finite, or where Newton wanders and ``forward`` brackets) is left to
     ``kinematics.ends_from_nuts``."""
     if "ends_many" not in _LOADED:
-        parts = [_HEADER[:_HEADER.index("@njit")]]
+        parts = [PREAMBLE]
         for fn in (kinematics.side2_residual, kinematics.newton_x2, kinematics.polish_pose):
             parts.append('@njit(cache=True, error_model="numpy", nogil=True)\n' + inspect.getsource(fn))
-        _LOADED["ends_many"] = _load("\n\n".join(parts) + _KINEMATICS_DRIVER, "ends_many")
+        _LOADED["ends_many"] = load_compiled("\n\n".join(parts) + _KINEMATICS_DRIVER, "ends_many")
     q = np.ascontiguousarray(q, dtype=float)
     out, ok = np.full((2, q.shape[1]), np.nan), np.zeros(q.shape[1], bool)
     _LOADED["ends_many"](geom.b, geom.l, geom.d, q, 1e-13, 2.0, out, ok)

@@ -11,7 +11,7 @@ update due at t_k). A draw's values are therefore the array loop's, and Drake's,
 (``tests/test_batched_loop.py``). Each draw has its own number of steps (its scenario's duration).
 
 The module of a loop is written into the compiled laws' cache folder under the hash of its source
-(``compiled._load``), so that numba compiles it once per machine.
+(``compiled.load_compiled``), so that numba compiles it once per machine.
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ import re
 import numpy as np
 
 from ..expressions import straight_line
-from .compiled import _HEADER, _load
+from .compiled import PREAMBLE, load_compiled
 
-_MODULE_HEADER = _HEADER[:_HEADER.index("@njit")]
 _JIT = '@njit(cache=True, error_model="numpy", nogil=True)\n'
+
 
 class _Product:
     """A ``batched.Product``'s entries nonzero in any draw, each row's in column order, and their
@@ -175,8 +175,8 @@ class FusedLoop:
         for name, law in loop.laws().items():
             laws.add(name, *law)
         self.pw = np.array(laws.constants + [0.0])
-        self.source = _MODULE_HEADER + "\n\n".join(laws.source) + "\n\n" + self._kernel(loop, laws)
-        self._loop, self._first = _load(self.source, "loop"), _load(self.source, "first_outputs")
+        self.source = PREAMBLE + "\n\n" + "\n\n".join(laws.source) + "\n\n" + self._kernel(loop, laws)
+        self._loop, self._first = load_compiled(self.source, "loop"), load_compiled(self.source, "first_outputs")
 
     @staticmethod
     def _kernel(loop, laws) -> str:
