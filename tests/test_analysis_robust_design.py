@@ -114,6 +114,18 @@ def test_the_default_requirements_are_the_band_of_the_default_distributions():
     assert climbing.ke_scale == Requirements().ke_scale   # climbing.yaml changes the wall, not the contact
 
 
+def test_the_tuner_s_nominal_runs_give_drake_s_numbers_on_the_batched_engine(short_scenario):
+    """``tune.nominal_stds`` (the nominal runs many at once, the fused loop) against ``nominal_std``
+    run by run on Drake: the scenario's own gains and a design, DOB modes, the same STDs exactly."""
+    from ropeclean_drake.control.designs import controller_overrides
+    from ropeclean_drake.montecarlo.tune import nominal_std, nominal_stds
+    design = controller_overrides("robust")
+    calls = [(str(short_scenario), "ftic+dob", "linear", None), (str(short_scenario), "ftic+dob+smc", "linear", design)]
+    batched = nominal_stds(calls)
+    assert batched == [nominal_std(*c) for c in calls] and batched[0] != batched[1]
+    assert nominal_std.batched is nominal_stds
+
+
 def test_the_tuner_refuses_a_bad_budget(capsys):
     from ropeclean_drake.cli import main
     from ropeclean_drake.montecarlo.tune import tune

@@ -6,16 +6,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-
-from tqdm import tqdm
 
 from ..analysis.metrics import force_metrics
-from ..config import ConfigError
 from ..control.smc import SmcConfig
 from ..model.gains import ImpedanceGains
 from ..montecarlo.batched_loop import run_grouped
-from ..montecarlo.tasks import ENGINES, contact_overrides, gather
+from ..montecarlo.tasks import contact_overrides, gather_draws
 from ..physics.brush import BRUSH_PRESETS_M
 from ..scenarios import load_scenario, run_config, run_scenario
 from .cells import METRICS
@@ -116,26 +112,14 @@ def run_cells(calls) -> list:
     return out
 
 
-CELL_CHUNK = 12   # runs per batched task at most: a Jacobian's 66 bench runs make six tasks
-CELL_TASKS = 4    # and at least this many tasks where there are runs for them (an evaluation of 6 runs: 4)
+run_cell.batched = run_cells   # ``tasks.gather_draws`` runs run_cell's calls many at once
 
 
 def gather_cells(client, calls, engine: str = "batched", progress: bool = False, desc: str = "runs", bar=None) -> list:
     """``gather`` of ``run_cell`` calls [(run_cell, scenario, mode, plant, gains, params)]: on the
-    Drake engine one task per call, on the batched engine tasks of consecutive calls (``run_cells``;
-    at most ``CELL_CHUNK``, and ``CELL_TASKS`` tasks or more: a run's result does not depend on its
-    batch). Results in the order of ``calls``; the bar moves per run."""
-    if engine not in ENGINES:
-        raise ConfigError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
-    calls = [tuple(c) for c in calls]
-    if engine == "drake":
-        return gather(client, calls, progress, desc, bar)
-    size = max(1, min(CELL_CHUNK, -(-len(calls) // CELL_TASKS)))
-    chunks = [calls[i:i + size] for i in range(0, len(calls), size)]
-    tasks = [(run_cells, [c[1:] for c in chunk]) for chunk in chunks]
-    with tqdm(total=len(calls), desc=desc, file=sys.stderr, disable=not progress or bar is not None) as own:
-        results = gather(client, tasks, bar=own if bar is None else bar, weights=[len(c) for c in chunks])
-    return [r for chunk in results for r in chunk]
+    batched engine in tasks of consecutive calls (``run_cells``, ``tasks.gather_draws``), on the
+    Drake engine one task per call. Results in the order of ``calls``; the bar moves per run."""
+    return gather_draws(client, calls, engine, progress, desc, bar)
 
 
 def component_under(c, params: dict):

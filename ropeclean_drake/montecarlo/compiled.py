@@ -19,6 +19,7 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -53,16 +54,40 @@ def cache_folder() -> Path:
     return Path(root) / "laws"
 
 
+_FLOAT = re.compile(r"(?<![\w.])(?:\d+\.\d*(?:e[+-]?\d+)?|\d+e[+-]?\d+)")   # a number as repr writes it
+_ENTRY = re.compile(r"pw\[(\d+)\]")
+
+
+def tabulated(code, exponents, constants: list) -> list:
+    """``code`` (lines of ``expressions.straight_line``'s scalar dialect, whose ``pw[k]`` are
+    ``exponents[k]``) with every number read from ``pw`` instead, its entries appended to
+    ``constants``: the same value in the same operation, the same bits, and code that depends on a
+    law's form only, not on its numbers (its gains), so that it compiles once per form."""
+    start = len(constants)
+    constants += list(exponents)
+    out = []
+    for line in code:
+        line = _ENTRY.sub(lambda m: f"pw[{start + int(m.group(1))}]", line)
+
+        def entry(match):
+            constants.append(float(match.group()))
+            return f"pw[{len(constants) - 1}]"
+        out.append(_FLOAT.sub(entry, line))
+    return out
+
+
 class CompiledLaw:
     """The ``outputs`` (expressions) of the ``inputs`` (Variables) for many draws: called with an
-    (inputs, N) array, one column per draw, it returns (outputs, N)."""
+    (inputs, N) array, one column per draw, it returns (outputs, N). Its numbers are read at run
+    time (``tabulated``)."""
 
     def __init__(self, outputs, inputs):
         inputs = list(inputs)
-        lines, results, constants = straight_line(list(outputs), inputs, "scalar", indent=" " * 8)
+        lines, results, exponents = straight_line(list(outputs), inputs, "scalar", indent=" " * 8)
         reads = [f"        v{k} = x[{k}, n]" for k in range(len(inputs))]
-        writes = [f"        out[{j}, n] = {r}" for j, r in enumerate(results)]
-        self.source = _HEADER + "\n".join(reads + lines + writes) + "\n"
+        constants = []
+        code = tabulated(lines + [f"        out[{j}, n] = {r}" for j, r in enumerate(results)], exponents, constants)
+        self.source = _HEADER + "\n".join(reads + code) + "\n"
         self.size = len(results)
         self._pw = np.array(constants + [0.0])
         self._law = load_compiled(self.source)

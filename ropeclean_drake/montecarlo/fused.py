@@ -17,12 +17,11 @@ The module of a loop is written into the compiled laws' cache folder under the h
 from __future__ import annotations
 
 import hashlib
-import re
 
 import numpy as np
 
 from ..expressions import straight_line
-from .compiled import PREAMBLE, load_compiled
+from .compiled import PREAMBLE, load_compiled, tabulated
 
 _JIT = '@njit(cache=True, error_model="numpy", nogil=True)\n'
 
@@ -100,33 +99,21 @@ def _copy(target, source, size) -> list:
     return [f"{target.format(i)} = {source.format(i)}" for i in range(size)]
 
 
-_FLOAT = re.compile(r"(?<![\w.])(?:\d+\.\d*(?:e[+-]?\d+)?|\d+e[+-]?\d+)")   # a number as repr writes it
-
-
 class _Laws:
     """The scalar functions of the loop's laws, each ``law_<name>(x, out, pw)`` over its inputs' vector,
-    with every number (gains, geometry, a power's exponent) read from one ``pw``: one compiled
-    module serves every controller of the same form.""" 
+    with every number (gains, geometry, a power's exponent) read from one ``pw``
+    (``compiled.tabulated``): one compiled module serves every controller of the same form."""
 
     def __init__(self):
         self.source, self.constants, self.sizes = [], [], {}
 
     def add(self, name, outputs, inputs):
         inputs = list(inputs)
-        lines, results, constants = straight_line(list(outputs), inputs, "scalar", indent="    ")
-        start = len(self.constants)
-        self.constants += constants
-        code = [re.sub(r"pw\[(\d+)\]", lambda m: f"pw[{start + int(m.group(1))}]", line) for line in lines]
-        code += [f"    out[{j}] = {r}" for j, r in enumerate(results)]
-        body = [f"    v{k} = x[{k}]" for k in range(len(inputs))] + [_FLOAT.sub(self._entry, line) for line in code]
+        lines, results, exponents = straight_line(list(outputs), inputs, "scalar", indent="    ")
+        code = tabulated(lines + [f"    out[{j}] = {r}" for j, r in enumerate(results)], exponents, self.constants)
+        body = [f"    v{k} = x[{k}]" for k in range(len(inputs))] + code
         self.source.append(_JIT + f"def law_{name}(x, out, pw):\n" + "\n".join(body) + "\n")
         self.sizes[name] = (len(inputs), len(results))
-
-    def _entry(self, match) -> str:
-        """A number of the code read from ``pw`` instead (the same value in the same operation: the
-        same bits; the code then depends on the law's form, not on its gains)."""
-        self.constants.append(float(match.group()))
-        return f"pw[{len(self.constants) - 1}]"
 
     def call(self, name, pieces, out) -> list:
         """Lines that fill ``name``'s input buffer from ``pieces`` [(element template, size)] and

@@ -234,12 +234,19 @@ def gather(client, calls, progress: bool = False, desc: str = "runs", bar=None, 
     return results
 
 
+BATCH_CHUNK = 12   # calls per task of a function that runs many at once (``fn.batched``) at most
+BATCH_TASKS = 4    # and at least this many tasks where there are calls for them
+
+
 def gather_draws(client, calls, engine: str = "batched", progress: bool = False, desc: str = "runs", bar=None) -> list:
-    """``gather`` for ``run_draw`` calls [(run_draw, scenario, mode, plant, params, design, supervised)]:
-    on the Drake engine one task per call; on the batched engine the calls of one (scenario, mode,
-    plant, design, supervised) in tasks of ``CHUNK_DRAWS`` consecutive calls (``run_draws``), the
-    multibody station's, and any other call, one task each. Results in the order of ``calls``; the
-    bar moves per draw."""
+    """``gather`` of ``calls`` [(function, *args)] on the batched engine: ``run_draw`` calls
+    [(run_draw, scenario, mode, plant, params, design, supervised)] of one (scenario, mode, plant,
+    design, supervised) in tasks of ``CHUNK_DRAWS`` consecutive calls (``run_draws``); the calls of a
+    function that has a ``batched`` form (``fn.batched(list of argument tuples) -> list of
+    results``: ``calibration.runs.run_cell``, ``tune.nominal_std``) in tasks of consecutive calls,
+    at most ``BATCH_CHUNK`` and at least ``BATCH_TASKS`` tasks; the multibody station's and any
+    other call one task each. On the Drake engine every call is its own task. A result does not
+    depend on its task. Results in the order of ``calls``; the bar moves per call."""
     if engine not in ENGINES:
         raise ConfigError(f"engine must be one of {list(ENGINES)}, got {engine!r}")
     calls = [tuple(c) for c in calls]
@@ -247,8 +254,8 @@ def gather_draws(client, calls, engine: str = "batched", progress: bool = False,
         return gather(client, calls, progress, desc, bar)
     groups = {}
     for k, (fn, *args) in enumerate(calls):
-        if fn is not run_draw:   # another task (a nominal run, say): run as it is
-            groups[k] = [k]
+        if fn is not run_draw:   # a function with a batched form, or another task (run as it is)
+            groups.setdefault(("batched", fn) if getattr(fn, "batched", None) else k, []).append(k)
             continue
         scenario, mode, plant, _, *rest = args
         design, supervised = (list(rest) + [None, True][len(rest):])[:2]
@@ -256,7 +263,14 @@ def gather_draws(client, calls, engine: str = "batched", progress: bool = False,
         groups.setdefault(key, []).append(k)
     chunks, tasks = [], []
     for members in groups.values():
-        if calls[members[0]][0] is not run_draw or calls[members[0]][3] != "linear":
+        fn = calls[members[0]][0]
+        if fn is not run_draw and getattr(fn, "batched", None):
+            size = max(1, min(BATCH_CHUNK, -(-len(members) // BATCH_TASKS)))
+            for i in range(0, len(members), size):
+                chunks.append(members[i:i + size])
+                tasks.append((fn.batched, [calls[k][1:] for k in chunks[-1]]))
+            continue
+        if fn is not run_draw or calls[members[0]][3] != "linear":
             chunks.append(members)
             tasks.append((_listed, *calls[members[0]]))
             continue

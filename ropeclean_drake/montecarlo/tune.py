@@ -39,7 +39,8 @@ import yaml
 from ..analysis.robust_design import Requirements
 from ..config import ConfigError
 from ..control.designs import controller_overrides
-from ..scenarios import load_scenario, run_scenario
+from ..scenarios import load_scenario, run_config, run_scenario
+from .batched_loop import run_grouped
 from .distributions import load_distributions
 from .sample import (
     BASELINE,
@@ -67,6 +68,24 @@ def nominal_std(scenario, mode: str, plant: str, design=None) -> float:
         return float(run_scenario(scenario, mode, plant, controller_overrides=overrides).metrics["std"])
     except Exception:   # noqa: BLE001 - an unstable candidate may blow a run up; it scores inf
         return math.inf
+
+
+def nominal_stds(calls) -> list:
+    """``nominal_std`` of each of ``calls`` [(scenario, mode, plant, design)] on the batched engine
+    (``batched_loop.run_grouped``, the same numbers); a run it does not take, or whose batch raised,
+    on Drake."""
+    runs = []
+    for scenario, mode, plant, design in calls:
+        overrides = None if design is None else {**design, "allow_unstable_gains": True}
+        try:
+            runs.append(run_config(scenario, mode, plant, overrides))
+        except Exception:   # noqa: BLE001 - nominal_std says inf for it
+            runs.append(None)
+    return [float(done[0].metrics_of(done[1], spread=True)["std"]) if done is not None else nominal_std(*call)
+            for call, done in zip(calls, run_grouped(runs, metrics=False))]
+
+
+nominal_std.batched = nominal_stds   # ``tasks.gather_draws`` runs nominal_std's calls many at once
 
 
 def _nominal_calls(design, plant, scenarios) -> list:
@@ -127,8 +146,8 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     ``verify_plant`` None skips the verification. ``stage_trials`` > 0: then search the chosen
     design's brush stage (``montecarlo.stage_search``, ``stage_draws`` random draws; under the key
     ``stage_search``, and the design gets the stage found). ``engine``: the simulated phase's
-    supervised draws and the stage search's on the batched engine or on Drake
-    (``tasks.gather_draws``: the same rows); the nominal runs and the verification run on Drake."""
+    supervised draws, its nominal runs and the stage search's on the batched engine or on Drake
+    (``tasks.gather_draws``: the same rows); the verification runs on Drake."""
 
     for name, value, low in (("the budget", budget, 1), ("draws", draws, 1), ("screen", screen, 1),
                              ("screen_draws", screen_draws, 1), ("stress", stress, 0)):
@@ -167,7 +186,7 @@ def tune(budget: int = 8, seed: int = 0, draws: int = 4, client=None, workers=No
     for scenario, tail in stress_draws(pool, stress).items():
         sample[scenario] = sample[scenario] + tail
     baseline = _p95_per_case(gather_draws(client, supervised_calls(baseline_design, sample, plant, scenarios), engine))
-    nominal_baseline = gather(client, _nominal_calls(None, plant, nominal_scenarios))
+    nominal_baseline = gather_draws(client, _nominal_calls(None, plant, nominal_scenarios), engine)
     if not all(math.isfinite(v) and v > 0 for v in list(baseline.values()) + nominal_baseline):
         raise RuntimeError(f"tune: the baselines did not run on every case: {baseline}, {nominal_baseline}")
     calls, spans = [], []
