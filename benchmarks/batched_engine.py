@@ -7,7 +7,8 @@
    same p50/p95 within 1e-6 relative then checked; fewer give its draws per second only).
 2. Scaling: draws per second of one batch in this process at N = 10, 100, 1000, 10,000 draws
    (``--sizes``), from ``--steps`` steps of the scenario (a step costs the same all along it),
-   supervised (the Monte-Carlo's array steps) and unsupervised (the fused loop, a calibration's).
+   supervised (the Monte-Carlo's array steps) and unsupervised (the fused loop, a calibration's;
+   ``--fused-steps`` steps).
 3. Chunks: the batched Monte-Carlo of part 1 with ``--chunks`` draws per task.
 
 A draw of the Drake engine costs 1.25-2.1 s of a worker here; 1000 of them take about 12 minutes on
@@ -76,7 +77,10 @@ def main():
     parser.add_argument("--mode", default="ftic+dob")
     parser.add_argument("--sizes", type=int, nargs="*", default=[10, 100, 1000, 10000],
                         help="batch sizes of the scaling (default 10 100 1000 10000; none: skip)")
-    parser.add_argument("--steps", type=int, default=300, help="steps timed per batch size (default 300)")
+    parser.add_argument("--steps", type=int, default=300, help="steps timed per batch size, supervised (default 300)")
+    parser.add_argument("--fused-steps", type=int, default=3000,
+                        help="steps timed per batch size, unsupervised (default 3000: a draw's set-up in the fused "
+                             "loop is part of its cost, and shows less over a longer run)")
     parser.add_argument("--chunks", type=int, nargs="*", default=[],
                         help="draws per task to compare in the Monte-Carlo (for example 125 250 1000)")
     parser.add_argument("--no-montecarlo", action="store_true", help="skip part 1 (and 3): the scaling only")
@@ -89,14 +93,14 @@ def main():
     if not args.no_montecarlo:
         rows = montecarlo_part(args, drake_samples)
 
-    for supervised, kind in ((True, "supervised"), (False, "unsupervised")):
+    for supervised, kind, steps in ((True, "supervised", args.steps), (False, "unsupervised", args.fused_steps)):
         if args.sizes:
             batch_of(args.scenario, args.mode, 2, 10, supervised).run()   # the compiled code loaded before timing
         for n in args.sizes:
-            loop = batch_of(args.scenario, args.mode, n, args.steps, supervised)
+            loop = batch_of(args.scenario, args.mode, n, steps, supervised)
             start = time.perf_counter()
             loop.run(metrics=False)
-            per_step = (time.perf_counter() - start) / args.steps
+            per_step = (time.perf_counter() - start) / steps
             print(f"scaling, {kind:12s}: N = {n:6d}: {per_step * 1e3:7.2f} ms a step, "
                   f"{n / (per_step * duration / 1e-3):8.1f} draws/s of the whole scenario in one process", flush=True)
 
