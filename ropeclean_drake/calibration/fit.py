@@ -99,10 +99,8 @@ def brush_unknowns(brush: str) -> tuple:
             Unknown(f"noise_{brush}", NOISE_LOW, noise_bound(brush), 0.1, "N, load-cell reading noise"))
 
 
-GAIN_UNKNOWNS = (Unknown("kp_scale", 0.25, 4.0, 1.0, "x the preset's kp"),
-                 Unknown("ki_scale", 0.25, 4.0, 1.0, "x the preset's ki"),
-                 Unknown("B_scale", 0.25, 4.0, 1.0, "x the preset's impedance damping B"))
-assert GAIN_SCALED == tuple(u.name.removesuffix("_scale") for u in GAIN_UNKNOWNS)
+GAIN_UNKNOWNS = tuple(Unknown(f"{g}_scale", 0.25, 4.0, 1.0, f"x the preset's {label}")
+                      for g, label in zip(GAIN_SCALED, ("kp", "ki", "impedance damping B")))
 WALL_SCALE = Unknown("wall_scale", 0.25, 1.0, 0.5, "x the stated 30 mm amplitude of the bench's sines")
 
 

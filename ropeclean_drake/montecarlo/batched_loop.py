@@ -209,6 +209,7 @@ class BatchedLoop:
         self.plant, self.x_plant = batched.Affine(plant), plant[6]
         self.nx, self.ny, self.n_brush, self.rows = self.x_plant.shape[1], plant[5].shape[1], 2, OUTPUT_ROWS
         self.q_start = np.array([kinematics.inverse(geom, *r.station.initial_pose) for r in runs])
+        self.stage_code = None   # the fused loop's code of the affine stages, made when first asked
         dob = dob_estimator_matrices(self.controller.dob, T) if self.with_dob else None
         self.dob = batched.Affine(dob) if dob else None
         self.n_dob = dob[0].shape[0] if dob else 0

@@ -131,8 +131,11 @@ class _Laws:
 
 
 def _affines(loop) -> list:
-    """The loop's affine stages as code (the plant, and the DOB's estimator in its modes)."""
-    return [_AffineCode("plant", loop.plant)] + ([_AffineCode("dob", loop.dob)] if loop.with_dob else [])
+    """The loop's affine stages as code (the plant, and the DOB's estimator in its modes), made
+    once per ``BatchedLoop`` (its ``stage_code``): its key, its code and its arrays read them."""
+    if loop.stage_code is None:
+        loop.stage_code = [_AffineCode("plant", loop.plant)] + ([_AffineCode("dob", loop.dob)] if loop.with_dob else [])
+    return loop.stage_code
 
 
 _FUSED = {}   # FusedLoops by their laws and the form of their stages
@@ -239,7 +242,7 @@ class FusedLoop:
     def _station(loop) -> tuple:
         c = np.ascontiguousarray
         return (c(loop.q_start), c(loop.x_plant), c(loop.wall), c(loop.noise_lc),
-                c(loop.omega[:, 0]), c(loop.brush), *_AffineCode("plant", loop.plant).arrays())
+                c(loop.omega[:, 0]), c(loop.brush), *_affines(loop)[0].arrays())
 
     def first_outputs(self, loop):
         """(nut positions (N, 2), measured force (N, 2)) of ``loop``'s draws at t = 0, as the loop
@@ -255,7 +258,7 @@ class FusedLoop:
         end are NaN."""
         N, K = len(loop.runs), loop.steps
         force, measured = np.full((N, K + 1, 2), np.nan), np.full((N, K + 1, 2), np.nan)
-        dob = _AffineCode("dob", loop.dob).arrays() if loop.with_dob else []
+        dob = _affines(loop)[1].arrays() if loop.with_dob else []
         c = np.ascontiguousarray
         self._loop(loop.draw_steps.astype(np.int64), *self._station(loop), *dob, c(loop.reference), c(op_force),
                    c(q0), c(op_pose), float(loop.controller.dob.max_estimate), self.pw, force, measured)
