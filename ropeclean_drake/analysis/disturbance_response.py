@@ -30,9 +30,9 @@ import math
 import control
 import numpy as np
 
-from ..model import loops
-from ..model.contact import ContactConfig
+from ..model import loops, polynomials
 from ..model.dob import DobConfig
+from ..model.units import CONTACT_DAMPING, CONTACT_STIFFNESS
 from ..physics.drive import disturbance_to_force
 from ..station.config import LinearPlantConfig
 
@@ -40,22 +40,28 @@ LOOP_DELAY = 4.5e-3   # s: sampling, load cell and force stage (the SMC rule's, 
 BRUSH_HZ = (100.0 / 60.0, 300.0 / 60.0)   # the thesis's 100-300 rpm
 
 
+def _at(tf, s) -> np.ndarray:
+    """A SISO transfer function's value at the points ``s`` (any shape), num(s) / den(s)."""
+    return polynomials.evaluate(tf.num[0][0], s) / polynomials.evaluate(tf.den[0][0], s)
+
+
 def controller_response(gains, s, smc=None, period: float = 1e-3) -> np.ndarray:
     """C(s) at the points ``s``: FTIC's C' = -C of (4.39), plus the SMC's in-layer PI when ``smc``
     (an ``SmcConfig``) is given."""
-    C = -loops.impedance_controller(gains)(s)
+    C = -_at(loops.impedance_controller(gains), s)
     if smc is not None and smc.layer > 0:
         zi = np.exp(-s * period)   # z^-1
         C = C + smc.switching_gain / smc.layer * zi * (smc.c + smc.sliding_k2(period) * zi / (1 - zi))
     return C
 
 
-def _wall_push_to_force(ke_scale: float = 1.0, be_scale: float = 1.0, servo_mass: float | None = None):
+def _wall_push_to_force(ke_scale=1.0, be_scale=1.0, servo_mass: float | None = None):
     """(num, den) of Pd(s), the force of a wall push w through the yielding servo
-    (``drive.disturbance_to_force``), for the contact of ``ke_scale`` and ``be_scale``."""
-    contact = ContactConfig.scaled(ke_scale, be_scale)
-    return disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass,
-                                contact.stiffness, contact.damping)
+    (``drive.disturbance_to_force``), for the contact of ``ke_scale`` and ``be_scale`` (floats, or
+    arrays of draws: rows)."""
+    ke = np.asarray(ke_scale, float) * CONTACT_STIFFNESS   # ContactConfig.scaled's contact
+    be = np.asarray(be_scale, float) * CONTACT_DAMPING
+    return disturbance_to_force(LinearPlantConfig.servo_mass if servo_mass is None else servo_mass, ke, be)
 
 
 def wall_response(gains, dob: DobConfig, plant_scales, freqs_hz, smc=None,
@@ -65,17 +71,23 @@ def wall_response(gains, dob: DobConfig, plant_scales, freqs_hz, smc=None,
     ke scales, ``model.loops.plant_in_band``), the DOB ``dob`` (None: FTIC alone) and the controller
     of ``controller_response`` (module docstring). ``disturbance`` (``ContactConfig.disturbance``):
     ``wall-push``, w through the yielding servo, Pd; ``plant-input``, the thesis's model, Pd = P
-    (F = P (u_t + w), Eq. 4.18-4.21)."""
+    (F = P (u_t + w), Eq. 4.18-4.21). For N draws at once, the scales are arrays (N,) and
+    ``freqs_hz`` (N, L) or (L,): the responses are (N, L)."""
     a0s, bes, kes = plant_scales
-    s = 2j * math.pi * np.asarray(freqs_hz, float)
-    P = loops.plant_in_band(a0s, bes, kes)(s)
-    Pn = loops.nominal_plant()(s)
-    Q = loops.dob_q_filter(dob)(s) if dob is not None else np.zeros_like(s)
+    many = np.ndim(a0s) > 0
+    freqs = np.asarray(freqs_hz, float)
+    s = 2j * math.pi * (freqs if not many or freqs.ndim == 2 else np.broadcast_to(freqs, (np.size(a0s), freqs.size)))
+    Np, Dp = loops.plant_rows(a0s, bes, kes)
+    if not many:
+        Np, Dp = Np[0], Dp[0]
+    P = polynomials.evaluate(Np, s) / polynomials.evaluate(Dp, s)
+    Pn = _at(loops.nominal_plant(), s)
+    Q = _at(loops.dob_q_filter(dob), s) if dob is not None else np.zeros_like(s)
     if disturbance == "plant-input":
         Pd = P
     elif disturbance == "wall-push":
         num, den = _wall_push_to_force(kes, bes, servo_mass)
-        Pd = np.polyval(num, s) / np.polyval(den, s)
+        Pd = polynomials.evaluate(num, s) / polynomials.evaluate(den, s)
     else:
         raise ValueError(f"disturbance must be 'wall-push' or 'plant-input', got {disturbance!r}")
     inner = loops.dob_inner_loop(Q, P, Pn)
@@ -110,22 +122,35 @@ def band_response(gains, dob: DobConfig, plants, smc=None, walls=((0.03, 0.4),),
     return worst
 
 
+def predict_draws(gains, dob: DobConfig, draws, walls, eccentricities, smc=None,
+                  nut_ratio: float = 1.0) -> dict:
+    """Monte-Carlo draws (``montecarlo.distributions.draw``: their a0, be and ke scales, brush
+    speed) predicted by the linear loop, all at once: per draw (arrays), the force's STD and peak
+    deviation (N) and the nut speed (m/s) of the wall's sines ``walls`` [(amplitude m, frequency
+    Hz)] and the brush's sine of ``eccentricities`` (m per draw; 0: no brush) at the drawn speed,
+    on the worse side."""
+    eccentricities = np.asarray(eccentricities, float)
+    N = len(draws)
+    amplitude = np.column_stack([np.full(N, a) for a, _ in walls] + [eccentricities])     # (N, L)
+    freqs = np.column_stack([np.full(N, f) for _, f in walls] + [[d.get("brush_rpm", 0.0) / 60.0 for d in draws]])
+    be, ke = (np.array([d[k] for d in draws], float) for k in ("be_scale", "ke_scale"))
+    out = {"std": np.zeros(N), "peak": np.zeros(N), "speed": np.zeros(N)}
+    brush = eccentricities > 0
+    with np.errstate(all="ignore"):   # an unstable draw's response means nothing, and reads inf or NaN
+        for side in ("left", "right"):
+            F, u = wall_response(gains, dob, (np.array([d[f"a0_scale_{side}"] for d in draws], float), be, ke), freqs, smc)
+            amp = np.abs(F) * amplitude
+            speed = 2 * math.pi * freqs * np.abs(u) * amplitude * nut_ratio
+            amp[:, -1], speed[:, -1] = np.where(brush, amp[:, -1], 0.0), np.where(brush, speed[:, -1], 0.0)
+            out = {"std": np.maximum(out["std"], np.sqrt(np.sum(amp ** 2, axis=1) / 2)),
+                   "peak": np.maximum(out["peak"], amp.sum(axis=1)), "speed": np.maximum(out["speed"], speed.sum(axis=1))}
+    return out
+
+
 def predict_draw(gains, dob: DobConfig, draw: dict, walls, eccentricity: float, smc=None,
                  nut_ratio: float = 1.0) -> dict:
-    """One Monte-Carlo draw (``montecarlo.distributions.draw``: its a0, be and ke scales, brush
-    speed) predicted by the linear loop: the force's STD and peak deviation (N) and the nut speed
-    (m/s) of the wall's sines ``walls`` [(amplitude m, frequency Hz)] and the brush's sine of
-    ``eccentricity`` (m; 0: no brush) at the drawn speed, on the worse side."""
-    out = {"std": 0.0, "peak": 0.0, "speed": 0.0}
-    for side in ("left", "right"):
-        plant = (draw[f"a0_scale_{side}"], draw["be_scale"], draw["ke_scale"])
-        lines = list(walls) + ([(eccentricity, draw["brush_rpm"] / 60.0)] if eccentricity > 0 else [])
-        F, u = wall_response(gains, dob, plant, [f for _, f in lines], smc)
-        amp = np.abs(F) * [a for a, _ in lines]
-        speed = 2 * math.pi * np.array([f for _, f in lines]) * np.abs(u) * [a for a, _ in lines] * nut_ratio
-        out = {"std": max(out["std"], float(np.sqrt(np.sum(amp ** 2) / 2))), "peak": max(out["peak"], float(amp.sum())),
-               "speed": max(out["speed"], float(speed.sum()))}
-    return out
+    """``predict_draws`` of one draw: {std, peak, speed} as floats."""
+    return {k: float(v[0]) for k, v in predict_draws(gains, dob, [draw], walls, [eccentricity], smc, nut_ratio).items()}
 
 
 def wall_to_force(gains, dob: DobConfig | None = None, delay: float = LOOP_DELAY,

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ..model import loops, thesis
+from ..model import band, loops, thesis
 from ..model.dob import DobConfig
 from ..model.units import CONTACT_STIFFNESS
 from ..physics import kinematics
@@ -55,11 +55,12 @@ class Requirements:
                    b1_scale=(min(r.be_scale[0] for r in ranges), max(r.be_scale[1] for r in ranges)))
 
 
-def band_plants(req: Requirements) -> list:
-    """[(a0_scale, b1_scale, ke_scale, P)]: the band's ends and middle in each of a0, b1, ke."""
+def band_plants(req: Requirements, transfer_functions: bool = True) -> list:
+    """[(a0_scale, b1_scale, ke_scale, P)]: the band's ends and middle in each of a0, b1, ke (P
+    None unless ``transfer_functions``)."""
     def three(lo, hi, log=True):   # the ends and the (geometric, for the log-drawn ones) middle
         return (lo, math.sqrt(lo * hi) if log else 0.5 * (lo + hi), hi)
-    return [(a, b, k, loops.plant_in_band(a, b, k)) for a in three(*req.a0_scale, log=False)
+    return [(a, b, k, loops.plant_in_band(a, b, k) if transfer_functions else None) for a in three(*req.a0_scale, log=False)
             for b in three(*req.b1_scale) for k in three(*req.ke_scale)]
 
 
@@ -87,16 +88,17 @@ def certificates(gains, dob: DobConfig, walls=((0.03, 0.4), (0.03, 0.1)),
     past its limit, > 0 where violated: the tuner's constraints) and ``ok``."""
     ke_values = np.geomspace(*req.ke_scale, 7) * CONTACT_STIFFNESS
     lam_ok = all(loops.check_gains(gains, ke)["stable"] for ke in ke_values)
-    unstable, gm_db, pm = 0, math.inf, math.inf
-    for _, _, _, P in band_plants(req):
-        if not loops.loop_stable(gains, P, dob):
-            unstable += 1
-            continue
-        m = loops.margins(gains, loops.effective_plant(P, dob))
-        g = m["gain_margin"]
-        gm_db = min(gm_db, 20 * math.log10(g) if g > 0 and math.isfinite(g) else (math.inf if g == math.inf else -math.inf))
-        p = m["phase_margin_deg"]
-        pm = min(pm, p if math.isfinite(p) else (math.inf if p == math.inf else -math.inf))
+    Np, Dp = loops.plant_rows(*np.array([p[:3] for p in band_plants(req, transfer_functions=False)]).T)
+    stable = band.loops_stable(gains, Np, Dp, dob)
+    unstable = int(np.sum(~stable))
+    gm_db = pm = math.inf
+    if stable.any():
+        m = band.margins(*band.open_loops(gains, Np[stable], Dp[stable], dob))
+        with np.errstate(divide="ignore"):
+            g = m["gain_margin"]
+            gm_db = float(np.min(np.where(g > 0, 20 * np.log10(np.where(g > 0, g, 1.0)), -math.inf)))
+            p = m["phase_margin_deg"]
+            pm = float(np.min(np.where(np.isnan(p), -math.inf, p)))
     wt = loops.robustness_at(gains, dob)["WT_away"]
     speed = nut_speed(gains, dob, walls)
     violations = {"lambda_unstable": 0.0 if lam_ok else 1.0, "band_unstable": float(unstable),
@@ -104,6 +106,6 @@ def certificates(gains, dob: DobConfig, walls=((0.03, 0.4), (0.03, 0.1)),
                   "phase_margin": req.phase_margin_deg - pm if unstable == 0 else 1.0,
                   "wt": wt - req.wt_max, "nut_speed": speed - req.max_nut_speed}
     violations = {k: (v if math.isfinite(v) else 1e3) for k, v in violations.items()}
-    return {"lambda_hurwitz": lam_ok, "band_plants": len(band_plants(req)), "band_unstable": unstable,
+    return {"lambda_hurwitz": lam_ok, "band_plants": len(Np), "band_unstable": unstable,
             "min_gain_margin_db": gm_db, "min_phase_margin_deg": pm, "wt_inf": wt, "nut_speed": speed,
             "violations": violations, "ok": all(v <= 0 for v in violations.values())}

@@ -12,7 +12,7 @@ import control
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from . import thesis
+from . import polynomials, thesis
 from .contact import ContactConfig
 from .dob import DobConfig, q_filter
 from .units import per_mm_to_per_m
@@ -358,24 +358,38 @@ def closed_loop_poles(gains: "ImpedanceGains", plant=None) -> np.ndarray:
     return np.roots(np.polyadd(den, num))
 
 
-def loop_polynomial(gains: "ImpedanceGains", plant=None, dob: DobConfig | None = None) -> np.ndarray:
-    """Characteristic polynomial of the FTIC loop closed around the plant P = Np/Dp (Pn unless
-    given), with the DOB ``dob`` designed on Pn = Nn/Dn when given (delay-free).
+def plant_rows(a0_scale=1.0, b1_scale=1.0, ke_scale=1.0) -> tuple:
+    """(numerators (N, 2), denominators (N, 3)) of ``plant_in_band`` at the scales (arrays of N
+    draws, or floats: N = 1), as rows for ``model.polynomials``."""
+    b1, b0, a1, a0 = np.broadcast_arrays(*(np.atleast_1d(np.asarray(v, float))
+                                           for v in pn_coefficients(a0_scale, b1_scale, ke_scale)))
+    return np.stack([b1, b0], axis=-1), np.stack([np.ones_like(a1), a1, a0], axis=-1)
+
+
+def loop_polynomials(gains: "ImpedanceGains", Np, Dp, dob: DobConfig | None = None) -> np.ndarray:
+    """Characteristic polynomials (rows) of the FTIC loop closed around the plants P = Np/Dp
+    (rows of ``plant_rows``, or 1-D), with the DOB ``dob`` designed on Pn = Nn/Dn when given
+    (delay-free).
 
     Without the DOB: Dc Dp + Nc Np (C' = Nc/Dc). With it the loop from u to F is
     P / (1 - Q + Q P Pn^-1) (``closed_loop_from_reference``), so with Q = Nq/Dq:
     Dc [(Dq - Nq) Dp Nn + Nq Np Dn] + Nc Np Dq Nn, with no cancellation (Pn's zero is stable)."""
-    P = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
+    mul, add = polynomials.multiply, polynomials.add
     Cp = -impedance_controller(gains)
     Nc, Dc = Cp.num[0][0], Cp.den[0][0]
-    Np, Dp = P.num[0][0], P.den[0][0]
     if dob_design(dob) is None:
-        return np.polyadd(np.polymul(Dc, Dp), np.polymul(Nc, Np))
+        return add(mul(Dc, Dp), mul(Nc, Np))
     Pn, Q = nominal_plant(), dob_q_filter(dob)
     Nn, Dn = Pn.num[0][0], Pn.den[0][0]
     Nq, Dq = Q.num[0][0], Q.den[0][0]
-    inner = np.polyadd(np.polymul(np.polymul(np.polysub(Dq, Nq), Dp), Nn), np.polymul(np.polymul(Nq, Np), Dn))
-    return np.polyadd(np.polymul(Dc, inner), np.polymul(np.polymul(Nc, Np), np.polymul(Dq, Nn)))
+    inner = add(mul(mul(polynomials.subtract(Dq, Nq), Dp), Nn), mul(mul(Nq, Np), Dn))
+    return add(mul(Dc, inner), mul(mul(Nc, Np), mul(Dq, Nn)))
+
+
+def loop_polynomial(gains: "ImpedanceGains", plant=None, dob: DobConfig | None = None) -> np.ndarray:
+    """``loop_polynomials`` of one plant P (Pn unless given): coefficients, highest power first."""
+    P = nominal_plant() if plant is None else validate_transfer_function(plant, "plant")
+    return np.trim_zeros(loop_polynomials(gains, P.num[0][0], P.den[0][0], dob), "f")
 
 
 def loop_stable(gains: "ImpedanceGains", plant=None, dob: DobConfig | None = None) -> bool:

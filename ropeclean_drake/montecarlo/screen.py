@@ -14,7 +14,7 @@ peak / (force limit - F_ref) and speed / speed limit; a case's score is the 95th
 the draws, and a candidate's the worst case's score relative to the thesis-tuned gains' (the
 simulated objective's form).
 
-A draw whose loop is unstable (Routh-Hurwitz, ``montecarlo.tasks.loop_is_stable``) scores inf.
+A draw whose loop is unstable (Routh-Hurwitz, ``montecarlo.tasks.loops_are_stable``) scores inf.
 Nominally, a candidate's predicted STD on the thesis's sine scenarios with Pn must be no worse
 than the scenario's own gains' (a constraint, as in the simulated stage). A candidate that fails
 ``robust_design.certificates`` is not scored. The search is Optuna's TPE
@@ -29,7 +29,7 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
-from ..analysis.disturbance_response import predict_draw
+from ..analysis.disturbance_response import predict_draw, predict_draws
 from ..analysis.robust_design import nut_ratio
 from ..config import load_dataclass
 from ..control import ControllerConfig
@@ -38,7 +38,7 @@ from ..physics.sensors import LoadCellConfig
 from ..safety import SafetyConfig
 from ..scenarios import load_scenario
 from .space import NOMINAL_TOLERANCE, design_certificates, design_from_params, suggest
-from .tasks import gather, loop_is_stable
+from .tasks import gather, loops_are_stable
 
 SCREEN_DRAWS = 200
 
@@ -57,16 +57,13 @@ def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
     safety = SafetyConfig(force_reference=force_reference)
     margin = safety.force_limit - force_reference
     smc = config.smc if "smc" in mode else None
-    ratio = nut_ratio()
-    scores = []
-    for d in draws:
-        if not loop_is_stable(d, mode, config):   # its frequency response means nothing
-            scores.append(math.inf)
-            continue
-        p = predict_draw(config.impedance_gains(), config.dob, d, walls, eccentricity * d["brush_amplitude_scale"], smc, ratio)
-        risk = max(p["peak"] / margin, p["speed"] / safety.max_nut_speed)
-        std = math.hypot(p["std"], d.get("load_cell_noise_std", 0.0))   # the noise floor
-        scores.append(std * max(1.0, risk) if math.isfinite(risk) else math.inf)
+    stable = loops_are_stable(draws, mode, config)   # an unstable loop's frequency response means nothing
+    p = predict_draws(config.impedance_gains(), config.dob, draws, walls,
+                      eccentricity * np.array([d["brush_amplitude_scale"] for d in draws], float), smc, nut_ratio())
+    with np.errstate(all="ignore"):
+        risk = np.maximum(p["peak"] / margin, p["speed"] / safety.max_nut_speed)
+        std = np.hypot(p["std"], [d.get("load_cell_noise_std", 0.0) for d in draws])   # the noise floor
+        scores = np.where(stable & np.isfinite(risk), std * np.maximum(1.0, risk), math.inf)
     return float(np.percentile(scores, 95, method="lower"))   # inf only when over 5 % are unstable
 
 

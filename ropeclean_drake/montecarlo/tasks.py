@@ -31,7 +31,8 @@ from tqdm import tqdm
 from ..config import ConfigError, load_dataclass
 from ..control import ControllerConfig
 from ..model.contact import ContactConfig
-from ..model.loops import loop_stable, plant_in_band
+from ..model.band import loops_stable
+from ..model.loops import plant_rows
 from ..physics.brush import BRUSH_PRESETS_M
 from ..physics.disturbances import DisturbanceComponent
 from ..scenarios import load_scenario, run_config, run_scenario
@@ -96,12 +97,22 @@ def run_arguments(scenario, params: dict, plant: str):
     return (dataclasses.replace(scenario, **changes) if changes else scenario), station
 
 
-def loop_is_stable(params: dict, mode: str, controller_config) -> bool:
-    """Both sides' loops with the drawn plant (``model.loops.plant_in_band``) are stable."""
+def loops_are_stable(draws, mode: str, controller_config) -> np.ndarray:
+    """Per draw, both sides' loops with the drawn plant (``model.loops.plant_in_band``) are stable
+    (``model.band.loops_stable``, all the draws' polynomials at once)."""
     gains = controller_config.impedance_gains()
     dob = None if mode == "ftic" else controller_config.dob
-    return all(loop_stable(gains, plant_in_band(params[f"a0_scale_{side}"], params["be_scale"], params["ke_scale"]),
-                           dob) for side in ("left", "right"))
+    stable = np.ones(len(draws), bool)
+    for side in ("left", "right"):
+        Np, Dp = plant_rows(*(np.array([d[key] for d in draws], float)
+                              for key in (f"a0_scale_{side}", "be_scale", "ke_scale")))
+        stable &= loops_stable(gains, Np, Dp, dob)
+    return stable
+
+
+def loop_is_stable(params: dict, mode: str, controller_config) -> bool:
+    """Both sides' loops with the drawn plant are stable (``loops_are_stable`` of one draw)."""
+    return bool(loops_are_stable([params], mode, controller_config)[0])
 
 
 def _blank_row(scenario, mode: str, plant: str, params: dict) -> dict:

@@ -22,7 +22,7 @@ import dataclasses
 import numpy as np
 from pydrake.systems.primitives import AffineSystem, Multiplexer
 
-from ..model import thesis
+from ..model import polynomials, thesis
 from ..model.loops import pn_coefficients
 from . import kinematics
 
@@ -56,11 +56,13 @@ def disturbance_to_force(m, ke, be, a1: float = thesis.PN_A1, a0: float = thesis
 
     The servo (``pid_for_loaded_servo``) yields to the push: F/w = (ke + be s) N(s) / D(s) with
     N = m s^3 + kd s^2 + kp s + ki (the unloaded servo) and D = (m s + ke/a1)(s^2 + a1 s + a0).
-    Returned as (num, den) polynomial coefficients, highest power first.
+    Returned as (num, den) polynomial coefficients, highest power first; for arrays of ke and be
+    (one contact per entry), rows of them (``model.polynomials``).
     """
+    m, ke, be = np.broadcast_arrays(*(np.asarray(v, float) for v in (m, ke, be)))
     kp, ki, kd = pid_for_loaded_servo(m, ke, be, a1, a0)
-    num = np.polymul([be, ke], [m, kd, kp, ki])
-    den = np.polymul([m, ke / a1], [1.0, a1, a0])
+    num = polynomials.multiply(np.stack([be, ke], -1), np.stack([m, kd, kp, ki], -1))
+    den = polynomials.multiply(np.stack([m, ke / a1], -1), [1.0, a1, a0])
     return num, den
 
 
