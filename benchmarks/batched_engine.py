@@ -6,9 +6,9 @@
    per second). The Drake engine runs ``--drake-samples`` of the same draws (default: as many, the
    same p50/p95 within 1e-6 relative then checked; fewer give its draws per second only).
 2. Scaling: draws per second of one batch in this process at N = 10, 100, 1000, 10,000 draws
-   (``--sizes``), from ``--steps`` steps of the scenario (a step costs the same all along it),
-   supervised (the Monte-Carlo's array steps) and unsupervised (the fused loop, a calibration's;
-   ``--fused-steps`` steps).
+   (``--sizes``), from ``--steps`` steps of the scenario (a step costs about the same all along it,
+   and a draw's set-up is part of the cost), supervised (the Monte-Carlo's and the tuner's) and
+   unsupervised (a calibration's), both on the fused loop.
 3. Chunks: the batched Monte-Carlo of part 1 with ``--chunks`` draws per task.
 
 A draw of the Drake engine costs 1.25-2.1 s of a worker here; 1000 of them take about 12 minutes on
@@ -77,10 +77,9 @@ def main():
     parser.add_argument("--mode", default="ftic+dob")
     parser.add_argument("--sizes", type=int, nargs="*", default=[10, 100, 1000, 10000],
                         help="batch sizes of the scaling (default 10 100 1000 10000; none: skip)")
-    parser.add_argument("--steps", type=int, default=300, help="steps timed per batch size, supervised (default 300)")
-    parser.add_argument("--fused-steps", type=int, default=3000,
-                        help="steps timed per batch size, unsupervised (default 3000: a draw's set-up in the fused "
-                             "loop is part of its cost, and shows less over a longer run)")
+    parser.add_argument("--steps", type=int, default=3000,
+                        help="steps timed per batch size (default 3000: a draw's set-up is part of its cost, and "
+                             "shows less over a longer run)")
     parser.add_argument("--chunks", type=int, nargs="*", default=[],
                         help="draws per task to compare in the Monte-Carlo (for example 125 250 1000)")
     parser.add_argument("--no-montecarlo", action="store_true", help="skip part 1 (and 3): the scaling only")
@@ -93,7 +92,8 @@ def main():
     if not args.no_montecarlo:
         rows = montecarlo_part(args, drake_samples)
 
-    for supervised, kind, steps in ((True, "supervised", args.steps), (False, "unsupervised", args.fused_steps)):
+    for supervised, kind in ((True, "supervised"), (False, "unsupervised")):
+        steps = args.steps
         if args.sizes:
             batch_of(args.scenario, args.mode, 2, 10, supervised).run()   # the compiled code loaded before timing
         for n in args.sizes:

@@ -37,6 +37,7 @@ LATCHING = Status.DRIVE_FAULT | Status.COMMUNICATION
 STATION_CAUSES = Status.DRIVE_FAULT | Status.COMMUNICATION | Status.STALE_SENSOR | Status.NONFINITE | Status.OVERLOAD
 _LATCHING, _NONFINITE, _OVERLOAD = int(LATCHING), int(Status.NONFINITE), int(Status.OVERLOAD)
 _OBSTACLE, _OPERATOR_OFF = int(Status.OBSTACLE), int(Status.OPERATOR_OFF)
+RULE_CONSTANTS = ("RUN", "RETRACT", "RETURN", "_LATCHING", "_NONFINITE", "_OVERLOAD", "_OBSTACLE", "_OPERATOR_OFF")
 
 
 @dataclasses.dataclass
@@ -54,202 +55,146 @@ class SafetyConfig:
         return min(self.force_factor * self.force_reference, self.load_cell_capacity)
 
 
+# The supervisor's rules as plain-float functions: run as Python by ``SafetySupervisor.Update``
+# and compiled as they are by the batched engine (``montecarlo.compiled.supervisor_source``): one
+# source, the same operations. Their numbers are one parameter vector (``supervisor_parameters``,
+# entries P_*); the pads' distances, which need the forward kinematics, are the caller's.
+P_LIMIT, P_IR, P_PERIOD, P_CLEAR, P_RETURN, P_STEP, P_LO, P_HI, P_RETRACT, P_CAUSES = 0, 1, 2, 3, 4, 5, 6, 8, 10, 12
+P_B, P_L, P_D, P_TOL, P_TWO = 13, 14, 15, 16, 17
+
+
+def supervisor_causes(force, ir, station_status, operator_on, p) -> int:
+    """The cause flags (``Status``) of one sample, as an int: the station's causes, a non-finite
+    force or one above the limit (compression: a brush cannot pull), an IR reading below the
+    obstacle distance, the operator's switch off."""
+    reason = int(station_status) & int(p[P_CAUSES])
+    if not (math.isfinite(force[0]) and math.isfinite(force[1])):
+        reason |= _NONFINITE
+    elif force[0] > p[P_LIMIT] or force[1] > p[P_LIMIT]:
+        reason |= _OVERLOAD
+    for i in range(4):
+        if ir[i] < p[P_IR] and math.isfinite(ir[i]):
+            reason |= _OBSTACLE
+            break
+    if operator_on < 0.5:
+        reason |= _OPERATOR_OFF
+    return reason
+
+
+def obstacle_on_way_back(ir, hold_1, hold_2, now_1, now_2, p) -> bool:
+    """Would an IR sensor read below the obstacle distance back at the held pose? Sensors 1, 2 look
+    from side 1, sensors 3, 4 from side 2; the pads come back by h(q_hold) - h(q_now), given as
+    the pads' distances at the held and the present nut positions."""
+    for i in range(4):
+        travel = hold_1 - now_1 if i < 2 else hold_2 - now_2
+        if math.isfinite(ir[i]) and ir[i] - travel < p[P_IR]:
+            return True
+    return False
+
+
+def supervisor_mode(x, now, blocked, p, out) -> bool:
+    """The mode's rules (module docstring) for state ``x`` [mode, reason, clear_timer,
+    return_progress, q_safe (2), q_hold (2)] with the causes ``now`` and, when retracting without
+    a cause, whether the way back is ``blocked``: writes the next mode, reason, timer, progress and
+    q_hold into out[0:4] and out[6:8] and the target (the retract pose or q_hold) into out[4:6];
+    returns True where the target is the controller's command instead."""
+    mode, reason, timer, progress = x[0], x[1], x[2], x[3]
+    hold_1, hold_2 = x[6], x[7]
+    latched = int(reason) & _LATCHING
+    command = False
+    to_hold = False
+    if mode == RUN:
+        if now:
+            mode, reason, timer = RETRACT, float(now), 0.0
+            hold_1, hold_2 = x[4], x[5]
+        else:
+            command = True
+    elif mode == RETRACT:
+        reason = float(int(reason) | now)
+        if not now and blocked:
+            now = _OBSTACLE   # the way back is not clear yet
+        timer = 0.0 if now else timer + p[P_PERIOD]
+        if timer >= p[P_CLEAR] and not latched:
+            mode, progress, reason = RETURN, 0.0, 0.0
+    else:   # RETURN: back to where the controller was held, then release it
+        if now:
+            mode, reason, timer = RETRACT, float(now), 0.0
+        else:
+            progress = min(1.0, progress + p[P_PERIOD] / p[P_RETURN])
+            to_hold = True
+            if progress >= 1.0 and max(abs(x[4] - hold_1), abs(x[5] - hold_2)) < 1e-6:
+                mode = RUN
+                command = True
+    out[0], out[1], out[2], out[3], out[6], out[7] = mode, reason, timer, progress, hold_1, hold_2
+    out[4], out[5] = (hold_1, hold_2) if to_hold else (p[P_RETRACT], p[P_RETRACT + 1])
+    return command
+
+
+def limit_command(x, p, out) -> None:
+    """out[4:6], the target, clamped to the nut travel (a non-finite one holds the last command
+    x[4:6]) and moved at most ``max_nut_speed`` x period from the last command."""
+    for i in range(2):
+        v, last = out[4 + i], x[4 + i]
+        v = min(max(v, p[P_LO + i]), p[P_HI + i]) if math.isfinite(v) else last
+        out[4 + i] = last + max(-p[P_STEP], min(p[P_STEP], v - last))
+
+
+def supervisor_parameters(geom, config: "SafetyConfig", period: float) -> list:
+    """The rules' numbers (entries P_*): limits, times, nut travel, retract pose, the causes'
+    mask, and the geometry and constants of the forward kinematics (``kinematics.forward``)."""
+    lo, hi = (list(v) for v in nut_travel(geom, margin=0.0))
+    retract = list(kinematics.inverse(geom, geom.x1_min, 0.0))
+    return [config.force_limit, config.ir_obstacle, period, config.clear_time, config.return_time,
+            config.max_nut_speed * period, *lo, *hi, *retract, float(int(STATION_CAUSES)),
+            geom.b, geom.l, geom.d, 1e-13, 2.0]
+
+
 class SafetySupervisor(LeafSystem):
-    """State [mode, reason, clear_timer, return_progress, q_safe (2), q_hold (2)]."""
+    """State [mode, reason, clear_timer, return_progress, q_safe (2), q_hold (2)]; the rules are
+    ``supervisor_causes``, ``supervisor_mode`` and ``limit_command``."""
 
     def __init__(self, geom, config: SafetyConfig, period: float, initial_position):
         super().__init__()
         self._cfg = config
         self._T = period
         self._geom = geom
-        self._lo, self._hi = (list(v) for v in nut_travel(geom, margin=0.0))
-        self._retract = list(kinematics.inverse(geom, geom.x1_min, 0.0))
-        self._step = config.max_nut_speed * period
-        self._held_ends = {}
+        self.parameters = supervisor_parameters(geom, config, period)
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("controller_command", 2), ("position_measured", 2), ("force_measured", 2), ("ir", 4),
             ("station_status", 1), ("operator_on", 1))}
         self._ports = tuple(self._inputs.values())   # in the order above; Update reads only what it needs
-        self._causes_mask = int(STATION_CAUSES)
         q0 = list(initial_position)
         self._state = self.DeclareDiscreteState(np.array([RUN, 0.0, 0.0, 0.0] + q0 + q0))
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self.Update)
         self.DeclareStateOutputPort("state", self._state)
 
     def causes(self, force, ir, station_status, operator_on) -> int:
-        """The cause flags (``Status``) of one sample, as an int (plain-int arithmetic: this runs
-        at the control rate)."""
-        reason = int(station_status) & self._causes_mask
-        if not all(math.isfinite(f) for f in force):
-            reason |= _NONFINITE
-        else:
-            limit = self._cfg.force_limit
-            if any(f > limit for f in force):   # compression: a brush cannot pull
-                reason |= _OVERLOAD
-        obstacle = self._cfg.ir_obstacle
-        if any(d < obstacle and math.isfinite(d) for d in ir):
-            reason |= _OBSTACLE
-        if operator_on < 0.5:
-            reason |= _OPERATOR_OFF
-        return reason
+        """``supervisor_causes`` of one sample."""
+        return supervisor_causes(force, ir, station_status, operator_on, self.parameters)
 
-    def _obstacle_at_hold(self, ir, q_now, q_hold) -> bool:
-        """Would an IR sensor read below the obstacle distance back at the held pose?
-
-        Sensors 1, 2 look from side 1, sensors 3, 4 from side 2; the pads come back by
-        h(q_hold) - h(q_now)."""
+    def blocked(self, ir, q_now, q_hold) -> bool:
+        """``obstacle_on_way_back`` from the held and the present nut positions; True where either
+        gives no pose of the unit."""
         try:
-            h_hold, h_now = self._ends(q_hold), kinematics.ends_from_nuts(self._geom, *q_now)
+            h_hold = kinematics.ends_from_nuts(self._geom, *q_hold)
+            h_now = kinematics.ends_from_nuts(self._geom, *q_now)
         except ValueError:
             return True
-        travel = (h_hold[0] - h_now[0], h_hold[0] - h_now[0], h_hold[1] - h_now[1], h_hold[1] - h_now[1])
-        return any(math.isfinite(d) and d - t < self._cfg.ir_obstacle for d, t in zip(ir, travel))
-
-    def _ends(self, q):
-        """``kinematics.ends_from_nuts`` of the held nut positions, kept while they are held."""
-        key = (float(q[0]), float(q[1]))
-        if key not in self._held_ends:
-            if len(self._held_ends) > 4096:
-                self._held_ends.clear()
-            self._held_ends[key] = kinematics.ends_from_nuts(self._geom, *key)
-        return self._held_ends[key]
-
-    def _limit(self, target, last):
-        out = []
-        for v, p, lo, hi in zip(target, last, self._lo, self._hi):
-            v = min(max(v, lo), hi) if math.isfinite(v) else p
-            out.append(p + max(-self._step, min(self._step, v - p)))
-        return out
+        return obstacle_on_way_back(ir, *h_hold, *h_now, self.parameters)
 
     def Update(self, context, state):
         x = context.get_discrete_state(self._state).get_value().tolist()
-        mode, reason, timer, progress = x[0:4]
-        q_safe, q_hold = x[4:6], x[6:8]
         command, position, force, ir, station_status, operator_on = self._ports
         ir = ir.Eval(context).tolist()
-        now = self.causes(force.Eval(context).tolist(), ir, station_status.Eval(context)[0], operator_on.Eval(context)[0])
-        latched = int(reason) & _LATCHING
-        if mode == RUN:
-            if now:
-                mode, reason, timer = RETRACT, float(now), 0.0
-                q_hold = list(q_safe)
-                target = self._retract
-            else:
-                target = command.Eval(context).tolist()
-        elif mode == RETRACT:
-            reason = float(int(reason) | now)
-            if not now and self._obstacle_at_hold(ir, position.Eval(context).tolist(), q_hold):
-                now = int(Status.OBSTACLE)   # the way back is not clear yet
-            timer = 0.0 if now else timer + self._T
-            target = self._retract
-            if timer >= self._cfg.clear_time and not latched:
-                mode, progress, reason = RETURN, 0.0, 0.0
-        else:   # RETURN: back to where the controller was held, then release it
-            if now:
-                mode, reason, timer = RETRACT, float(now), 0.0
-                target = self._retract
-            else:
-                progress = min(1.0, progress + self._T / self._cfg.return_time)
-                target = q_hold
-                if progress >= 1.0 and max(abs(a - b) for a, b in zip(q_safe, q_hold)) < 1e-6:
-                    mode = RUN
-                    target = command.Eval(context).tolist()
-        q_safe = self._limit(target, q_safe)
-        state.get_mutable_vector(self._state).SetFromVector([mode, reason, timer, progress] + q_safe + q_hold)
-
-
-    def update_many(self, x, command, position, force, ir, station_status, operator_on, ends=None) -> np.ndarray:
-        """``Update`` for many draws at once (the batched engine, ``montecarlo.batched_loop``): x
-        (8, N) states and the inputs (size, N), one column per draw; returns the next states. Branch
-        for branch the rules of ``causes``, ``Update`` and ``_limit`` (a test holds the two equal
-        on random states); ``_obstacle_at_hold`` runs for the draws retracting without a cause,
-        with ``ends`` (``montecarlo.compiled.ends_from_nuts_many``) for their pads, if given."""
-        mode, q_safe, q_hold = x[0], x[4:6], x[6:8]
-        now = station_status[0].astype(np.int64) & self._causes_mask
-        finite = np.isfinite(force).all(axis=0)
-        now |= np.where(~finite, _NONFINITE, np.where((force > self._cfg.force_limit).any(axis=0), _OVERLOAD, 0))
-        now |= np.where((np.isfinite(ir) & (ir < self._cfg.ir_obstacle)).any(axis=0), _OBSTACLE, 0)
-        now |= np.where(operator_on[0] < 0.5, _OPERATOR_OFF, 0)
-        busy = (now != 0) | (mode != RUN)
-        if not busy.all():   # a draw running with no cause passes the command on, limited
-            out = np.vstack([x[:4], self._limit_many(command, q_safe), q_hold])
-            if busy.any():   # the others by the rules below, on their columns only
-                k = np.flatnonzero(busy)
-                out[:, k] = self._update_busy(x[:, k], command[:, k], position[:, k], ir[:, k], now[k], ends)
-            return out
-        return self._update_busy(x, command, position, ir, now, ends)
-
-    def _update_busy(self, x, command, position, ir, now, ends=None) -> np.ndarray:
-        """``update_many``'s rules for draws with a cause or out of RUN, given their causes ``now``."""
-        mode, reason, timer, progress = x[0], x[1], x[2], x[3]
-        q_safe, q_hold = x[4:6], x[6:8]
-        latched = reason.astype(np.int64) & _LATCHING
-        retract = np.asarray(self._retract, float)[:, None]
-        run, back, ret = mode == RUN, mode == RETRACT, mode == RETURN
-        start = run & (now != 0)                     # RUN: a cause takes over
-        blocked = np.zeros(len(mode), bool)          # RETRACT: back once clear for clear_time
-        asked = self._may_be_blocked(back & (now == 0), ir, position, q_hold)
-        blocked[asked] = self._obstacle_at_hold_many(ir[:, asked], position[:, asked], q_hold[:, asked], ends)
-        now_back = np.where(blocked, now | int(Status.OBSTACLE), now)
-        reason = np.where(back, (reason.astype(np.int64) | now).astype(float), reason)
-        timer = np.where(back, np.where(now_back != 0, 0.0, timer + self._T), timer)
-        cleared = back & (timer >= self._cfg.clear_time) & (latched == 0)
-        again = ret & (now != 0)                     # RETURN: a cause retracts again; else back, then RUN
-        going = ret & (now == 0)
-        progress = np.where(going, np.minimum(1.0, progress + self._T / self._cfg.return_time), progress)
-        arrived = going & (progress >= 1.0) & (np.abs(q_safe - q_hold).max(axis=0) < 1e-6)
-        q_hold = np.where(start, q_safe, q_hold)
-        takeover = start | again
-        reason = np.where(takeover, now.astype(float), np.where(cleared, 0.0, reason))
-        timer = np.where(takeover, 0.0, timer)
-        progress = np.where(cleared, 0.0, progress)
-        target = np.where(takeover | back, retract, np.where(going & ~arrived, q_hold, command))
-        mode = np.where(takeover, RETRACT, np.where(cleared, RETURN, np.where(arrived, RUN, mode)))
-        return np.vstack([mode, reason, timer, progress, self._limit_many(target, q_safe), q_hold])
-
-    def _obstacle_at_hold_many(self, ir, position, q_hold, ends) -> np.ndarray:
-        """``_obstacle_at_hold`` of each column, its pads' distances now from ``ends`` where it
-        gives them (the same operations, compiled), else from ``kinematics.ends_from_nuts``."""
-        out = np.zeros(ir.shape[1], bool)
-        h_now, ok = ends(self._geom, position) if ends is not None and ir.shape[1] else (None, np.zeros(ir.shape[1], bool))
-        for k in range(ir.shape[1]):
-            if not ok[k]:
-                out[k] = self._obstacle_at_hold(ir[:, k].tolist(), position[:, k].tolist(), q_hold[:, k].tolist())
-                continue
-            try:
-                h_hold = self._ends(q_hold[:, k])
-            except ValueError:
-                out[k] = True
-                continue
-            travel = (h_hold[0] - h_now[0, k], h_hold[0] - h_now[0, k], h_hold[1] - h_now[1, k], h_hold[1] - h_now[1, k])
-            out[k] = any(math.isfinite(d) and d - t < self._cfg.ir_obstacle for d, t in zip(ir[:, k].tolist(), travel))
-        return out
-
-    def _may_be_blocked(self, asked, ir, position, q_hold):
-        """The draws of ``asked`` for which ``_obstacle_at_hold`` must run: the others have every IR
-        reading NaN or farther than the obstacle distance plus the farthest the pads can come back
-        (``travel_bound`` times the nuts' way back), with both nut positions in their travel."""
-        lo, hi = np.asarray(self._lo, float)[:, None], np.asarray(self._hi, float)[:, None]
-        inside = ((position >= lo) & (position <= hi) & (q_hold >= lo) & (q_hold <= hi)).all(axis=0)
-        reach = self.travel_bound() * np.abs(q_hold - position).max(axis=0)
-        clear = (~np.isfinite(ir) | (ir - reach >= self._cfg.ir_obstacle)).all(axis=0)
-        return np.flatnonzero(asked & ~(inside & clear))
-
-    def travel_bound(self) -> float:
-        """Twice the largest row sum of |dh/dq| (``kinematics.ends_jacobian_q``) over a grid of the
-        workspace: no pad moves farther than this times the largest nut move (m per m)."""
-        if not hasattr(self, "_travel_bound"):
-            g = self._geom
-            self._travel_bound = 2.0 * max(
-                float(np.abs(kinematics.ends_jacobian_q(g, *kinematics.inverse(g, x1, x2), pose=(x1, x2))).sum(axis=1).max())
-                for x1 in np.linspace(g.x1_min, g.x1_max, 9) for x2 in np.linspace(-g.x2_max, g.x2_max, 9))
-        return self._travel_bound
-
-    def _limit_many(self, target, last) -> np.ndarray:
-        """``_limit`` for (2, N) targets and last commands."""
-        lo, hi = np.asarray(self._lo, float)[:, None], np.asarray(self._hi, float)[:, None]
-        v = np.where(np.isfinite(target), np.minimum(np.maximum(target, lo), hi), last)
-        return last + np.maximum(-self._step, np.minimum(self._step, v - last))
+        p = self.parameters
+        now = supervisor_causes(force.Eval(context).tolist(), ir, station_status.Eval(context)[0],
+                                operator_on.Eval(context)[0], p)
+        blocked = x[0] == RETRACT and not now and self.blocked(ir, position.Eval(context).tolist(), x[6:8])
+        out = [0.0] * 8
+        if supervisor_mode(x, now, blocked, p, out):
+            out[4], out[5] = command.Eval(context).tolist()
+        limit_command(x, p, out)
+        state.get_mutable_vector(self._state).SetFromVector(out)
 
 
 SUPERVISOR_STATE = {"mode": slice(0, 1), "reason": slice(1, 2), "clear_timer": slice(2, 3), "return_progress": slice(3, 4),

@@ -10,7 +10,9 @@ from ropeclean_drake.config import ConfigError
 from ropeclean_drake.control import builder
 from ropeclean_drake.montecarlo import tasks
 from ropeclean_drake.montecarlo.batched_loop import BatchedLoop, batchable
+from ropeclean_drake.montecarlo.compiled import supervise_many
 from ropeclean_drake.montecarlo.distributions import draw, load_distributions
+from ropeclean_drake.physics import kinematics
 from ropeclean_drake.safety import RETRACT, RETURN, RUN, SafetyConfig, SafetySupervisor
 from ropeclean_drake.scenarios import load_scenario, run_config, run_scenario
 from ropeclean_drake.status import Status
@@ -69,7 +71,7 @@ def test_every_draw_of_every_mode_equals_the_drake_loop_and_its_supervisor_step_
 @pytest.mark.parametrize("supervised", [True, False])
 def test_a_changed_law_moves_both_engines_alike(short_brush, monkeypatch, supervised):
     """FTIC's law doubled in the one place both engines take it from: the two runs move together,
-    supervised (array steps) and not (the fused loop)."""
+    supervised and not (the fused loop, with and without the supervisor)."""
     _, runs = drawn_runs(short_brush, "ftic+dob", 1, supervised=supervised)
     before = BatchedLoop(runs).run().metrics[0]["std"]
     law = builder.ftic_law
@@ -104,8 +106,9 @@ def test_unsupervised_draws_of_different_scenarios_run_compiled_to_the_bit_of_dr
 
 
 def test_the_supervisor_of_many_draws_follows_the_rules_of_one(geom):
-    """``SafetySupervisor.update_many`` against its ``Update`` on random states in every mode and
-    random inputs: causes of every kind, NaN forces and readings, timers at their thresholds."""
+    """The supervisor's rules compiled (``compiled.supervise_many``, the fused loop's) against its
+    ``Update`` on random states in every mode and random inputs: causes of every kind, NaN forces,
+    readings and nut positions, timers at their thresholds, obstacles on the way back."""
     config = SafetyConfig(force_reference=50.0)
     supervisor = SafetySupervisor(geom, config, 1e-3, (0.3, 0.3))
     context = supervisor.CreateDefaultContext()
@@ -120,7 +123,9 @@ def test_the_supervisor_of_many_draws_follows_the_rules_of_one(geom):
               "ir": rng.choice([0.2, 0.105, np.nan], (4, n), p=[0.85, 0.1, 0.05]),
               "station_status": rng.choice([0.0, float(Status.DRIVE_FAULT), float(Status.LIMIT)], (1, n), p=[0.9, 0.05, 0.05]),
               "operator_on": rng.choice([1.0, 0.0], (1, n), p=[0.9, 0.1])}
-    many = supervisor.update_many(x, *inputs.values())
+    inputs["position_measured"][:, ::37] = np.nan   # no pose of the unit: the way back counts as blocked
+    many, decided = supervise_many(x, *inputs.values(), supervisor.parameters)
+    assert decided.all()
     for k in range(n):
         context.SetDiscreteState(x[:, k])
         for name, value in inputs.items():
@@ -128,6 +133,22 @@ def test_the_supervisor_of_many_draws_follows_the_rules_of_one(geom):
         one = supervisor.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector()
         assert np.array_equal(many[:, k], one), (k, x[:, k], many[:, k], one)
     assert len(set(many[0])) == 3   # every mode reached
+
+
+def test_where_the_forward_kinematics_needs_its_bracket_the_compiled_supervisor_is_undecided(geom):
+    """Retracting without a cause, the supervisor asks for the pads at the held nuts: where Newton's
+    method wanders there and ``kinematics.forward`` falls back to Brent's bracket (Python), the
+    compiled step says undecided (the batched engine then leaves the draw to Drake) instead of a
+    verdict of its own."""
+    supervisor = SafetySupervisor(geom, SafetyConfig(force_reference=50.0), 1e-3, (0.4, 0.4))
+    held = (0.6050122181469579, 0.2797720534707583)   # found by a search: Newton wanders, the bracket solves
+    assert np.isnan(kinematics.newton_x2(geom.b, geom.l, *held, 2.0)) and np.isfinite(kinematics.forward(geom, *held)).all()
+    x = np.array([[RETRACT, 0.0, 0.1, 0.0, 0.4, 0.4, *held], [RETRACT, 0.0, 0.1, 0.0, 0.4, 0.4, 0.41, 0.41]]).T
+    inputs = [np.full((2, 2), 0.4), np.full((2, 2), 0.4), np.full((2, 2), 50.0), np.full((4, 2), 0.2),
+              np.zeros((1, 2)), np.ones((1, 2))]
+    _, decided = supervise_many(x, *inputs, supervisor.parameters)
+    assert list(decided) == [False, True]
+    assert supervisor.blocked([0.2] * 4, [0.4, 0.4], list(held)) in (True, False)   # Python decides, by the bracket
 
 
 def test_what_the_batched_engine_does_not_run_is_refused_with_the_reason(short_scenario):

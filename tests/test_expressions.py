@@ -37,9 +37,8 @@ def numpy_law(outputs, inputs):
 
 
 def compiled_law(outputs, inputs):
-    from ropeclean_drake.montecarlo.compiled import CompiledLaw
-    law = CompiledLaw(outputs, inputs)
-    return lambda values: law(values.T).T
+    from ropeclean_drake.montecarlo.fused import compiled_law
+    return compiled_law(outputs, inputs)
 
 
 @pytest.mark.parametrize("engine", [numpy_law, compiled_law])

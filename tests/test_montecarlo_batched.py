@@ -9,6 +9,7 @@ from pydrake.systems.primitives import AffineSystem
 from ropeclean_drake.config import layered
 from ropeclean_drake.control.dob import DobConfig, dob_estimator_matrices
 from ropeclean_drake.montecarlo import batched
+from ropeclean_drake.montecarlo.fused import compiled_stage
 from ropeclean_drake.montecarlo.distributions import draw, load_distributions
 from ropeclean_drake.montecarlo.tasks import run_arguments
 from ropeclean_drake.physics.kinematics import Geometry
@@ -27,11 +28,12 @@ def drake_step(matrices, period, x, u):
         system.get_output_port().Eval(context).copy()
 
 
-def assert_batched_equals_drake(per_draw, period, rng):
+def assert_fused_equals_drake(per_draw, period, rng):
     A, B, f0, C, D, y0 = batched.stack(m[:6] for m in per_draw)[:6]
     x = rng.normal(0.0, 1e-3, f0.shape)
     u = rng.normal(0.0, 1e-2, (len(per_draw), B.shape[2]))
-    x_next, y = batched.step(A, B, f0, x, u), batched.output(C, D, y0, x, u)
+    step, output = compiled_stage(batched.Affine((A, B, f0, C, D, y0)))
+    x_next, y = step(x, u), output(x, u)
     for k, matrices in enumerate(per_draw):
         theirs_x, theirs_y = drake_step(matrices, period, x[k], u[k])
         # summed in Eigen's order: Drake's values to the last bit, not only to rounding
@@ -49,7 +51,7 @@ def test_the_linear_station_steps_every_draw_as_its_drake_system_does():
         config = layered(StationConfig(kind="linear"), overrides)
         per_draw.append(plant_matrices(config, geom, exact=True))
     assert len({m[0].tobytes() for m in per_draw}) == 8          # eight different plants
-    assert_batched_equals_drake(per_draw, StationConfig().control_period, rng)
+    assert_fused_equals_drake(per_draw, StationConfig().control_period, rng)
 
 
 def test_the_dob_steps_every_cutoff_as_its_drake_system_does():
@@ -57,7 +59,7 @@ def test_the_dob_steps_every_cutoff_as_its_drake_system_does():
     period = 1e-3
     per_draw = [dob_estimator_matrices(DobConfig(cutoff_hz=fc, kind=kind), period)
                 for fc, kind in zip(rng.uniform(0.5, 4.0, 8), ["butterworth", "binomial"] * 4)]
-    assert_batched_equals_drake(per_draw, period, rng)
+    assert_fused_equals_drake(per_draw, period, rng)
 
 
 def test_stacking_refuses_systems_of_different_structure():

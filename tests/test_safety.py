@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from ropeclean_drake.physics import kinematics
-from ropeclean_drake.safety import RETRACT, RUN, SafetyConfig, SafetySupervisor
+from ropeclean_drake.safety import RETRACT, RUN, SafetyConfig, SafetySupervisor, limit_command
 from ropeclean_drake.scenarios import load_scenario, run_scenario
 from ropeclean_drake.station import Status
 
@@ -60,9 +60,10 @@ def test_supervisor_retracts_on_a_nan_sample_and_clamps_commands():
     assert sup.causes([30.0, 30.0], [0.105, math.nan, 0.14, 0.14], 0, 1.0) & Status.OBSTACLE
     assert sup.causes([30.0, 30.0], [0.14] * 4, int(Status.COMMUNICATION), 1.0) & Status.COMMUNICATION
     assert sup.causes([30.0, 30.0], [0.14] * 4, int(Status.LIMIT), 1.0) == 0      # a clamp is not a cause
-    step = sup._limit([q0[0] + 1.0, float("nan")], list(q0))
-    assert step[0] - q0[0] == pytest.approx(SafetyConfig().max_nut_speed * 1e-3)
-    assert step[1] == q0[1]
+    state, step = [0.0] * 4 + list(q0) * 2, [0.0] * 4 + [q0[0] + 1.0, float("nan")] + [0.0] * 2
+    limit_command(state, sup.parameters, step)
+    assert step[4] - q0[0] == pytest.approx(SafetyConfig().max_nut_speed * 1e-3)
+    assert step[5] == q0[1]
     assert SafetyConfig(force_reference=150.0).force_limit == 196.0               # never above capacity
 
 

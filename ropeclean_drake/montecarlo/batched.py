@@ -1,15 +1,14 @@
-"""The batched engine's linear stages: many draws' affine systems stepped as one array operation.
+"""The batched engine's linear stages: many draws' affine systems, stacked.
 
 Each draw's matrices come from the same functions the Drake diagram's ``AffineSystem``s are built
 from (``station.linear.plant_matrices``, ``control.dob.dob_estimator_matrices``), stacked along a
-leading draw axis; the laws between them are compiled by ``montecarlo.compiled``. A discrete
-``AffineSystem`` updates x' = A x + B u + f0 and outputs y = C x + D u + y0; here the same for every
-draw at once (``step``, ``output``)."""
+leading draw axis. A discrete ``AffineSystem`` updates x' = A x + B u + f0 and outputs
+y = C x + D u + y0; ``Affine`` holds the stacked matrices in the form the fused loop writes its
+products from (``montecarlo.fused``: each row summed in Eigen's order)."""
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 
 def stack(per_draw) -> tuple:
@@ -22,29 +21,6 @@ def stack(per_draw) -> tuple:
     if len(shapes) != 1:
         raise ValueError(f"stack: the draws' systems differ in structure: {sorted(shapes)}")
     return tuple(np.stack([np.asarray(draw[k], float) for draw in per_draw]) for k in range(len(per_draw[0])))
-
-
-@njit(cache=True, error_model="numpy", nogil=True)
-def _plus_per_draw(start, M, v, out):
-    """out[:, n] = start[:, n] + M[n] v[:, n], each row summed over the columns in turn from zero."""
-    for n in range(v.shape[1]):
-        for i in range(M.shape[1]):
-            acc = 0.0
-            for j in range(M.shape[2]):
-                acc += M[n, i, j] * v[j, n]
-            out[i, n] = start[i, n if start.shape[1] > 1 else 0] + acc
-
-
-@njit(cache=True, error_model="numpy", nogil=True)
-def _plus_shared(start, row_start, columns, values, v, out):
-    """out[:, n] = start[:, n] + M v[:, n] for one M of every draw, in compressed rows (its nonzero
-    entries, in column order)."""
-    for n in range(v.shape[1]):
-        for i in range(row_start.size - 1):
-            acc = 0.0
-            for k in range(row_start[i], row_start[i + 1]):
-                acc += values[k] * v[columns[k], n]
-            out[i, n] = start[i, n if start.shape[1] > 1 else 0] + acc
 
 
 class Product:
@@ -70,18 +46,6 @@ class Product:
         else:
             self.M = np.ascontiguousarray(M)
 
-    def plus(self, start, v) -> np.ndarray:
-        """start + M v; start (r, N) or (r, 1), v (c, N)."""
-        v = np.ascontiguousarray(v, dtype=float)
-        if self.zero:
-            return np.broadcast_to(start, (self.rows, v.shape[1])).copy()
-        out = np.empty((self.rows, v.shape[1]))
-        if self.shared:
-            _plus_shared(start, self.row_start, self.cols, self.values, v, out)
-        else:
-            _plus_per_draw(start, self.M, v, out)
-        return out
-
 
 class Affine:
     """A discrete ``AffineSystem`` of many draws (``stack``ed (A, B, f0, C, D, y0, ...)), in its own
@@ -92,19 +56,3 @@ class Affine:
         self.f0, self.y0 = (np.asarray(v, float).T if np.ndim(v) == 2 else np.asarray(v, float)[:, None]
                             for v in (f0, y0))
         self.A, self.B, self.C, self.D = Product(A), Product(B), Product(C), Product(D)
-
-    def step(self, x, u) -> np.ndarray:
-        return self.B.plus(self.A.plus(self.f0, x), u)
-
-    def output(self, x, u) -> np.ndarray:
-        return self.D.plus(self.C.plus(self.y0, x), u)
-
-
-def step(A, B, f0, x, u) -> np.ndarray:
-    """x' = A x + B u + f0 for every draw: A (N, n, n), B (N, n, m), f0 (N, n), x (N, n), u (N, m)."""
-    return Product(B).plus(Product(A).plus(f0.T, x.T), u.T).T
-
-
-def output(C, D, y0, x, u) -> np.ndarray:
-    """y = C x + D u + y0 for every draw."""
-    return Product(D).plus(Product(C).plus(y0.T, x.T), u.T).T

@@ -1,17 +1,19 @@
-"""The batched engine: many draws of the supervised linear station's closed loop in one array loop.
+"""The batched engine: many draws of the (supervised) linear station's closed loop at once.
 
 Each draw is a ``RunConfig`` (``scenarios.run_config``) as the Drake engine runs it: the same
-scenario, mode, controller and periods for every draw of a batch; its own plant in the band,
-contact, servo scales, initial pose, brush, wall, noise seed and load-cell noise. Nothing here is a
-second copy of a law: the stages are the very matrices and expressions the Drake diagram is built
-from, stacked over draws (``station.linear.plant_matrices``, ``control.dob.dob_estimator_matrices``)
-or compiled as one loop over the draws (``montecarlo.compiled``: ``control.builder.control_law`` and ``position_laws``,
-``physics.brush.brush_law``, ``physics.sensors.ir_sensor_law``, ``station.monitor.station_monitor_law``),
-and the supervisor is ``SafetySupervisor.update_many``. The wiring is ``build_loop``'s; a step
-follows Drake's discrete semantics (``Simulator``): at t_k = k T every output is evaluated from the
-states x_k, the logs record them, and then every update due at t_k (the 1 kHz stages, the monitor
-every ``monitor_period``, the IR sensors every ``ir.period``) is computed from the same values and
-applied at once. The initialization event latches the operating point from the default states.
+mode, controller, supervisor and periods for every draw of a batch; its own scenario and duration,
+plant in the band, contact, servo scales, initial pose, brush, wall, noise seed and load-cell noise.
+Nothing here is a second copy of a law: the stages are the very matrices and expressions the Drake
+diagram is built from, stacked over draws (``station.linear.plant_matrices``,
+``control.dob.dob_estimator_matrices``) or taken as expressions (``control.builder.control_law``
+and ``position_laws``, ``physics.brush.brush_law``, ``physics.sensors.ir_sensor_law``,
+``station.monitor.station_monitor_law``), and the supervisor's rules are ``safety``'s own
+functions; ``montecarlo.fused`` writes them, with ``build_loop``'s wiring, as one compiled loop.
+A step follows Drake's discrete semantics (``Simulator``): at t_k = k T every output is evaluated
+from the states x_k, the logs record them, and then every update due at t_k (the 1 kHz stages,
+the monitor every ``monitor_period``, the IR sensors every ``ir.period``) is computed from the
+same values and applied at once. The initialization event latches the operating point from the
+default states.
 
 ``tests/test_batched_loop.py`` holds it equal to the Drake loop draw by draw.
 """
@@ -33,20 +35,12 @@ from ..physics import kinematics
 from ..physics.brush import brush_law
 from ..physics.kinematics import nut_travel
 from ..physics.sensors import ir_sensor_law, quantizer_law, sensor_noise_samples
-from ..safety import SafetySupervisor
+from ..safety import supervisor_parameters
 from ..station.common import initial_ir_reading
 from ..station.linear import OUTPUT_ROWS, wall_faces_at_rest, plant_matrices
 from ..station.monitor import station_monitor_law
 from . import batched
-from .compiled import CompiledLaw, ends_from_nuts_many
 from .fused import fused_loop
-
-
-def _discrete(state, inputs, dynamics, output, parameters=()):
-    """(update law, output law) of a discrete system's (state, input, dynamics, output), both over
-    [state, inputs, parameters]."""
-    variables = list(state) + list(inputs) + list(parameters)
-    return CompiledLaw(dynamics, variables), CompiledLaw(output, variables)
 
 
 def batchable(run) -> str:
@@ -74,11 +68,10 @@ def controller_key(run):
 
 
 def batch_key(run) -> str:
-    """What the draws of one batch share (``BatchedLoop``): the controller, the supervisor (and
-    under it the scenario's duration and window), the geometry and the sensors' structure."""
+    """What the draws of one batch share (``BatchedLoop``): the controller, the supervisor, the
+    geometry and the sensors' structure."""
     station = run.station
-    timing = (run.scenario.duration, tuple(run.scenario.metrics_window)) if run.safety is not None else None
-    return repr((controller_key(run), run.safety, timing, station.geometry, station.monitor_period, station.ir,
+    return repr((controller_key(run), run.safety, station.geometry, station.monitor_period, station.ir,
                  station.load_cell.resolution, station.load_cell.capacity))
 
 
@@ -93,11 +86,11 @@ def run_grouped(runs, metrics: bool = True) -> list:
             groups.setdefault(batch_key(run), []).append(k)
     for members in groups.values():
         try:
-            result = BatchedLoop([runs[k] for k in members]).run(metrics=metrics)
+            result = BatchedLoop([runs[k] for k in members]).run(metrics=metrics, partial=True)
         except Exception:   # noqa: BLE001 - the Drake engine runs them one by one, and says what breaks
             continue
         for n, k in enumerate(members):
-            out[k] = (result, n)
+            out[k] = None if result.undecided[n] else (result, n)
     return out
 
 
@@ -121,6 +114,7 @@ class BatchResult:
     log: dict
     traces: dict = dataclasses.field(default_factory=dict, repr=False)   # force, measured (N, K + 1, 2)
     windows: list = dataclasses.field(default_factory=list, repr=False)  # (steps, reference, window) per draw
+    undecided: np.ndarray = None   # draws the compiled supervisor left to Drake (``BatchedLoop.run``'s partial)
 
     def metrics_of(self, n: int, measured: bool = False, spread: bool = False) -> dict:
         """Draw n's ``force_metrics``, or with ``spread`` its ``force_spread`` (max_min, std) only."""
@@ -145,9 +139,6 @@ class BatchedLoop:
         self.runs = runs
         self.controller = _same(runs, "one controller", controller_key)
         self.safety = _same(runs, "one supervisor", lambda r: r.safety)   # None: unsupervised
-        if self.safety is not None:   # the supervised loop steps every draw at once
-            _same(runs, "the scenario's duration and window", lambda r: (r.scenario.duration,
-                                                                          tuple(r.scenario.metrics_window)))
         self.scenario = max((r.scenario for r in runs), key=lambda sc: sc.duration)
         first = runs[0].station
         self.T = first.control_period
@@ -176,29 +167,21 @@ class BatchedLoop:
         self.quantizer = (quantizer_law(u, resolution), u) if resolution > 0 else None
         if self.quantizer is not None:
             self._laws["quantizer"] = self.quantizer
-        d0 = MakeVectorVariable(4, "d0")
-        self._sensor_laws = (ir_sensor_law(first.ir, d0), d0,
-                             station_monitor_law(nut_travel(geom), first.load_cell.capacity))
+        if self.safety is not None:   # the supervisor's inputs: the IR sensors and the station's monitor
+            d0 = MakeVectorVariable(4, "d0")
+            ir_state, ir_input, ir_update, ir_output = ir_sensor_law(first.ir, d0)
+            flags, monitor_input, monitor_update, monitor_output = station_monitor_law(nut_travel(geom),
+                                                                                      first.load_cell.capacity)
+            ir_inputs, monitor_inputs = list(ir_state) + list(ir_input) + list(d0), list(flags) + list(monitor_input)
+            self._laws.update(ir_update=(ir_update, ir_inputs), ir_output=(ir_output, ir_inputs),
+                              monitor_update=(monitor_update, monitor_inputs), monitor_output=(monitor_output, monitor_inputs))
         self.monitor_every = round(first.monitor_period / self.T)
         self.ir_every = round(first.ir.period / self.T)
-        self.supervisor = None if self.safety is None else \
-            SafetySupervisor(geom, self.safety, self.T, kinematics.inverse(geom, *first.initial_pose))
+        self.supervisor = None if self.safety is None else supervisor_parameters(geom, self.safety, self.T)
 
     def laws(self) -> dict:
         """{name: (outputs, inputs)} of the loop's laws at the control rate (the fused loop's)."""
         return dict(self._laws)
-
-    def _compile_laws(self):
-        """The laws as ``CompiledLaw``s, for the supervised array loop."""
-        if hasattr(self, "control"):
-            return
-        law = {name: CompiledLaw(*exprs) for name, exprs in self._laws.items()}
-        self.control, self.pose, self.target, self.position = (law[n] for n in ("control", "pose", "target", "position"))
-        self.brush_output, self.brush_update = law["brush_output"], law["brush_update"]
-        self.quantize = law.get("quantizer")
-        (ir, d0, monitor) = self._sensor_laws
-        self.ir_update, self.ir_output = _discrete(*ir, parameters=d0)
-        self.monitor_update, self.monitor_output = _discrete(*monitor)
 
     def _build_draws(self):
         runs, T, geom = self.runs, self.T, self.geom
@@ -247,94 +230,34 @@ class BatchedLoop:
             pose.append(list(x) + list(kinematics.ends_from_pose(self.geom, *x)))
         return np.vstack([f, self.reference.T]), q.copy(), np.array(pose).T
 
-    def run(self, record: bool = False, progress=None, metrics: bool = True) -> BatchResult:
-        """Advance every draw to its scenario's end; ``progress(t)`` is told the simulated time
-        every 0.5 s (unsupervised: once, at the end); ``metrics`` False leaves them out (a benchmark
-        of the loop alone). Unsupervised draws run as one compiled function (``fused.fused_loop``),
-        supervised ones as array steps (``_run_supervised``)."""
+    def run(self, record: bool = False, progress=None, metrics: bool = True, partial: bool = False) -> BatchResult:
+        """Advance every draw to its scenario's end, as one compiled function (``fused.fused_loop``);
+        ``progress(t)`` is told the simulated time once, at the end; ``metrics`` False leaves them
+        out (a benchmark of the loop alone). A draw whose supervisor the compiled rules leave
+        undecided (``compiled.supervisor_source``: seen on no run so far) raises, unless ``partial``:
+        then it is in ``BatchResult.undecided``, its metrics NaN."""
         N = len(self.runs)
-        if self.supervisor is None:
-            fused = fused_loop(self)
-            q, measured = fused.first_outputs(self)
-            op_force, q0, op_pose = self._latch(q.T, measured.T)
-            force, measured = fused.run(self, op_force.T, q0.T, op_pose.T)
-            modes = reasons = np.zeros((self.steps + 1, N))
-            if progress is not None:
-                progress(self.scenario.duration)
-        else:
-            force, measured, modes, reasons = self._run_supervised(progress)
+        fused = fused_loop(self)
+        q, measured = fused.first_outputs(self)
+        op_force, q0, op_pose = self._latch(q.T, measured.T)
+        out = fused.run(self, op_force.T, q0.T, op_pose.T)
+        undecided = out.get("undecided", np.zeros(N, bool))
+        if undecided.any() and not partial:
+            raise RuntimeError(f"batched engine: the supervisor of draws {np.flatnonzero(undecided).tolist()} needs "
+                               "the forward kinematics' bracket, which runs in Python; use --engine drake")
+        modes, reasons = (out[k].T if k in out else np.zeros((self.steps + 1, N)) for k in ("mode", "reason"))
+        if progress is not None:
+            progress(self.scenario.duration)
         log = {}
         if record:
-            log = {"force": force.transpose(1, 0, 2), "force_measured": measured.transpose(1, 0, 2),
+            log = {"force": out["force"].transpose(1, 0, 2), "force_measured": out["measured"].transpose(1, 0, 2),
                    "safety_mode": modes, "safety_reason": reasons}
         windows = [(k, r.scenario.force_reference, r.scenario.metrics_window) for r, k in zip(self.runs, self.draw_steps)]
         result = BatchResult([], (modes > 0).any(axis=0), np.bitwise_or.reduce(reasons.astype(np.int64), axis=0),
-                             self.t, log, {"force": force, "measured": measured}, windows)
+                             self.t, log, {"force": out["force"], "measured": out["measured"]}, windows, undecided)
         if metrics:
             result.metrics = [result.metrics_of(n) for n in range(N)]
         return result
-
-    def _run_supervised(self, progress=None):
-        """(force, measured (N, K + 1, 2), the supervisor's mode and reason (K + 1, N)) of the
-        supervised draws, every draw stepped at once: signals are (size, N) arrays, one column per
-        draw."""
-        self._compile_laws()
-        N, T = len(self.runs), self.T
-        x = self.x_plant.T.copy()
-        phi, x_ir, flags = np.zeros((1, N)), np.zeros((4, N)), np.zeros((3, N))
-        law, pos, x_dob = np.zeros((self.n_law, N)), np.zeros((9, N)), np.zeros((self.n_dob, N))
-        sup = np.vstack([np.zeros((4, N)), self.q_start.T, self.q_start.T])   # SafetySupervisor's default state
-        bound = self.controller.dob.max_estimate
-        rows = OUTPUT_ROWS
-        forces, measures = np.empty((N, self.steps + 1, 2)), np.empty((N, self.steps + 1, 2))
-        modes, reasons = np.zeros((self.steps + 1, N)), np.zeros((self.steps + 1, N))
-        op_force = op_pose = q0 = None
-        omega, brush, d0, reference = self.omega.T.copy(), self.brush.T.copy(), self.d0.T.copy(), self.reference.T.copy()
-        operator, no_input = np.ones((1, N)), np.zeros((8, N))
-        every = round(0.5 / T)
-        for k in range(self.steps + 1):
-            b = self.brush_output(phi, omega, brush)
-            u = np.vstack([sup[4:6], self.wall[:, k].T, b, self.noise_lc[:, k].T])
-            y = self.plant.output(x, u)
-            q, force, pose_wall, measured = (y[rows[n]] for n in ("nut_position", "true_force", "pose_and_wall",
-                                                                 "force_measured"))
-            if self.quantize is not None:
-                measured = self.quantize(measured)
-            if k == 0 or (k - 1) % self.ir_every == 0:   # a slower stage's output changes with its state only
-                ir = self.ir_output(x_ir, no_input, d0)
-            if k == 0 or (k - 1) % self.monitor_every == 0:
-                status = self.monitor_output(flags, no_input[:4])
-            if op_force is None:   # the initialization event: the operating point, from the default states
-                op_force, q0, op_pose = self._latch(q, measured)
-            hold = sup[0:1]
-            c = self.control(reference, measured, hold, op_force, pos[6:8], law)
-            law_next, dh = c[:self.n_law], c[self.n_law:self.n_law + 2]
-            if self.with_dob:
-                u_dob = np.vstack([law[2:4], pos[4:6]])
-                d_hat = np.clip(self.dob.output(x_dob, u_dob), -bound, bound)
-                pose_rows = self.pose(dh, d_hat, op_pose)
-            else:
-                pose_rows = self.pose(dh, op_pose)
-            pos_next = self.position(self.target(pose_rows), q, hold, law[8:9], q0, op_pose, pos)
-            command = q0 + pos[0:2]
-            modes[k], reasons[k] = sup[0], sup[1]
-            forces[:, k], measures[:, k] = force.T, measured.T
-            if k == self.steps:
-                break
-            # every update due at t_k, from the values above, applied at once
-            x = self.plant.step(x, u)
-            phi = self.brush_update(phi, omega, brush)
-            if k % self.ir_every == 0:
-                x_ir = self.ir_update(x_ir, np.vstack([pose_wall, self.noise_ir[:, k // self.ir_every].T]), d0)
-            if k % self.monitor_every == 0:
-                flags = self.monitor_update(flags, np.vstack([q, measured]))
-            sup = self.supervisor.update_many(sup, command, q, measured, ir, status, operator, ends_from_nuts_many)
-            if self.with_dob:
-                x_dob = self.dob.step(x_dob, u_dob)
-            law, pos = law_next, pos_next
-            if progress is not None and (k + 1) % every == 0:
-                progress((k + 1) * T)
-        return forces, measures, modes, reasons
 
 
 def _first_order_hold(breaks, values, t, rows=None) -> np.ndarray:

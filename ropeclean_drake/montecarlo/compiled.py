@@ -1,8 +1,8 @@
-"""Laws compiled for the batched engine: ``expressions.straight_line``'s scalar code in one loop over
-the draws, compiled by numba.
+"""What the batched engine compiles with numba besides the loop's wiring (``montecarlo.fused``): the
+laws' numbers read at run time (``tabulated``), the safety supervisor's step compiled from the
+rules' own source (``supervisor_source``), and the cache of compiled modules (``load_compiled``).
 
-A step of the batched loop in numpy is some 600 array calls whose fixed cost dominates up to
-hundreds of draws; compiled, a law costs one call a step. The code is Drake's order of evaluation
+A law is ``expressions.straight_line``'s scalar code, Drake's order of evaluation
 as ``expressions.vectorized`` writes it, in scalar form: the same operations on the same values,
 with IEEE division (numba's ``error_model="numpy"``), no fused multiply-add, and C's ``pow`` with
 the exponent read at run time (a constant exponent 2 would be turned into x * x, which differs
@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..expressions import straight_line
+from .. import safety
 from ..physics import kinematics
 
 PREAMBLE = """# written by ropeclean_drake.montecarlo.compiled from a law's expressions; do not edit
@@ -38,14 +38,7 @@ from numba import njit
 inf, nan = math.inf, math.nan
 """   # a compiled module's imports and names
 
-_HEADER = PREAMBLE + """
-
-@njit(cache=True, error_model="numpy", nogil=True)
-def law(x, out, pw):
-    for n in range(x.shape[1]):
-"""
-
-_LOADED = {}   # modules by their source's hash; and "ends_many"
+_LOADED = {}   # modules by their source's hash; and "supervise_many"
 
 
 def cache_folder() -> Path:
@@ -76,30 +69,6 @@ def tabulated(code, exponents, constants: list) -> list:
     return out
 
 
-class CompiledLaw:
-    """The ``outputs`` (expressions) of the ``inputs`` (Variables) for many draws: called with an
-    (inputs, N) array, one column per draw, it returns (outputs, N). Its numbers are read at run
-    time (``tabulated``)."""
-
-    def __init__(self, outputs, inputs):
-        inputs = list(inputs)
-        lines, results, exponents = straight_line(list(outputs), inputs, "scalar", indent=" " * 8)
-        reads = [f"        v{k} = x[{k}, n]" for k in range(len(inputs))]
-        constants = []
-        code = tabulated(lines + [f"        out[{j}, n] = {r}" for j, r in enumerate(results)], exponents, constants)
-        self.source = _HEADER + "\n".join(reads + code) + "\n"
-        self.size = len(results)
-        self._pw = np.array(constants + [0.0])
-        self._law = load_compiled(self.source)
-
-    def __call__(self, *blocks) -> np.ndarray:
-        """The outputs for the inputs given as blocks of (size, N) arrays, in order."""
-        x = np.ascontiguousarray(np.vstack(blocks), dtype=float)
-        out = np.empty((self.size, x.shape[1]))
-        self._law(x, out, self._pw)
-        return out
-
-
 def load_compiled(source: str, name: str = "law"):
     """The function ``name`` of the module ``source``, kept in the cache folder (written once,
     atomically) and loaded once per process."""
@@ -125,31 +94,75 @@ def load_compiled(source: str, name: str = "law"):
     return getattr(module, name)
 
 
-_KINEMATICS_DRIVER = """
+_SUPERVISOR_STEP = """
 
 @njit(cache=True, error_model="numpy", nogil=True)
-def ends_many(b, l, d, q, tol, two, out, ok):
-    for n in range(q.shape[1]):
-        x2 = newton_x2(b, l, q[0, n], q[1, n], two)
-        ok[n] = not math.isnan(x2)
-        if ok[n]:
-            x1, x2 = polish_pose(b, l, q[0, n], q[1, n], x2, tol, two)
-            out[0, n] = x1 + d * math.sin(x2)
-            out[1, n] = x1 - d * math.sin(x2)
+def pad_ends(q1, q2, p):
+    # kinematics.ends_from_nuts: (h1, h2, 0); 1 where it raises (nuts not finite); 2 where Newton
+    # wanders and ``forward`` would bracket (undecided here)
+    if not (math.isfinite(q1) and math.isfinite(q2)):
+        return nan, nan, 1
+    x2 = newton_x2(p[P_B], p[P_L], q1, q2, p[P_TWO])
+    if math.isnan(x2):
+        return nan, nan, 2
+    x1, x2 = polish_pose(p[P_B], p[P_L], q1, q2, x2, p[P_TOL], p[P_TWO])
+    return x1 + p[P_D] * math.sin(x2), x1 - p[P_D] * math.sin(x2), 0
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def supervisor_step(x, command, position, force, ir, status, operator_on, p, out):
+    # SafetySupervisor.Update: the next state into out; False where the pads' distances are undecided
+    now = supervisor_causes(force, ir, status, operator_on, p)
+    blocked = False
+    if x[0] == RETRACT and not now:
+        h1, h2, held = pad_ends(x[6], x[7], p)
+        if held == 2:
+            return False
+        blocked = held == 1
+        if not blocked:
+            n1, n2, present = pad_ends(position[0], position[1], p)
+            if present == 2:
+                return False
+            blocked = present == 1 or obstacle_on_way_back(ir, h1, h2, n1, n2, p)
+    if supervisor_mode(x, now, blocked, p, out):
+        out[4] = command[0]
+        out[5] = command[1]
+    limit_command(x, p, out)
+    return True
+
+
+@njit(cache=True, error_model="numpy", nogil=True)
+def supervise_many(x, command, position, force, ir, status, operator_on, p, out, decided):
+    for n in range(x.shape[1]):
+        step = np.empty(8)
+        decided[n] = supervisor_step(x[:, n], command[:, n], position[:, n], force[:, n], ir[:, n], status[0, n],
+                                     operator_on[0, n], p, step)
+        out[:, n] = step
 """
 
 
-def ends_from_nuts_many(geom, q):
-    """``kinematics.ends_from_nuts`` for the columns of ``q`` (2, N): (h (2, N), ok (N,)), compiled
-    from the very source of ``kinematics.side2_residual``, ``newton_x2`` and ``polish_pose``; a
-    column not ok (non-finite, or where Newton wanders and ``forward`` brackets) is left to
-    ``kinematics.ends_from_nuts``."""
-    if "ends_many" not in _LOADED:
-        parts = [PREAMBLE]
-        for fn in (kinematics.side2_residual, kinematics.newton_x2, kinematics.polish_pose):
-            parts.append('@njit(cache=True, error_model="numpy", nogil=True)\n' + inspect.getsource(fn))
-        _LOADED["ends_many"] = load_compiled("\n\n".join(parts) + _KINEMATICS_DRIVER, "ends_many")
-    q = np.ascontiguousarray(q, dtype=float)
-    out, ok = np.full((2, q.shape[1]), np.nan), np.zeros(q.shape[1], bool)
-    _LOADED["ends_many"](geom.b, geom.l, geom.d, q, 1e-13, 2.0, out, ok)
-    return out, ok & np.isfinite(q).all(axis=0)
+def supervisor_source() -> str:
+    """Compiled code of the safety supervisor's step, ``supervisor_step(x, command, position, force,
+    ir, status, operator_on, p, out)``: the very source of ``safety``'s rules
+    (``supervisor_causes``, ``supervisor_mode``, ``obstacle_on_way_back``, ``limit_command``) and of
+    the forward kinematics (``side2_residual``, ``newton_x2``, ``polish_pose``), with their
+    constants; p is ``safety.supervisor_parameters``. Where the forward kinematics needs Brent's
+    bracket it returns False (undecided: the step is left to Python)."""
+    constants = [f"{name} = {getattr(safety, name)!r}" for name in safety.RULE_CONSTANTS]
+    constants += [f"{name} = {value!r}" for name, value in vars(safety).items() if re.fullmatch(r"P_[A-Z]+", name)]
+    parts = ["\n".join(constants)]
+    for fn in (kinematics.side2_residual, kinematics.newton_x2, kinematics.polish_pose, safety.supervisor_causes,
+               safety.obstacle_on_way_back, safety.supervisor_mode, safety.limit_command):
+        parts.append('@njit(cache=True, error_model="numpy", nogil=True)\n' + inspect.getsource(fn))
+    return "\n\n".join(parts) + _SUPERVISOR_STEP
+
+
+def supervise_many(x, command, position, force, ir, status, operator_on, p):
+    """``supervisor_step`` of each column (the states x (8, N), the inputs (size, N)): (next states,
+    decided (N,))."""
+    if "supervise_many" not in _LOADED:
+        _LOADED["supervise_many"] = load_compiled(PREAMBLE + "\n\n" + supervisor_source(), "supervise_many")
+    args = [np.ascontiguousarray(v, dtype=float) for v in (x, command, position, force, ir, status, operator_on)]
+    out, decided = np.empty_like(args[0]), np.zeros(x.shape[1], bool)
+    _LOADED["supervise_many"](*args, np.asarray(p, float), out, decided)
+    return out, decided

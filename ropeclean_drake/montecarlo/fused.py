@@ -1,14 +1,14 @@
 """The batched engine's whole loop as one compiled function: every draw run to its own end, step
 after step, inside a single numba call.
 
-A step of ``batched_loop.BatchedLoop`` in Python costs some 60 calls whatever the number of draws,
-which dominates below a few hundred draws (a calibration's batches are tens). Here the same step,
-stage by stage, is written once as compiled code: the laws' own scalar code
-(``expressions.straight_line``, as ``compiled.CompiledLaw`` writes it, one function per law), the
-affine stages' products summed as ``batched.Product`` sums them (Eigen's order), and the wiring and
-the order of evaluation of ``BatchedLoop.run``'s unsupervised step (outputs from x_k, then every
-update due at t_k). A draw's values are therefore the array loop's, and Drake's, to the bit
-(``tests/test_batched_loop.py``). Each draw has its own number of steps (its scenario's duration).
+A step of Drake's loop from Python costs tens of microseconds whatever it computes; here the same
+step, stage by stage, is written once as compiled code: the laws' own scalar code
+(``expressions.straight_line``, one function per law, its numbers read at run time:
+``compiled.tabulated``), the affine stages' products summed as Eigen sums them (``_Product``), the
+safety supervisor's rules compiled from their own source (``compiled.supervisor_source``), and the
+wiring and the order of evaluation of Drake's ``Simulator`` (outputs from x_k, then every update
+due at t_k). A draw's values are therefore Drake's to the bit (``tests/test_batched_loop.py``).
+Each draw has its own number of steps (its scenario's duration).
 
 The module of a loop is written into the compiled laws' cache folder under the hash of its source
 (``compiled.load_compiled``), so that numba compiles it once per machine.
@@ -21,7 +21,7 @@ import hashlib
 import numpy as np
 
 from ..expressions import straight_line
-from .compiled import PREAMBLE, load_compiled, tabulated
+from .compiled import PREAMBLE, load_compiled, supervisor_source, tabulated
 
 _JIT = '@njit(cache=True, error_model="numpy", nogil=True)\n'
 
@@ -130,6 +130,41 @@ class _Laws:
         return [f"x_{name} = np.empty({n_in})" for name, (n_in, _) in self.sizes.items()]
 
 
+def _standalone(name, arguments, lines, args, rows, functions="") -> object:
+    """``lines`` (one draw's code over x, u and out, after the ``functions``' source) compiled as a
+    loop over the rows of (x (N, n), u (N, m)) into (N, rows): a piece of the fused loop alone, for
+    its tests."""
+    body = ["for n in range(x_all.shape[0]):", "    x = x_all[n]", "    u = u_all[n]", "    out = out_all[n]"]
+    source = (PREAMBLE + "\n\n" + functions + "\n\n" + _JIT + f"def {name}(x_all, u_all, out_all{arguments}):\n"
+              + "\n".join("    " + s for s in body + ["    " + line for line in lines]) + "\n")
+    function = load_compiled(source, name)
+
+    def run(x, u=None):
+        x = np.ascontiguousarray(x, dtype=float)
+        out = np.empty((len(x), rows))
+        function(x, np.ascontiguousarray(x if u is None else u, dtype=float), out, *args)
+        return out
+    return run
+
+
+def compiled_stage(affine) -> tuple:
+    """(step, output) of a ``batched.Affine`` as the fused loop computes them, each
+    f(x (N, n), u (N, m)) -> (N, rows)."""
+    code = _AffineCode("stage", affine)
+    arguments = "".join(", " + a for a in code.arguments())
+    return tuple(_standalone(which, arguments, code.lines(which, "x", "u", "out"), code.arrays(),
+                             code.starts[start].shape[1]) for which, start in (("step", "f0"), ("output", "y0")))
+
+
+def compiled_law(outputs, inputs):
+    """A law as the fused loop compiles it (``law_<name>(x, out, pw)``): f(values (N, inputs)) ->
+    (N, outputs)."""
+    laws = _Laws()
+    laws.add("alone", outputs, inputs)
+    return _standalone("law_many", ", pw", ["law_alone(x, out, pw)"], (np.array(laws.constants + [0.0]),),
+                       laws.sizes["alone"][1], laws.source[0])
+
+
 def _affines(loop) -> list:
     """The loop's affine stages as code (the plant, and the DOB's estimator in its modes), made
     once per ``BatchedLoop`` (its ``stage_code``): its key, its code and its arrays read them."""
@@ -156,16 +191,19 @@ def fused_loop(loop) -> "FusedLoop":
 
 
 class FusedLoop:
-    """The unsupervised closed loop of a ``BatchedLoop``'s draws as one compiled function: built
-    from the loop's laws and the form of its stages, run on the draws of any ``BatchedLoop`` of
-    the same controller (``fused_loop``)."""
+    """The closed loop of a ``BatchedLoop``'s draws as one compiled function, with the safety
+    supervisor when the loop has one (its rules compiled from their source,
+    ``compiled.supervisor_source``): built from the loop's laws and the form of its stages, run on
+    the draws of any ``BatchedLoop`` of the same controller (``fused_loop``)."""
 
     def __init__(self, loop):
         laws = _Laws()
         for name, law in loop.laws().items():
             laws.add(name, *law)
         self.pw = np.array(laws.constants + [0.0])
-        self.source = PREAMBLE + "\n\n" + "\n\n".join(laws.source) + "\n\n" + self._kernel(loop, laws)
+        self.supervised = loop.supervisor is not None
+        rules = supervisor_source() + "\n\n" if self.supervised else ""
+        self.source = PREAMBLE + "\n\n" + rules + "\n\n".join(laws.source) + "\n\n" + self._kernel(loop, laws)
         self._loop, self._first = load_compiled(self.source, "loop"), load_compiled(self.source, "first_outputs")
 
     @staticmethod
@@ -174,6 +212,7 @@ class FusedLoop:
         n_law, nx, ny = loop.n_law, loop.nx, loop.ny
         nu = 6 + loop.n_brush
         dob = loop.with_dob
+        supervised = loop.supervisor is not None
         affines = _affines(loop)
         plant = affines[0]
         buffers = [
@@ -187,6 +226,11 @@ class FusedLoop:
         if dob:
             buffers += [f"x_dob = np.zeros({loop.n_dob})", f"x_dob_next = np.empty({loop.n_dob})",
                         "u_dob = np.empty(4)", "d_hat = np.empty(2)"]
+        if supervised:   # SafetySupervisor's default state, the IR sensors' and the monitor's
+            buffers += ["sup = np.zeros(8)", "sup[4] = sup[6] = q_start[n, 0]", "sup[5] = sup[7] = q_start[n, 1]",
+                        "sup_next = np.empty(8)", "command = np.empty(2)", "nuts = np.empty(2)",
+                        "x_ir = np.zeros(4)", "x_ir_next = np.empty(4)", "ir = np.empty(4)",
+                        "flags = np.zeros(3)", "flags_next = np.empty(3)", "status = np.empty(1)"]
         # the station's outputs at t_k, from x_k (the command input is the supervisor's default state)
         nb, m, t = loop.n_brush, rows["force_measured"].start, rows["true_force"].start
         brush_in = [("phi[0]", 1), ("omega[n]", 1), ("brush[n, {}]", 6)]
@@ -197,8 +241,13 @@ class FusedLoop:
         if loop.quantizer is not None:
             outputs += laws.call("quantizer", [("measured[{}]", 2)], "quantized") + _copy("measured[{}]", "quantized[{}]", 2)
         q = rows["nut_position"].start
+        hold = "sup[0]" if supervised else "0.0"
+        step = []
+        if supervised:   # the slower stages' outputs, from their states
+            step += laws.call("ir_output", [("x_ir[{}]", 4), ("0.0", 8), ("d0[n, {}]", 4)], "ir")
+            step += laws.call("monitor_output", [("flags[{}]", 3), ("0.0", 4)], "status")
         # the controller's outputs and next states from the same values
-        step = laws.call("control", [("reference[n, {}]", 2), ("measured[{}]", 2), ("0.0", 1), ("op_force[n, {}]", 4),
+        step += laws.call("control", [("reference[n, {}]", 2), ("measured[{}]", 2), (hold, 1), ("op_force[n, {}]", 4),
                                       ("pos[{} + 6]", 2), ("law[{}]", n_law)], "c")
         dh = (f"c[{{}} + {n_law}]", 2)
         if dob:
@@ -211,15 +260,32 @@ class FusedLoop:
         else:
             step += laws.call("pose", [dh, ("op_pose[n, {}]", 4)], "pose_rows")
         step += laws.call("target", [("pose_rows[{}]", laws.sizes["pose"][1])], "target")
-        step += laws.call("position", [("target[{}]", laws.sizes["target"][1]), (f"y[{{}} + {q}]", 2), ("0.0", 1),
+        step += laws.call("position", [("target[{}]", laws.sizes["target"][1]), (f"y[{{}} + {q}]", 2), (hold, 1),
                                         ("law[8]", 1), ("q0[n, {}]", 2), ("op_pose[n, {}]", 4), ("pos[{}]", 9)],
                           "pos_next")
-        step += (["u[0] = q0[n, 0] + pos[0]", "u[1] = q0[n, 1] + pos[1]"]   # the command goes to the station
-                 + _copy("force_out[n, k, {}]", f"y[{{}} + {t}]", 2) + _copy("measured_out[n, k, {}]", "measured[{}]", 2)
+        if supervised:   # the command goes to the supervisor, the supervisor's to the station
+            step += ["command[0] = q0[n, 0] + pos[0]", "command[1] = q0[n, 1] + pos[1]",
+                     "mode_out[n, k] = sup[0]", "reason_out[n, k] = sup[1]", "u[0] = sup[4]", "u[1] = sup[5]"]
+        else:
+            step += ["u[0] = q0[n, 0] + pos[0]", "u[1] = q0[n, 1] + pos[1]"]
+        step += (_copy("force_out[n, k, {}]", f"y[{{}} + {t}]", 2) + _copy("measured_out[n, k, {}]", "measured[{}]", 2)
                  + ["if k == steps[n]:", "    break"]
                  # every update due at t_k, from the values above
                  + plant.lines("step", "x", "u", "x_next") + ["x, x_next = x_next, x"])
         step += laws.call("brush_update", brush_in, "phi_next") + ["phi[0] = phi_next[0]"]
+        if supervised:
+            pose_wall = rows["pose_and_wall"].start
+            ir_update = laws.call("ir_update", [("x_ir[{}]", 4), (f"y[{{}} + {pose_wall}]", 4),
+                                                ("noise_ir[n, k // ir_every, {}]", 4), ("d0[n, {}]", 4)], "x_ir_next")
+            monitor_update = laws.call("monitor_update", [("flags[{}]", 3), (f"y[{{}} + {q}]", 2), ("measured[{}]", 2)],
+                                       "flags_next")
+            step += (["if k % ir_every == 0:"] + ["    " + s for s in ir_update + ["x_ir, x_ir_next = x_ir_next, x_ir"]]
+                     + ["if k % monitor_every == 0:"]
+                     + ["    " + s for s in monitor_update + ["flags, flags_next = flags_next, flags"]]
+                     + _copy("nuts[{}]", f"y[{{}} + {q}]", 2)
+                     + ["if not supervisor_step(sup, command, nuts, measured, ir, status[0], 1.0, sp, sup_next):",
+                        "    undecided[n] = True", "    break",
+                        "sup, sup_next = sup_next, sup"])
         if dob:
             step += affines[1].lines("step", "x_dob", "u_dob", "x_dob_next") + ["x_dob, x_dob_next = x_dob_next, x_dob"]
         step += ["law, c = c, law", "pos, pos_next = pos_next, pos"]   # c's leading n_law rows: the law's next state
@@ -229,11 +295,12 @@ class FusedLoop:
         station = "q_start, x0, wall, noise, omega, brush, " + ", ".join(plant.arguments()) + ", "
         first = function("first_outputs", station + "pw, q_out, measured_out", [
             "for n in range(x0.shape[0]):"] + ["    " + s for s in buffers] + ["    k = 0"]
-            + ["    " + s for s in outputs + _copy("q_out[n, {}]", f"y[{{}} + {q}]", 2)
-               + _copy("measured_out[n, {}]", "measured[{}]", 2)])
+            + ["    " + s for s in outputs]
+            + ["    " + s for s in _copy("q_out[n, {}]", f"y[{{}} + {q}]", 2) + _copy("measured_out[n, {}]", "measured[{}]", 2)])
         dob_args = ", ".join(affines[1].arguments()) + ", " if dob else ""
+        sup_args = "ir_every, monitor_every, noise_ir, d0, sp, mode_out, reason_out, undecided, " if supervised else ""
         run = function("loop", "steps, " + station + dob_args + "reference, op_force, q0, op_pose, bound, pw, "
-                       "force_out, measured_out", [
+                       + sup_args + "force_out, measured_out", [
             "for n in range(steps.size):"] + ["    " + s for s in buffers]
             + ["    for k in range(steps[n] + 1):"] + ["        " + s for s in outputs + step])
         return first + "\n\n" + run
@@ -252,14 +319,21 @@ class FusedLoop:
         self._first(*self._station(loop), self.pw, q, measured)
         return q, measured
 
-    def run(self, loop, op_force, q0, op_pose):
-        """(force (N, K + 1, 2), measured (N, K + 1, 2)) of ``loop``'s draws from the operating point
-        (op_force (N, 4), q0 (N, 2), op_pose (N, 4)), K the most steps; a draw's rows past its own
-        end are NaN."""
+    def run(self, loop, op_force, q0, op_pose) -> dict:
+        """{force, measured (N, K + 1, 2); with the supervisor, its mode and reason (N, K + 1) and
+        the draws left undecided (N,)} of ``loop``'s draws from the operating point (op_force (N, 4),
+        q0 (N, 2), op_pose (N, 4)), K the most steps; a draw's rows past its own end (or past the
+        step where its supervisor was undecided: ``compiled.supervisor_source``) are NaN."""
         N, K = len(loop.runs), loop.steps
-        force, measured = np.full((N, K + 1, 2), np.nan), np.full((N, K + 1, 2), np.nan)
+        out = {"force": np.full((N, K + 1, 2), np.nan), "measured": np.full((N, K + 1, 2), np.nan)}
         dob = _affines(loop)[1].arrays() if loop.with_dob else []
         c = np.ascontiguousarray
+        supervisor = []
+        if self.supervised:
+            out.update(mode=np.zeros((N, K + 1)), reason=np.zeros((N, K + 1)), undecided=np.zeros(N, bool))
+            supervisor = [loop.ir_every, loop.monitor_every, c(loop.noise_ir), c(loop.d0),
+                          np.asarray(loop.supervisor, float), out["mode"], out["reason"], out["undecided"]]
         self._loop(loop.draw_steps.astype(np.int64), *self._station(loop), *dob, c(loop.reference), c(op_force),
-                   c(q0), c(op_pose), float(loop.controller.dob.max_estimate), self.pw, force, measured)
-        return force, measured
+                   c(q0), c(op_pose), float(loop.controller.dob.max_estimate), self.pw, *supervisor,
+                   out["force"], out["measured"])
+        return out

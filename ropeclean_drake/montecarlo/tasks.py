@@ -165,7 +165,7 @@ def run_draw(scenario_ref, mode: str, plant: str, params: dict, controller_overr
 def run_draws(scenario_ref, mode: str, plant: str, draws, controller_overrides=None, supervised: bool = True) -> list:
     """``run_draw`` for each of ``draws`` (parameter mappings), on the batched engine
     (``batched_loop.BatchedLoop``): the draws that pick the same controller (brush stage) run as one
-    array loop. A draw the batched engine does not run (``batched_loop.batchable``), or a batch that
+    compiled loop. A draw the batched engine does not run (``batched_loop.batchable``), or a batch that
     raises, runs on Drake, draw by draw. Rows in the order of ``draws``."""
     start = time.perf_counter()
     scenario = load_scenario(scenario_ref)
@@ -311,7 +311,7 @@ def run_montecarlo(scenario, modes, samples: int, seed: int = 0, distributions="
     ``dask_client``); the same draws in every mode. Sorted by (mode, index). ``indices``: run the
     draws of these indices instead of the first ``samples`` (a draw depends only on seed and index,
     so these are the rows a larger run has for them). ``engine``: ``batched`` (the linear station's
-    draws in array loops, ``gather_draws``) or ``drake`` (one diagram per draw); the rows agree."""
+    draws in compiled loops, ``gather_draws``) or ``drake`` (one diagram per draw); the rows agree."""
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
         raise ConfigError(f"montecarlo: samples must be a whole number >= 1, got {samples!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
