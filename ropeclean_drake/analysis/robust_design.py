@@ -18,6 +18,7 @@ any simulation: what ``ropeclean tune`` requires of every candidate and ``ropecl
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -64,6 +65,7 @@ def band_plants(req: Requirements, transfer_functions: bool = True) -> list:
             for b in three(*req.b1_scale) for k in three(*req.ke_scale)]
 
 
+@functools.lru_cache(maxsize=16)
 def nut_ratio(initial_pose=(0.275, 0.0)) -> float:
     """The largest row sum of |dq/dh| at ``initial_pose``: nut speed per pad speed, worst case."""
     geom = kinematics.Geometry.default()

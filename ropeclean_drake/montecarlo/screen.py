@@ -37,7 +37,7 @@ from ..physics.brush import BRUSH_PRESETS_M
 from ..physics.sensors import LoadCellConfig
 from ..safety import SafetyConfig
 from ..scenarios import load_scenario
-from .space import NOMINAL_TOLERANCE, design_certificates, design_from_params, suggest
+from .space import NOMINAL_TOLERANCE, config_certificates, design_from_params, suggest
 from .tasks import gather, loops_are_stable
 
 SCREEN_DRAWS = 200
@@ -50,9 +50,17 @@ def scenario_lines(scenario_ref) -> tuple:
     return walls, BRUSH_PRESETS_M.get(scenario.brush, 0.0), scenario.force_reference
 
 
-def case_score(design: dict, mode: str, scenario_ref, draws) -> float:
-    """The 95th percentile over ``draws`` of the predicted STD x max(1, risk) (module docstring)."""
-    config = load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
+def _design(design) -> ControllerConfig:
+    """A design mapping loaded (unstable gains allowed: the certificates judge them), or as given."""
+    if isinstance(design, ControllerConfig):
+        return design
+    return load_dataclass(ControllerConfig, {**design, "allow_unstable_gains": True}, "design")
+
+
+def case_score(design, mode: str, scenario_ref, draws) -> float:
+    """The 95th percentile over ``draws`` of the predicted STD x max(1, risk) (module docstring);
+    ``design`` a mapping or its loaded ``ControllerConfig``."""
+    config = _design(design)
     walls, eccentricity, force_reference = scenario_lines(scenario_ref)
     safety = SafetyConfig(force_reference=force_reference)
     margin = safety.force_limit - force_reference
@@ -93,10 +101,11 @@ def sine_scenarios(names) -> list:
 def score_candidate(design: dict, requirements, draws: dict, modes, nominal=()) -> dict:
     """One task: {certificates, scores {(scenario, mode): case_score}, nominal {(scenario, mode):
     nominal_score} for the scenarios ``nominal``}; no scores when uncertified."""
-    cert = design_certificates(design, requirements)
+    config = _design(design)
+    cert = config_certificates(config, requirements)
     scores, nominal_scores = {}, {}
     if cert["ok"]:
-        scores = {(scenario, mode): case_score(design, mode, scenario, sample)
+        scores = {(scenario, mode): case_score(config, mode, scenario, sample)
                   for scenario, sample in draws.items() for mode in modes}
         nominal_scores = {(scenario, mode): nominal_score(design, mode, scenario) for scenario in nominal for mode in modes}
     return {"certificates": cert, "scores": scores, "nominal": nominal_scores}
