@@ -155,8 +155,6 @@ class SafetySupervisor(LeafSystem):
 
     def __init__(self, geom, config: SafetyConfig, period: float, initial_position):
         super().__init__()
-        self._cfg = config
-        self._T = period
         self._geom = geom
         self.parameters = supervisor_parameters(geom, config, period)
         self._inputs = {name: self.DeclareVectorInputPort(name, size) for name, size in (
