@@ -85,12 +85,13 @@ def test_a_changed_law_moves_both_engines_alike(short_brush, monkeypatch, superv
     assert batched == pytest.approx(drake, rel=1e-9)       # ... in both engines alike
 
 
-@pytest.mark.parametrize("mode", builder.MODES)
-def test_unsupervised_draws_of_different_scenarios_run_compiled_to_the_bit_of_drake(short_brush, short_scenario, mode):
+@pytest.mark.parametrize("mode, supervised", [(m, False) for m in builder.MODES] + [("ftic+dob+smc", True)])
+def test_draws_of_different_scenarios_run_compiled_to_the_bit_of_drake(short_brush, short_scenario, mode, supervised):
     """The fused loop (``montecarlo.fused``): draws of a 3 s brushed wall and of a 3 s plain sine cut
-    to 2 s, in one batch; every step's true and measured force equal Drake's, to the bit."""
-    _, brushed = drawn_runs(short_brush, mode, 2, supervised=False)
-    _, plain = drawn_runs(str(short_scenario), mode, 2, seed=5, supervised=False)
+    to 2 s, in one batch; every step's true and measured force equal Drake's, to the bit, and
+    under the supervisor its mode at every step."""
+    _, brushed = drawn_runs(short_brush, mode, 2, supervised=supervised)
+    _, plain = drawn_runs(str(short_scenario), mode, 2, seed=5, supervised=supervised)
     plain[1] = dataclasses.replace(plain[1], scenario=dataclasses.replace(plain[1].scenario, duration=2.0,
                                                                           window=(1.0, 2.0)))
     runs = brushed + plain
@@ -102,7 +103,9 @@ def test_unsupervised_draws_of_different_scenarios_run_compiled_to_the_bit_of_dr
         assert np.array_equal(batch.log["force_measured"][:k, n], drake.force_measured), (mode, n)
         assert np.isnan(batch.log["force"][k:, n]).all()   # past a shorter draw's end
         assert batch.metrics[n]["std"] == drake.metrics["std"]
-    assert len(batch.log["force"]) == 3001 and not batch.took_over.any()
+        if supervised:
+            assert np.array_equal(batch.log["safety_mode"][:k, n], drake.extras["safety_mode"][1][:, 0]), n
+    assert len(batch.log["force"]) == 3001 and (supervised or not batch.took_over.any())
 
 
 def test_the_supervisor_of_many_draws_follows_the_rules_of_one(geom):
