@@ -51,7 +51,7 @@ def test_the_band_loops_verdicts_and_margins_are_the_one_plant_functions(dob):
     for gains in PRESETS.values():
         stable = band.loops_stable(gains, Np, Dp, dob)
         assert list(stable) == [loops.loop_stable(gains, loops.plant_in_band(*p), dob) for p in scales]
-        num, den = band.open_loops(gains, Np, Dp, dob)
+        num, den = loops.open_loop_rows(gains, Np, Dp, dob)
         m = band.margins(num, den)
         for n in range(len(scales)):
             P = loops.plant_in_band(*scales[n])

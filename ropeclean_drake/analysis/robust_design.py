@@ -95,7 +95,7 @@ def certificates(gains, dob: DobConfig, walls=((0.03, 0.4), (0.03, 0.1)),
     unstable = int(np.sum(~stable))
     gm_db = pm = math.inf
     if stable.any():
-        m = band.margins(*band.open_loops(gains, Np[stable], Dp[stable], dob))
+        m = band.margins(*loops.open_loop_rows(gains, Np[stable], Dp[stable], dob))
         with np.errstate(divide="ignore"):
             g = m["gain_margin"]
             gm_db = float(np.min(np.where(g > 0, 20 * np.log10(np.where(g > 0, g, 1.0)), -math.inf)))

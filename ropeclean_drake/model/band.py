@@ -9,29 +9,13 @@ import numpy as np
 
 from . import polynomials
 from .dob import DobConfig
-from .loops import dob_design, dob_q_filter, impedance_controller, loop_polynomials, nominal_plant
+from .loops import loop_polynomials
 
 
 def loops_stable(gains, Np, Dp, dob: DobConfig | None = None) -> np.ndarray:
     """Per plant (rows of ``loops.plant_rows``), whether the loop of ``loops.loop_polynomials`` is
     stable (``polynomials.hurwitz``: the verdict of ``loops.loop_stable``)."""
     return polynomials.hurwitz(loop_polynomials(gains, Np, Dp, dob))
-
-
-def open_loops(gains, Np, Dp, dob: DobConfig | None = None) -> tuple:
-    """(numerators, denominators) of L = P_eff C' per plant P = Np/Dp, P_eff the plant the FTIC sees
-    through the DOB (``loops.effective_plant``: Np Dq Nn / [(Dq - Nq) Dp Nn + Nq Np Dn], P without
-    the DOB), as rows."""
-    mul = polynomials.multiply
-    Cp = -impedance_controller(gains)
-    Nc, Dc = Cp.num[0][0], Cp.den[0][0]
-    if dob_design(dob) is None:
-        return mul(Nc, Np), mul(Dc, Dp)
-    Pn, Q = nominal_plant(), dob_q_filter(dob)
-    Nn, Dn = Pn.num[0][0], Pn.den[0][0]
-    Nq, Dq = Q.num[0][0], Q.den[0][0]
-    inner = polynomials.add(mul(mul(polynomials.subtract(Dq, Nq), Dp), Nn), mul(mul(Nq, Np), Dn))
-    return mul(mul(Nc, Np), mul(Dq, Nn)), mul(Dc, inner)
 
 
 def _jw(p) -> tuple:

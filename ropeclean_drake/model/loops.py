@@ -366,24 +366,26 @@ def plant_rows(a0_scale=1.0, b1_scale=1.0, ke_scale=1.0) -> tuple:
     return np.stack([b1, b0], axis=-1), np.stack([np.ones_like(a1), a1, a0], axis=-1)
 
 
-def loop_polynomials(gains: "ImpedanceGains", Np, Dp, dob: DobConfig | None = None) -> np.ndarray:
-    """Characteristic polynomials (rows) of the FTIC loop closed around the plants P = Np/Dp
-    (rows of ``plant_rows``, or 1-D), with the DOB ``dob`` designed on Pn = Nn/Dn when given
-    (delay-free).
-
-    Without the DOB: Dc Dp + Nc Np (C' = Nc/Dc). With it the loop from u to F is
-    P / (1 - Q + Q P Pn^-1) (``closed_loop_from_reference``), so with Q = Nq/Dq:
-    Dc [(Dq - Nq) Dp Nn + Nq Np Dn] + Nc Np Dq Nn, with no cancellation (Pn's zero is stable)."""
-    mul, add = polynomials.multiply, polynomials.add
+def open_loop_rows(gains: "ImpedanceGains", Np, Dp, dob: DobConfig | None = None) -> tuple:
+    """(numerators, denominators) of L = P_eff C' per plant P = Np/Dp (rows of ``plant_rows``), P_eff
+    as ``effective_plant`` but uncancelled: Np Dq Nn / [(Dq - Nq) Dp Nn + Nq Np Dn] (P without DOB)."""
+    mul = polynomials.multiply
     Cp = -impedance_controller(gains)
     Nc, Dc = Cp.num[0][0], Cp.den[0][0]
     if dob_design(dob) is None:
-        return add(mul(Dc, Dp), mul(Nc, Np))
+        return mul(Nc, Np), mul(Dc, Dp)
     Pn, Q = nominal_plant(), dob_q_filter(dob)
     Nn, Dn = Pn.num[0][0], Pn.den[0][0]
     Nq, Dq = Q.num[0][0], Q.den[0][0]
-    inner = add(mul(mul(polynomials.subtract(Dq, Nq), Dp), Nn), mul(mul(Nq, Np), Dn))
-    return add(mul(Dc, inner), mul(mul(Nc, Np), mul(Dq, Nn)))
+    inner = polynomials.add(mul(mul(polynomials.subtract(Dq, Nq), Dp), Nn), mul(mul(Nq, Np), Dn))
+    return mul(mul(Nc, Np), mul(Dq, Nn)), mul(Dc, inner)
+
+
+def loop_polynomials(gains: "ImpedanceGains", Np, Dp, dob: DobConfig | None = None) -> np.ndarray:
+    """Characteristic polynomials (rows) of the FTIC loop around the plants P = Np/Dp, with the DOB
+    when given (delay-free): den + num of ``open_loop_rows`` (Pn's zero is stable: no cancellation)."""
+    num, den = open_loop_rows(gains, Np, Dp, dob)
+    return polynomials.add(den, num)
 
 
 def loop_polynomial(gains: "ImpedanceGains", plant=None, dob: DobConfig | None = None) -> np.ndarray:
