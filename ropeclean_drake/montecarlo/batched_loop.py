@@ -234,7 +234,7 @@ class BatchedLoop:
         """Advance every draw to its scenario's end, as one compiled function (``fused.fused_loop``);
         ``progress(t)`` is told the simulated time once, at the end; ``metrics`` False leaves them
         out (a benchmark of the loop alone). A draw whose supervisor the compiled rules leave
-        undecided (``compiled.supervisor_source``: seen on no run so far) raises, unless ``partial``:
+        undecided (``compiled.supervisor_source``; rare) raises, unless ``partial``:
         then it is in ``BatchResult.undecided``, its metrics NaN."""
         N = len(self.runs)
         fused = fused_loop(self)
