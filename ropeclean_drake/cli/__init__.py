@@ -20,7 +20,7 @@ from ..model.units import CONTACT_STIFFNESS
 from ..station.config import SIMULATED_KINDS
 from .analysis import cmd_analyse
 from .calibrate import add_calibrate_parser
-from .bench import cmd_bench, cmd_emulate_bench
+from .bench import cmd_bench, cmd_emulate_bench, cmd_report
 from .data import cmd_spectrum, cmd_sysid, cmd_taguchi
 from .reproduce import add_reproduce_parser
 from .robust import add_montecarlo_parser, add_tune_parser
@@ -36,6 +36,14 @@ def positive_hz(text: str) -> float:
     if not 0 < value < float("inf"):
         raise argparse.ArgumentTypeError(f"a cut-off must be a positive frequency in Hz, got {text}")
     return value
+
+
+def add_panel_arguments(parser) -> None:
+    """``--panel`` and ``--panel-port``: the live front panel in a browser (``realtime.panel``)."""
+    parser.add_argument("--panel", action="store_true", help="serve the live front panel on 127.0.0.1 (force, "
+                        "nuts, IR, drives, supervisor, deadline misses; a Stop button that needs the token printed "
+                        "in the console); the page's process follows the log, so the loop does not wait for it")
+    parser.add_argument("--panel-port", type=int, default=0, help="the panel's port (default: any free one)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -78,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--meshcat", action="store_true", help="watch it live in Drake's Meshcat (localhost), at real "
                    "time; the page keeps serving after the run until Ctrl-C (see --no-wait)")
     p.add_argument("--no-wait", action="store_true", help="with --meshcat: exit when the run ends")
+    add_panel_arguments(p)
+    p.add_argument("--pace", type=float, default=1.0, help="with --panel or --meshcat: times real time (0.5: half "
+                   "speed; 2: twice as fast); with --panel the bench's log goes to OUT/<scenario>_<mode>_<plant>_log.csv")
     p.add_argument("--html", metavar="FILE", help="record the Meshcat animation into a standalone HTML file "
                    "(runs as fast as the simulation allows; prints the file's path)")
     p.add_argument("--supervised", action="store_true", help="with the safety supervisor between controller and station")
@@ -130,10 +141,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fast", action="store_true", help="emulated only: as fast as possible, not real time")
     p.add_argument("--log", default="results/bench_log.csv", help="CSV log (default: %(default)s)")
     p.add_argument("--quiet", action="store_true", help="do not print the bring-up's steps as they start")
+    add_panel_arguments(p)
     p.add_argument("--reset-faults", action="store_true", help="the operator's action after a fault or a quick "
                    "stop: clear it on every drive (fault-reset edge, then disable voltage) and exit; drives that "
                    "faulted or quick-stopped are never re-enabled automatically")
     p.set_defaults(func=cmd_bench)
+
+    p = sub.add_parser("report", help="a bench or simulation log as one self-contained HTML page",
+                       description="Turns a bench log (ropeclean bench --log) or a simulation time series "
+                                   "(ropeclean simulate --csv) into one HTML page with the front panel's plots "
+                                   "(force against the reference, nuts within their travel, IR distances, "
+                                   "lateness), the run's settings, its stop reason, events, drives and metrics. "
+                                   "Every script is inline: the page opens offline.")
+    p.add_argument("log", nargs="?", help="the log's CSV")
+    p.add_argument("--sample", action="store_true", help="report the packaged sample: an emulated bench run of 8 s")
+    p.add_argument("--out", default="results/report", help="folder of the page, named after the log")
+    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("emulate-bench", help="serve an emulated bench in its own process (drives on their own clock)",
                        description="Runs the adversarial emulated bench (three EPOS2 and the sensor node, the bus "

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 
-METRICS_FROM = 1.0      # s: the force metrics leave out the first second (the start transient)
+from ..realtime.logfile import METRICS_FROM
 
 
 def cmd_bench(args) -> int:
@@ -19,10 +19,18 @@ def cmd_bench(args) -> int:
     if args.reset_faults:
         return reset_faults(args.config)
     from ..control.designs import controller_overrides
-    result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
-                       duration=args.duration, log_path=args.log, control_rate=args.rate,
-                       controller_overrides=controller_overrides(args.gains) if args.gains else None,
-                       progress=None if args.quiet else lambda text: print(text, flush=True))
+    panel = start_panel(args)
+    if panel is False:
+        return 2
+    try:
+        result = run_bench(args.config, args.scenario, args.mode, emulate=args.emulate, realtime=not args.fast,
+                           duration=args.duration, log_path=args.log, control_rate=args.rate,
+                           controller_overrides=controller_overrides(args.gains) if args.gains else None,
+                           progress=None if args.quiet else lambda text: print(text, flush=True),
+                           on_log=panel.follow if panel else None)
+    finally:
+        if panel:
+            panel.close()
     if result.cause in ("unreachable", "slow"):
         print(f"ropeclean bench: {result.stopped_by.split(': ', 1)[1]} (log: {result.log})", file=sys.stderr)
         print(f"exit code {result.exit_code} ({result.cause})")
@@ -44,6 +52,33 @@ def cmd_bench(args) -> int:
     print(f"log: {result.log}")
     print(f"exit code {result.exit_code} ({result.cause})")
     return result.exit_code
+
+
+def cmd_report(args) -> int:
+    """One self-contained HTML page of a bench or simulation log."""
+    from ..realtime.run_report import SAMPLE_LOG, write_report
+    if (args.log is None) == (not args.sample):
+        print("ropeclean report: error: give a log's CSV, or --sample", file=sys.stderr)
+        return 2
+    page = write_report(SAMPLE_LOG if args.sample else args.log, args.out)
+    print(f"report: {page.resolve()} (self-contained: it opens offline)")
+    return 0
+
+
+def start_panel(args):
+    """With ``--panel``: the front panel started and its two addresses printed (None without it;
+    False, the reason printed, when it cannot start)."""
+    if not getattr(args, "panel", False):
+        return None
+    from ..realtime.panel import Panel, PanelError
+    try:
+        panel = Panel(port=args.panel_port, meshcat_url=getattr(args, "meshcat_url", None)).start()
+    except PanelError as err:
+        print(f"ropeclean: error: {err}", file=sys.stderr)
+        return False
+    print(f"front panel (read-only): {panel.url}", flush=True)
+    print(f"front panel with the Stop: {panel.control_url}  (token: {panel.token})", flush=True)
+    return panel
 
 
 def reset_faults(config) -> int:

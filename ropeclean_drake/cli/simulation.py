@@ -120,8 +120,14 @@ def cmd_simulate(args) -> int:
         def progress(t):
             bar.n = t
             bar.refresh()
-        result = run_scenario(scenario, args.mode, args.plant, controller_overrides=overrides, meshcat=meshcat,
-                              supervised=args.supervised, realtime=bool(args.meshcat), progress=progress)
+        if args.panel:
+            result = _run_with_panel(args, scenario, overrides, meshcat)
+            if not hasattr(result, "metrics"):     # stopped, or the panel did not start: its exit code
+                return result
+        else:
+            result = run_scenario(scenario, args.mode, args.plant, controller_overrides=overrides, meshcat=meshcat,
+                                  supervised=args.supervised, realtime=args.pace if args.meshcat else False,
+                                  progress=progress)
     if args.html:
         meshcat.StopRecording()
         meshcat.PublishRecording()
@@ -153,6 +159,29 @@ def cmd_simulate(args) -> int:
         except KeyboardInterrupt:
             print("closed")
     return 0
+
+
+def _run_with_panel(args, scenario, overrides, meshcat):
+    """``simulate --panel``: the run paced at ``--pace``, the bench's log written as it goes to
+    OUT/<scenario>_<mode>_<plant>_log.csv and followed by the front panel. The Result, or the exit
+    code when the run was stopped (or the panel could not start)."""
+    from ..realtime.live_simulation import run_live
+    from .bench import start_panel
+    args.meshcat_url = meshcat.web_url() if meshcat is not None else None
+    panel = start_panel(args)
+    if panel is False:
+        return 2
+    log = Path(args.out) / f"{scenario.name}_{args.mode}_{args.plant}_log.csv"
+    try:
+        live = run_live(scenario, args.mode, args.plant, log, overrides, args.supervised, meshcat, args.pace,
+                        on_log=panel.follow, extra_settings={"meshcat": args.meshcat_url} if args.meshcat_url else None)
+    finally:
+        panel.close()
+    print(f"log: {live.log} (a page of it: ropeclean report {live.log})")
+    if live.result is None:
+        print(f"stopped by: {live.stopped_by}\nexit code {live.exit_code}")
+        return live.exit_code
+    return live.result
 
 
 def metric_rows(scenario):

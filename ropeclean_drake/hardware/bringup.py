@@ -50,15 +50,13 @@ def settle(io, target, tolerance: int, seconds: float):
     drives move on their own clock however fast the cycles go."""
     end, last = time.perf_counter() + seconds, None
     for _ in range(int(seconds / io.bench.period) if io.lockstep else 1 << 30):
-        io.exchange(io.last_setpoint, io.brush_rpm or 0, timeout=io._bring_up_wait)
+        io.step(io.last_setpoint)
         now = [s.sample.position for s in io.screws]
         if now == last and all(abs(p - t) <= tolerance for p, t in zip(now, target)):
             return
         last = now
-        if not io.lockstep:
-            if time.perf_counter() > end:
-                return
-            time.sleep(io.bench.period)
+        if not io.lockstep and time.perf_counter() > end:
+            return
 
 
 def jog_away_from_switch(io, hold):
@@ -105,8 +103,8 @@ def home(io, hold):
     start = [s.sample.position for s in io.screws]
     cleared = [False] * len(io.screws)
     done = [False] * len(io.screws)
-    for _ in range(int(h.timeout / b.period)):
-        io.exchange(hold(), 0, timeout=io._bring_up_wait)
+    for _ in range(int(h.timeout / b.period)):          # paced cycles (``step``): the timeout is wall time
+        io.step(hold(), 0)
         for i, screw in enumerate(io.screws):
             word = screw.sample.statusword
             if word & ds402.HOMING_ERROR:
@@ -185,7 +183,7 @@ def bring_up(io, progress=None) -> np.ndarray:
     if lc.tare:
         samples = []
         for _ in range(20):
-            io.exchange(held, 0, timeout=io._bring_up_wait)
+            io.step(held, 0)
             samples.append([s.sample.analog[0] for s in io.screws])
         io.offset_mv = np.mean(samples, axis=0)
     else:

@@ -37,6 +37,7 @@ from .diagnosis import fault_report
 from .epos2 import DriveError, DriveSilent, Epos2Drive
 from .host_timing import HostTooSlow, explain  # noqa: F401 - raised at bring-up, named here for the runner
 from .network import CHECK, BenchUnreachable, bench_where, open_network  # noqa: F401 - the bench's bus
+from .shutdown import stop
 from .pdo import RPDO_BASE, brush_every, brush_layout, screw_layout
 from .scaling import ScrewEncoder, ir_distance
 
@@ -209,10 +210,21 @@ class CanIo(LeafSystem):
             return fresh
         return self.exchange(setpoints, brush_rpm)
 
+    def step(self, setpoints, brush_rpm=None) -> bool:
+        """One cycle of the bring-up or the stop: ``exchange``, then on a paced bus the rest of the
+        period slept, so that ramps and timeouts counted in cycles keep wall time (the drives move on
+        their own clock; unpaced, the cycles ran as fast as the TPDOs came back)."""
+        started = time.perf_counter()
+        rpm = (self.brush_rpm or 0) if brush_rpm is None else brush_rpm
+        fresh = self.exchange(setpoints, rpm, timeout=self._bring_up_wait)
+        rest = 0.0 if self.lockstep else self.bench.period - (time.perf_counter() - started)
+        time.sleep(max(rest, 0.0))
+        return fresh
+
     def _cycles(self, n: int, setpoints=None, until=None):
-        """Up to ``n`` bus cycles holding ``setpoints`` (default: the last) until ``until()``."""
+        """Up to ``n`` bus cycles (``step``) holding ``setpoints`` (default: the last) until ``until()``."""
         for _ in range(n):
-            self.exchange(setpoints or self.last_setpoint, self.brush_rpm or 0, timeout=self._bring_up_wait)
+            self.step(setpoints or self.last_setpoint)
             if until is not None and until():
                 return True
         return until is None
@@ -225,7 +237,7 @@ class CanIo(LeafSystem):
         for _ in range(cycles):
             current = [c + max(-step, min(step, t - c)) for c, t in zip(current, target_counts)]
             self.last_setpoint = current
-            self.exchange(current, self.brush_rpm or 0, timeout=self._bring_up_wait)
+            self.step(current)
             if current == list(target_counts):
                 return True
         return False
@@ -316,42 +328,8 @@ class CanIo(LeafSystem):
 
     # --- the stop ---------------------------------------------------------------------------------------
     def stop(self, retract_position=None, cycles: int = 200) -> str:
-        """Orderly stop: move to ``retract_position`` (nut positions) while the drives are enabled,
-        then quick stop and disable voltage, each confirmed by the statusword after SYNC; the drives'
-        watch on the master off; NMT pre-operational. Returns (and keeps) a one-line report."""
-        period = self.bench.period
-        if not any(drive.configured for drive in self.drives):
-            self._heart_stop = True
-            self.stop_report = "no drive had been configured: nothing to stop"
-            return self.stop_report
-        if retract_position is not None and all(s.enabled_by_master for s in self.screws):
-            self._ramp_to([self.encoder.to_counts(q) for q in retract_position], cycles)
-        confirmed = {}
-        for word, wanted in ((ds402.QUICK_STOP, (ds402.State.QUICK_STOP_ACTIVE, ds402.State.SWITCH_ON_DISABLED)),
-                             (ds402.DISABLE_VOLTAGE, (ds402.State.SWITCH_ON_DISABLED,))):
-            for drive in self.drives:
-                drive.controlword = word
-                drive.enabled_by_master = False
-            self.brush_rpm = 0
-            ok = self._cycles(max(3, int(0.1 / period)), until=lambda w=wanted: all(
-                d.state in w for d in self.drives))
-            confirmed[ds402.State(wanted[0]).name.lower()] = ok
-        for drive in self.drives:
-            if not drive.configured:
-                continue
-            try:
-                drive.sdo_write(0x1016, 1, 0)       # we go quiet now: the drives must not take it as a loss
-            except DriveError as err:
-                log.warning("%s", err)
-            drive.node.nmt.send_command(0x80)
-        self._heart_stop = True
-        states = ", ".join(f"{d.name} {d.state.value}" for d in self.drives)
-        if all(confirmed.values()):
-            self.stop_report = f"quick stop then disable confirmed by every drive ({states})"
-        else:
-            self.stop_report = f"NOT confirmed ({', '.join(k for k, v in confirmed.items() if not v)}): {states}"
-            log.error("stop %s", self.stop_report)
-        return self.stop_report
+        """``shutdown.stop``: retract, quick stop, disable; returns (and keeps) a one-line report."""
+        return stop(self, retract_position, cycles)
 
 
 def make(config, meshcat=None):

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import json
 import logging
 import os
 import signal
@@ -47,7 +48,9 @@ from ..scenarios.runner import closed_loop, commanded_brush_rpm
 from ..station import StationConfig, make_station
 from ..station.config import HardwareStationConfig
 from ..status import Status
-from .samplelog import COLUMN_HELP, LOG_COLUMNS, SAFETY_MODES, SampleLog, log_comments, read_log  # noqa: F401 - the log's names, kept here too
+from .logfile import DRIVES, METRICS_FROM, SETTINGS
+from .panel import PANEL_SIGNAL
+from .samplelog import COLUMN_HELP, LOG_COLUMNS, SAFETY_MODES, SampleLog, connect_sample_log, log_comments, read_log  # noqa: F401 - the log's names, kept here too
 
 EXIT_CODES = {"end": 0, "error": 1, "interrupt": 3, "fault": 4, "supervisor": 5, "unreachable": 6, "slow": 7}
 SLOW_RUN_AFTER = 0.25     # s of bench time after which a run that keeps falling behind is stopped
@@ -60,8 +63,9 @@ class BenchInterrupt(KeyboardInterrupt):
     """SIGINT or SIGTERM received: stop in order."""
 
 
-def _stop_on_signal(signum, frame):
-    raise BenchInterrupt(signal.Signals(signum).name)
+def stop_on_signal(signum, frame):
+    """SIGINT, SIGTERM and the front panel's Stop (``panel.PANEL_SIGNAL``): stop in order."""
+    raise BenchInterrupt("panel Stop" if signum == PANEL_SIGNAL else signal.Signals(signum).name)
 
 
 class _LogToBenchLog:
@@ -123,7 +127,7 @@ class BenchResult:
 def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", mode="ftic+dob",
               emulate: bool = True, realtime: bool = True, duration: float | None = None,
               log_path="results/bench_log.csv", control_rate: float | None = None, on_cycle=None,
-              controller_overrides=None, progress=None) -> BenchResult:
+              controller_overrides=None, progress=None, on_log=None) -> BenchResult:
     """Run ``scenario``'s force reference with controller ``mode`` on the bench; see the module doc.
     ``controller_overrides``: a controller design (``control.designs.controller_overrides``: gains,
     dob, smc, a brush schedule) instead of the scenario's gains; the bench's own period, input hold
@@ -132,7 +136,9 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     Configuration mistakes (bad YAML, unknown scenario) raise before anything is opened; from then
     on every outcome, start-up included, returns a ``BenchResult`` with its cause and exit code.
     ``progress(text)`` is told each step of the bring-up as it starts; the drives' own messages
-    (what each holds: its regulator gains, its settings) go into the log."""
+    (what each holds: its regulator gains, its settings) go into the log. ``on_log(path)`` is called
+    once the log is open (the front panel follows it from there); SIGUSR1 (the panel's Stop) stops
+    as SIGTERM does."""
 
     bench = BenchConfig.load(bench_path)
     if control_rate is not None:
@@ -145,6 +151,10 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     log = SampleLog(log_path, bench.period, realtime,
                     title=f"{scen.name}, {mode}, {'emulated' if emulate else bench.interface + ' ' + str(bench.channel)}, "
                           f"{bench.control_rate:g} Hz")
+    log.note(SETTINGS + json.dumps(run_settings(run, "emulated" if emulate else f"{bench.interface} {bench.channel}",
+                                                realtime, duration, bench.control_rate)))
+    if on_log is not None:
+        on_log(log_path)
     library_log = _LogToBenchLog(log)
     logging.getLogger().addHandler(library_log)
     hardware_log = logging.getLogger("ropeclean_drake.hardware")
@@ -155,8 +165,8 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
         logging.getLogger("ropeclean_drake.hardware.bringup").addHandler(steps)
     handlers = {}
     if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            handlers[sig] = signal.signal(sig, _stop_on_signal)
+        for sig in (signal.SIGINT, signal.SIGTERM, PANEL_SIGNAL):
+            handlers[sig] = signal.signal(sig, stop_on_signal)
     stopped_by, simulator, started = "end", None, {}
     switch = sys.getswitchinterval()
     if realtime:          # the bus threads (TPDOs, the master's heartbeat) get the interpreter within 1 ms
@@ -165,13 +175,14 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
     try:
         simulator, station = _build(run, realtime, log, started)
         io = started["io"]
-        t = 0.0
+        t, drives = 0.0, None
         while t < duration - 1e-9:
             t = min(duration, t + 0.05)
             simulator.AdvanceTo(t)
             status = int(station.GetOutputPort("station.status").Eval(station.GetMyContextFromRoot(simulator.get_context()))[0])
             if on_cycle is not None:
                 on_cycle(t, io)
+            drives = _note_drives(log, t, io, drives)
             pace = log.pace(SLOW_RUN_WINDOW)
             if realtime and t >= SLOW_RUN_AFTER and pace < SLOW_RUN_PACE and \
                     log.lateness[-1] > SLOW_RUN_BEHIND * bench.period:
@@ -206,6 +217,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
             if io is not None:
                 report = io.stop(retract_position=kinematics.inverse(geom, geom.x1_min, 0.0))
                 log.note(f"stop: retracted to x1_min; {report}")
+                _note_drives(log, bench_time, io, None)
         finally:
             if io is not None:
                 if io.peer is not None:
@@ -214,10 +226,7 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
             result = BenchResult(log_path, log.rows, duration, wall, log.misses, np.asarray(log.lateness),
                                  stopped_by, np.zeros((0, 2)), np.zeros(0), bench_time, list(log.events),
                                  any("safety retract" in e or "safety return" in e for e in log.events))
-            log.note(f"stopped_by: {stopped_by}")
-            log.note(f"bench_time: {bench_time:.3f} s of {duration:g} s planned; wall time {wall:.1f} s")
-            log.note(f"exit_code: {result.exit_code} ({result.cause})")
-            log.close()
+            log.close_run(stopped_by, bench_time, duration, wall, result.exit_code, result.cause)
             logging.getLogger().removeHandler(library_log)
             hardware_log.setLevel(hardware_level)
             if steps is not None:
@@ -231,6 +240,29 @@ def run_bench(bench_path="hardware/bench.yaml", scenario="sim_sine_0.1hz_30mm", 
         result.force = np.column_stack([data["force_1"], data["force_2"]])
         result.t = data["time"]
     return result
+
+
+def _note_drives(log, t: float, io, last):
+    """A ``# drives {...}`` line when a drive's CiA 402 state or last EMCY changed since ``last``
+    (every state, every drive); returns what it saw."""
+    seen = {d.name: {"state": d.state.value, "emcy": f"0x{d.emcy[-1][0]:04X} {d.emcy[-1][1]}" if d.emcy else None}
+            for d in io.drives}
+    if seen != last:
+        log.note(DRIVES + json.dumps({"t": round(t, 4), **seen}))
+    return seen
+
+
+def run_settings(run: RunConfig, station: str, realtime: bool, duration: float, control_rate: float) -> dict:
+    """The run's settings as logged (``# settings {...}``): what the panel and the report show.
+    ``station``: what ran it ("emulated", the bus, "simulated multibody")."""
+    low, high = kinematics.nut_travel(run.station.load_geometry())
+    scen = run.scenario
+    safety = run.safety or SafetyConfig(force_reference=scen.force_reference)
+    return {"scenario": scen.name, "mode": run.controller.mode, "controller": describe_controller(run.controller),
+            "bench": station, "realtime": realtime,
+            "control_rate": control_rate, "duration": duration, "force_reference": scen.force_reference,
+            "force_limit": safety.force_factor * scen.force_reference, "nut_travel": [list(low), list(high)],
+            "ir_obstacle": safety.ir_obstacle, "metrics_from": METRICS_FROM}
 
 
 def bench_controller(scen, mode: str, bench, controller_overrides=None) -> ControllerConfig:
@@ -289,15 +321,7 @@ def _build(run: RunConfig, realtime: bool, log, started: dict):
     log.note(describe_budget(io.budget))
     started["io"], started["geom"] = io, station_config.load_geometry()   # from here on, stop in order
     supervisor = closed_loop(builder, station, controller, scen, station_config, safety=run.safety)
-    builder.AddNamedSystem("log", log)
-    # the command the drives get: the supervisor's output
-    builder.Connect(supervisor.command_port, log.GetInputPort("q_cmd"))
-    builder.Connect(supervisor.mode_port, log.GetInputPort("safety_mode"))
-    builder.Connect(supervisor.reason_port, log.GetInputPort("safety_reason"))
-    for port, name in (("ball_screw.position_measured", "q"), ("load_cell.force_measured", "force"),
-                       ("ir.distance_measured", "ir"), ("station.status", "station_status")):
-        builder.Connect(station.GetOutputPort(port), log.GetInputPort(name))
-    builder.Connect(controller.GetOutputPort("controller.status"), log.GetInputPort("controller_status"))
+    connect_sample_log(builder, log, station, controller, supervisor)   # the command the drives get: the supervisor's
     simulator = Simulator(builder.Build())
     if realtime:
         simulator.set_target_realtime_rate(1.0)

@@ -1,6 +1,6 @@
 """The bench log: one CSV row per control period (``SampleLog``), a commented header that explains
-every column and the status codes, events and the stop as ``#`` lines; ``read_log`` and
-``log_comments`` read it back (``pandas.read_csv(path, comment="#")`` does too)."""
+every column and the status codes, events and the stop as ``#`` lines; ``logfile`` reads it back
+(``pandas.read_csv(path, comment="#")`` does too)."""
 
 from __future__ import annotations
 
@@ -8,55 +8,14 @@ import csv
 import time
 from pathlib import Path
 
-import numpy as np
 from pydrake.systems.framework import LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
 
 from ..status import Status
+from .logfile import COLUMN_HELP, LOG_COLUMNS, SAFETY_MODES, log_comments, read_log  # noqa: F401 - the log's names, kept here too
 
-LOG_COLUMNS = ["time", "wall_time", "lateness", "q_cmd_1", "q_cmd_2", "q_1", "q_2", "force_1", "force_2",
-               "ir_1", "ir_2", "ir_3", "ir_4", "station_status", "controller_status", "safety_mode", "safety_reason",
-               "station_status_names", "safety_mode_name", "safety_reason_names"]
 INPUTS = (("q_cmd", 2), ("q", 2), ("force", 2), ("ir", 4), ("station_status", 1), ("controller_status", 1),
           ("safety_mode", 1), ("safety_reason", 1))
-COLUMN_HELP = {
-    "time": "bench time of the sample, s (control periods since the start)",
-    "wall_time": "wall-clock time since the start, s",
-    "lateness": "wall_time - time, s (positive: behind the deadline; > one period counts as a miss)",
-    "q_cmd_1, q_cmd_2": "nut position commands sent to the drives (after the safety supervisor), m",
-    "q_1, q_2": "nut positions measured by the drives' encoders, m",
-    "force_1, force_2": "load-cell forces, N (compression positive; NaN = no valid reading)",
-    "ir_1 .. ir_4": "IR distances to the wall, m (NaN outside the sensor's valid range)",
-    "station_status, controller_status": "bit codes of station.Status: " + ", ".join(
-        f"{int(f)} {f.name.lower()}" for f in Status if f) + "; 0 ok",
-    "safety_mode": "safety supervisor: 0 run, 1 retract, 2 return",
-    "safety_reason": "what made the supervisor take over, station.Status bits (0: nothing)",
-    "station_status_names, safety_mode_name, safety_reason_names": "the same codes by name",
-}
-SAFETY_MODES = {0: "run", 1: "retract", 2: "return"}
-
-def read_log(path) -> dict:
-    """The columns of a bench log (comment lines skipped): float arrays, names as strings."""
-    with open(path, newline="") as handle:
-        rows = [r for r in csv.reader(line for line in handle if not line.startswith("#"))]
-    if not rows:
-        raise ValueError(f"{path}: no header")
-    header, body = rows[0], rows[1:]
-    out = {}
-    for i, name in enumerate(header):
-        column = [r[i] for r in body]
-        try:
-            out[name] = np.array(column, float)
-        except ValueError:
-            out[name] = np.array(column, str)
-    return out
-
-
-def log_comments(path) -> list[str]:
-    """The comment lines of a bench log after its header (events and the stop), without '# '."""
-    with open(path) as handle:
-        lines = handle.read().splitlines()
-    first = next((i for i, line in enumerate(lines) if not line.startswith("#")), len(lines))
-    return [line[2:] for line in lines[first:] if line.startswith("#")]
 
 
 class SampleLog(LeafSystem):
@@ -122,7 +81,33 @@ class SampleLog(LeafSystem):
         if not self.file.closed:
             self.file.write(f"# {text}\n")
 
+    def close_run(self, stopped_by: str, bench_time: float, duration: float, wall: float, exit_code: int, cause: str):
+        """The lines that end every run's log (what stopped it, the bench time reached, the exit
+        code: the front panel and the report read them), then ``close``."""
+        self.note(f"stopped_by: {stopped_by}")
+        self.note(f"bench_time: {bench_time:.3f} s of {duration:g} s planned; wall time {wall:.1f} s")
+        self.note(f"exit_code: {exit_code} ({cause})")
+        self.close()
+
     def close(self):
         if not self.file.closed:
             self.file.flush()
             self.file.close()
+
+
+def connect_sample_log(builder, log: SampleLog, station, controller, supervisor=None) -> None:
+    """Wire ``log`` (added to ``builder``) to a station, simulated or hardware, by port name: the
+    command the station gets (the supervisor's, when there is one), the measurements, the status
+    codes. A run without a supervisor logs mode 0 (run) and no reason."""
+    builder.AddNamedSystem("sample_log", log)
+    if supervisor is not None:
+        ports = supervisor.command_port, supervisor.mode_port, supervisor.reason_port
+    else:
+        zero = builder.AddNamedSystem("log_no_supervisor", ConstantVectorSource([0.0])).get_output_port()
+        ports = controller.GetOutputPort("ball_screw.position_command"), zero, zero
+    for port, name in zip(ports, ("q_cmd", "safety_mode", "safety_reason")):
+        builder.Connect(port, log.GetInputPort(name))
+    for port, name in (("ball_screw.position_measured", "q"), ("load_cell.force_measured", "force"),
+                       ("ir.distance_measured", "ir"), ("station.status", "station_status")):
+        builder.Connect(station.GetOutputPort(port), log.GetInputPort(name))
+    builder.Connect(controller.GetOutputPort("controller.status"), log.GetInputPort("controller_status"))

@@ -234,8 +234,9 @@ class ScenarioLoop:
         return self.run.controller
 
 
-def build_loop(run: RunConfig, meshcat=None, operator_schedule=None) -> ScenarioLoop:
-    """The Diagram of ``run`` (a ``RunConfig``), with its logs."""
+def build_loop(run: RunConfig, meshcat=None, operator_schedule=None, extra=None) -> ScenarioLoop:
+    """The Diagram of ``run`` (a ``RunConfig``), with its logs; ``extra(builder, station, controller,
+    supervisor)`` adds systems of the caller's (a live log for the front panel) before it is built."""
     scenario, station_config, controller_config = run.scenario, run.station, run.controller
     mode = controller_config.mode
     builder = DiagramBuilder()
@@ -260,41 +261,44 @@ def build_loop(run: RunConfig, meshcat=None, operator_schedule=None) -> Scenario
     logs = [SignalLog(builder, fast, dt, "log"),
             SignalLog(builder, {"x_dc": controller.GetOutputPort("impedance.x_dc"),
                                 "stiffness": controller.GetOutputPort("impedance.stiffness")}, 0.01, "log_slow")]
+    if extra is not None:
+        extra(builder, station, controller, supervisor)
     return ScenarioLoop(builder.Build(), station, controller, logs, run)
 
 
 def scenario_loop(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                   controller_overrides: dict | None = None, station_overrides: dict | None = None,
-                  meshcat=None, supervised: bool = False, operator_schedule=None) -> ScenarioLoop:
+                  meshcat=None, supervised: bool = False, operator_schedule=None, extra=None) -> ScenarioLoop:
     """Build the Diagram ``run_scenario`` runs (its arguments; ``scenario`` may be a ``RunConfig``),
     with its logs."""
     run = scenario if isinstance(scenario, RunConfig) else run_config(
         scenario, mode, plant, controller_overrides, station_overrides, supervised)
-    return build_loop(run, meshcat, operator_schedule)
+    return build_loop(run, meshcat, operator_schedule, extra)
 
 
 def run_scenario(scenario, mode: str = "ftic+dob+smc", plant: str = "multibody",
                  controller_overrides: dict | None = None, station_overrides: dict | None = None,
                  meshcat=None, supervised: bool = False, operator_schedule=None,
-                 realtime: bool = False, progress=None) -> "Result":
+                 realtime: bool | float = False, progress=None, extra=None) -> "Result":
     """Run ``scenario`` (a Scenario or its name, or a ``RunConfig``: then the other configuration
     arguments are not used) with controller ``mode`` on station ``plant``.
 
     ``supervised``: put the safety supervisor (``ropeclean_drake.safety``) between the
     controller and the station; its mode and reason are logged in ``extras``.
     ``operator_schedule``: [(time, on)] steps of the operator's cleaning switch (supervised runs).
-    ``realtime``: pace the simulation at real time (to watch it live in ``meshcat``); a Meshcat
-    recording does not need it. ``progress(t)`` is told the simulated time every
+    ``realtime``: pace the simulation at real time (to watch it live in ``meshcat`` or the front
+    panel), or a number: at that many times real time; a Meshcat recording does not need it.
+    ``extra``: systems of the caller's (``build_loop``). ``progress(t)`` is told the simulated time every
     ``PROGRESS_STEP`` s (the run advanced in pieces at multiples of the control period: the same
     samples)."""
     loop = scenario_loop(scenario, mode, plant, controller_overrides, station_overrides, meshcat, supervised,
-                         operator_schedule)
+                         operator_schedule, extra)
     diagram, logs, scenario = loop.diagram, loop.logs, loop.scenario
     controller_config, station_config = loop.controller_config, loop.station_config
     mode, plant = loop.run.mode, loop.run.plant
     simulator = Simulator(diagram)
     if realtime:
-        simulator.set_target_realtime_rate(1.0)
+        simulator.set_target_realtime_rate(1.0 if realtime is True else float(realtime))
     start = time.perf_counter()
     # Ctrl-C reaches only the main thread; elsewhere skip the per-step check, which takes the GIL
     interruptible = threading.current_thread() is threading.main_thread()
