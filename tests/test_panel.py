@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from ropeclean_drake.realtime.logfile import LogTail, log_comments, log_settings, read_log
+from ropeclean_drake.realtime.panel import lower_priority
 from ropeclean_drake.realtime.panel_app import DISPLAY_RATE, Feed
 from ropeclean_drake.realtime.run_figures import PAD_COLORS, force_metrics, plot_columns, thin
 from ropeclean_drake.realtime.run_report import SAMPLE_LOG, report_html, write_report
@@ -109,6 +110,7 @@ def chromium():
     playwright = pytest.importorskip("playwright.sync_api")
     with playwright.sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=BROWSER, args=CHROMIUM_FLAGS)
+        lower_priority(os.getpid())      # the browser below the bench, as on a bench's own host (its docs)
         yield browser
         browser.close()
 
@@ -144,13 +146,8 @@ def test_the_report_of_the_packaged_sample_draws_its_plots_offline(tmp_path, chr
 
 def _bench_process():
     """In the bench's process before it starts: SIGINT as an interactive shell gives it (a background
-    ``make test &`` ignores it), and, where allowed, a priority above the browser's, as an
-    operator's bench would have (``nice -n -5``; the real-time tests judge the loop, not Chromium)."""
+    ``make test &`` ignores it)."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
-    try:
-        os.nice(-5)
-    except OSError:
-        pass
 
 
 def _start_bench(tmp_path, duration=60.0, rate=100.0):

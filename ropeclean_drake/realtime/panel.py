@@ -17,11 +17,38 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 PANEL_SIGNAL = getattr(signal, "SIGUSR1", None)
 HOST = "127.0.0.1"
 START_TIMEOUT = 60.0      # s for the page's process to import Bokeh and listen
 TOKEN_VARIABLE = "ROPECLEAN_PANEL_TOKEN"   # the token reaches the page's process here, not on its command line
+
+
+PAGE_NICENESS = 10        # the page's process yields the CPU to the control loop
+
+
+def lower_priority(root_pid: int, niceness: int = PAGE_NICENESS) -> int:
+    """Lower the CPU priority of the processes under ``root_pid`` (a browser showing the panel on
+    the bench's own host, started from ``root_pid``), so that they never take a core from the loop;
+    the number lowered. Linux (/proc); elsewhere nothing."""
+    children = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            pid, rest = stat.read_text().split(" (", 1)
+            children.setdefault(int(rest.rsplit(") ", 1)[1].split()[1]), []).append(int(pid))
+        except (OSError, ValueError, IndexError):
+            continue
+    todo, lowered = list(children.get(root_pid, [])), 0
+    while todo:
+        pid = todo.pop()
+        todo += children.get(pid, [])
+        try:
+            os.setpriority(os.PRIO_PROCESS, pid, max(niceness, os.getpriority(os.PRIO_PROCESS, pid)))
+            lowered += 1
+        except OSError:
+            pass
+    return lowered
 
 
 class PanelError(RuntimeError):

@@ -17,7 +17,7 @@ from functools import partial
 import numpy as np
 
 from .logfile import LogTail, log_settings
-from .panel import HOST, PANEL_SIGNAL, TOKEN_VARIABLE
+from .panel import HOST, PAGE_NICENESS, PANEL_SIGNAL, TOKEN_VARIABLE
 from .run_figures import PLOTTED, plot_columns, run_state, status_html
 
 READ_MS = 200             # the log is read this often
@@ -97,6 +97,10 @@ def serve(port: int, token: str, bench_pid: int, meshcat_url=None, commands=sys.
     """The panel's process: serve the page on ``HOST``:``port``; take ``follow PATH`` and ``close``
     lines from ``commands``; end at ``close``, when ``commands`` ends or the run's process ends."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)     # Ctrl-C is the run's to take: its stop is then shown here
+    try:
+        os.nice(PAGE_NICENESS)                      # the loop first: the page waits for a free core
+    except OSError:
+        pass
     try:
         from bokeh.application import Application
         from bokeh.application.handlers.function import FunctionHandler
