@@ -39,7 +39,7 @@ def test_the_readme_is_a_users_guide():
 BLOCKS = FENCE.findall(SECTION)
 FILES = {body.splitlines()[0].removeprefix("# ").strip(): body for kind, body in BLOCKS if kind == "yaml"}
 RUNS = [argv for kind, body in BLOCKS if kind not in ("yaml", "python") for argv in commands(body)]
-EXPECT = {"analyse": "overall: usable", "bench": "exit code 0 (end)", "presets": "thesis-tuned",
+EXPECT = {"analyse": "overall: usable", "bench": "exit code 0 (end)", "presets": "thesis-tuned", "report": "self-contained",
           "scenarios": "sim_step_30mm", "montecarlo": "ftic+dob", "simulate": "std (N)", "sysid": "fit (N, mm)"}
 
 

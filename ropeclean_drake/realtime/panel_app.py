@@ -156,7 +156,7 @@ def _document(doc, feed: Feed, token: str, bench_pid: int, meshcat_url=None):
     given = (request.arguments.get("token", [b""])[0].decode("utf-8", "replace") if request else "")
     source = ColumnDataSource({name: np.zeros(0) for name in PLOTTED}, name="samples")
     title = Div(name="title", text="<h2 style='font-family:sans-serif;margin:4px'>ropeclean bench</h2>")
-    status = Div(name="status", text="waiting for the run's log")
+    status = Div(name="status", text="waiting for the run's log", width=700)
     notes = Div(name="notes", sizing_mode="stretch_width")
     entry = PasswordInput(title="token (printed in the console)", value=given, width=260, name="token")
     stop = Button(label="Stop (retract, disable)", button_type="danger", name="stop", width=260,
