@@ -261,7 +261,7 @@ def run_settings(run: RunConfig, station: str, realtime: bool, duration: float, 
     return {"scenario": scen.name, "mode": run.controller.mode, "controller": describe_controller(run.controller),
             "bench": station, "realtime": realtime,
             "control_rate": control_rate, "duration": duration, "force_reference": scen.force_reference,
-            "force_limit": safety.force_factor * scen.force_reference, "nut_travel": [list(low), list(high)],
+            "force_limit": safety.force_limit, "nut_travel": [list(low), list(high)],
             "ir_obstacle": safety.ir_obstacle, "metrics_from": METRICS_FROM}
 
 
