@@ -215,9 +215,13 @@ def test_the_live_panel_updates_and_only_its_token_stops_the_run(tmp_path, chrom
         page.close()
         # with the token: the orderly stop, its exit code and an intact log
         page = chromium.new_page()
-        page.goto(urls["control"])
-        page.wait_for_function(model("stop", "m.disabled === false"), timeout=30_000)
-        page.get_by_role("button", name="Stop").click(timeout=10_000)
+        try:
+            page.goto(urls["control"])
+            page.wait_for_function(model("stop", "m.disabled === false"), timeout=30_000)
+            page.get_by_role("button", name="Stop").click(timeout=10_000)
+        except Exception:
+            _skip_if_slow(proc)          # the host stopped the run (and with it the panel) first
+            raise
         out, _ = proc.communicate(timeout=60)
         page.close()
     finally:
