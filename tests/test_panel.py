@@ -90,6 +90,10 @@ def test_the_report_is_one_page_with_the_logs_metrics(tmp_path):
     assert f"{metrics['force STD from 1 s (N)']:.4g}" in text
     assert "stopped by" in text and "exit code 0 (end)" in text
     assert "switch on disabled" in text                          # the drives' last logged state
+    assert "Lateness of each period" in text
+    lockstep = tmp_path / "lockstep.csv"            # a run not paced (--fast): its lateness means nothing
+    lockstep.write_text(SAMPLE_LOG.read_text().replace('"realtime": true', '"realtime": false'))
+    assert "Lateness of each period" not in report_html(lockstep) and "deadline misses" not in report_html(lockstep)
     with pytest.raises(ValueError, match="neither a bench log"):
         bad = tmp_path / "bad.csv"
         bad.write_text("a,b\n1,2\n")

@@ -103,8 +103,8 @@ def figures(source, settings: dict):
         fig.legend.location = "top_left"
         fig.legend.click_policy = "hide"
         fig.legend.orientation = "horizontal"
-    if not settings.get("realtime") and not np.isfinite(np.asarray(data["lateness_ms"], float)).any():
-        return [force, nuts, ir]          # not paced: no deadlines
+    if settings.get("realtime") is False or not (settings or np.isfinite(np.asarray(data["lateness_ms"], float)).any()):
+        return [force, nuts, ir]          # not paced (a lock-step bench, a simulation's CSV): no deadlines
     late = plot("Lateness of each period; a miss above the orange line", "ms", force.x_range)
     late.line("time", "lateness_ms", source=source, color="#17becf", line_width=1.5)
     rate = settings.get("control_rate")
