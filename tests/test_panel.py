@@ -18,7 +18,7 @@ import pytest
 from ropeclean_drake.realtime.logfile import LogTail, log_comments, log_settings, read_log
 from ropeclean_drake.realtime.panel import lower_priority
 from ropeclean_drake.realtime.panel_app import DISPLAY_RATE, Feed
-from ropeclean_drake.realtime.run_figures import PAD_COLORS, force_metrics, plot_columns, thin
+from ropeclean_drake.realtime.run_figures import PAD_COLORS, log_metrics, plot_columns, thin
 from ropeclean_drake.realtime.run_report import SAMPLE_LOG, report_html, write_report
 
 REPO = Path(__file__).resolve().parents[1]
@@ -84,7 +84,7 @@ def test_the_report_is_one_page_with_the_logs_metrics(tmp_path):
     data = read_log(SAMPLE_LOG)
     keep = data["time"] >= 1.0
     both = np.column_stack([data["force_1"], data["force_2"]])[keep]
-    metrics = force_metrics(plot_columns(data), 0.01)
+    metrics = log_metrics(plot_columns(data), 0.01)
     assert metrics["force STD from 1 s (N)"] == pytest.approx(np.nanstd(both))
     assert metrics["deadline misses"] == int(np.sum(data["lateness"] > 0.01))
     assert f"{metrics['force STD from 1 s (N)']:.4g}" in text

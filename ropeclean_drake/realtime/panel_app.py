@@ -18,7 +18,7 @@ import numpy as np
 
 from .logfile import LogTail, log_settings
 from .panel import HOST, PAGE_NICENESS, PANEL_SIGNAL, TOKEN_VARIABLE
-from .run_figures import PLOTTED, plot_columns, run_state, status_html
+from .run_figures import PLOTTED, every, plot_columns, run_state, status_html
 
 READ_MS = 200             # the log is read this often
 UPDATE_MS = 500           # an open page is updated this often
@@ -41,6 +41,7 @@ class Feed:
         self.first = 0            # the number of thinned samples rolled out before ``columns``
         self.samples = self.misses = 0
         self.k, self.period = 1, None
+        self.current = run_state([], None, 0, 0)
 
     def follow(self, path):
         self.reset()
@@ -54,6 +55,11 @@ class Feed:
         if self.tail is None:
             return
         data, comments = self.tail.read()
+        if data or comments:
+            self._read(data, comments)
+            self.current = run_state(self.comments, self.last, self.misses, self.samples)
+
+    def _read(self, data, comments):
         self.comments += comments
         if not self.settings and comments:
             self.settings = log_settings(self.comments)
@@ -68,21 +74,15 @@ class Feed:
         if self.period:
             self.misses += int(np.sum(plot["lateness_ms"] > 1e3 * self.period))
         start = (-self.samples) % self.k       # keep the samples whose index in the run is a multiple of k
-        keep = np.arange(start, n, self.k)
         self.samples += n
         self.last = {name: values[-1] for name, values in data.items()}
-        if keep.size:
-            late = np.where(np.isfinite(plot["lateness_ms"]), plot["lateness_ms"], -np.inf)
-            worst = np.maximum.reduceat(late, keep)
-            thinned = {name: values[keep] for name, values in plot.items()}
-            thinned["lateness_ms"] = np.where(np.isfinite(worst), worst, np.nan)
-            kept = int(WINDOW * DISPLAY_RATE)
-            for name in PLOTTED:
-                self.columns[name] = np.concatenate([self.columns[name], thinned[name]])
-            over = len(self.columns["time"]) - kept
-            if over > 0:
-                self.columns = {name: values[over:] for name, values in self.columns.items()}
-                self.first += over
+        thinned = every(plot, self.k, start)
+        for name in PLOTTED:
+            self.columns[name] = np.concatenate([self.columns[name], thinned[name]])
+        over = len(self.columns["time"]) - int(WINDOW * DISPLAY_RATE)
+        if over > 0:
+            self.columns = {name: values[over:] for name, values in self.columns.items()}
+            self.first += over
 
     def since(self, cursor: int):
         """The samples after the first ``cursor`` (those rolled out are skipped) and the new cursor."""
@@ -90,7 +90,9 @@ class Feed:
         return {name: values[offset:] for name, values in self.columns.items()}, self.count
 
     def state(self) -> dict:
-        return run_state(self.comments, self.last, self.misses, self.samples)
+        """What the status panel shows (``run_figures.run_state``), as of the last read: computed
+        once a read, whichever number of pages are open."""
+        return self.current
 
 
 def serve(port: int, token: str, bench_pid: int, meshcat_url=None, commands=sys.stdin, answers=sys.stdout):

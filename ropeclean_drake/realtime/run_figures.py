@@ -39,21 +39,22 @@ def plot_columns(data: dict) -> dict:
     return out
 
 
-def thin(columns: dict, max_points: int) -> dict:
-    """Every k-th sample so that at most ``max_points`` remain; the lateness keeps each stretch's
-    worst value, so that a miss still shows."""
-    n = len(columns["time"])
-    k = int(np.ceil(n / max_points)) if n > max_points else 1
-    if k == 1:
-        return columns
-    out = {name: values[::k] for name, values in columns.items()}
-    late = columns["lateness_ms"]
-    m = len(out["time"])
-    padded = np.full(m * k, -np.inf)
-    padded[:n] = np.where(np.isfinite(late), late, -np.inf)
-    worst = padded.reshape(m, k).max(axis=1)
-    out["lateness_ms"] = np.where(np.isfinite(worst), worst, np.nan)
+def every(columns: dict, k: int, start: int = 0) -> dict:
+    """Samples ``start``, ``start + k``, ...; the lateness of each keeps the worst of its stretch
+    (up to the next kept sample), so that a miss still shows."""
+    keep = np.arange(start, len(columns["time"]), k)
+    out = {name: np.asarray(values)[keep] for name, values in columns.items()}
+    if keep.size:
+        late = np.asarray(columns["lateness_ms"], float)
+        worst = np.maximum.reduceat(np.where(np.isfinite(late), late, -np.inf), keep)
+        out["lateness_ms"] = np.where(np.isfinite(worst), worst, np.nan)
     return out
+
+
+def thin(columns: dict, max_points: int) -> dict:
+    """``every`` k-th sample, so that at most ``max_points`` remain."""
+    n = len(columns["time"])
+    return every(columns, int(np.ceil(n / max_points))) if n > max_points else columns
 
 
 def figures(source, settings: dict):
@@ -164,7 +165,7 @@ def status_html(state: dict) -> str:
                if events else ""))
 
 
-def force_metrics(columns: dict, period: float | None) -> dict:
+def log_metrics(columns: dict, period: float | None) -> dict:
     """The run's figures: force STD and max-min of both pads together (from ``METRICS_FROM``, as
     ``ropeclean bench`` prints them), each pad's mean and STD, and for a paced run of ``period`` s
     the deadline misses (lateness above one period, as ``SampleLog`` counts them) and the

@@ -9,7 +9,7 @@ import html
 from pathlib import Path
 
 from .logfile import log_comments, log_settings, read_log
-from .run_figures import MAX_POINTS, force_metrics, plot_columns, run_state, status_html, thin
+from .run_figures import MAX_POINTS, log_metrics, plot_columns, run_state, status_html, thin
 
 SAMPLE_LOG = Path(__file__).resolve().parents[1] / "data" / "sample_bench_log.csv"   # 8 s of an emulated bench
 
@@ -31,7 +31,7 @@ def report_html(log_path) -> str:
     columns = plot_columns(data)
     rate = settings.get("control_rate")
     period = 1.0 / rate if rate and settings.get("realtime", True) else None
-    metrics = force_metrics(columns, period)
+    metrics = log_metrics(columns, period)
     last = {name: values[-1] for name, values in data.items() if len(values)} if len(columns["time"]) else None
     state = run_state(comments, last, metrics.get("deadline misses"), metrics["samples"])
     source = ColumnDataSource(thin(columns, MAX_POINTS), name="samples")
